@@ -1,15 +1,19 @@
-"""Benchmark of the PyBullet backend: bare PyBullet cost of one control period vs a full ``step``.
+"""Benchmark of the PyBullet backend: the bare PyBullet cost of one control period vs a full env step.
+
+Measured side by side in one process, runs interleaved (issue 4 asks for the ratio in the same run):
 
 (a) ``PyBulletBackend.bare_period``: exactly the PyBullet calls one period needs (joint-state query,
     Jacobian for the IK Newton step, motor command, per substep an external force, a physics step and a
-    tip-state query, then the F/T sensor read), without the Python logic; the arm keeps moving at the
-    joint velocities of the travel below, because the constraint solver costs more in motion than at rest.
-(b) ``PyBulletBackend.step``: the full period, with a contact-force callback of the analytic type
-    (a linear spring on the edge y = 0 of a straight workpiece).
+    tip-state query, then the F/T sensor read), without the Python logic. It runs on the env's own
+    backend in the middle of an episode, so the arm is moving (the solver costs more in motion).
+(b) ``PyBulletBackend.step`` alone, with a trivial contact callback (a linear spring on y = 0).
+(c) ``EdgeFollowEnv.step`` on the PyBullet backend: the whole env step (G(z), the analytic contact law at
+    every substep, the sensor, the frame, the preview, observation, reward, termination), driven by the
+    lead compensator of Yong eq. (17) along each paper task at 20 mm/s; resets are not timed.
 
-Run: ``python benchmarks/bench_bullet.py [--periods N] [--runs R] [--clock process|wall]``. Reports
-medians over the runs. The default clock is this process's CPU time (``time.process_time``), which is
-robust on a shared machine; ``--clock wall`` uses ``time.perf_counter``.
+The split of (c) is reported as: PyBullet calls (a), the backend's Python (b - a), the env's Python
+(c - b). Run: ``python benchmarks/bench_bullet.py [--periods N] [--runs R] [--clock process|wall]``.
+Medians over the runs; the default clock is this process's CPU time (robust on a shared machine).
 """
 
 from __future__ import annotations
@@ -17,58 +21,92 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from collections.abc import Callable
 
 import numpy as np
 from edgefollow.envs.bullet import PyBulletBackend
+from edgefollow.envs.edge_env import EdgeFollowEnv
 
 STIFFNESS_N_M = 13_850.0  # Yong's total stiffness K_t, N/m
-SPEED_M_S = 0.05  # tangential travel speed during the benchmark, m/s
+SPEED_M_S = 0.05  # tangential travel speed of the backend-only run (b), m/s
 TARGET_STEPS_PER_S = 1_500.0
 TARGET_RATIO = 1.3
-WARM_UP_PERIODS = 5
-
-
-def spring_contact(pos: tuple[float, float], vel: tuple[float, float]) -> tuple[float, float]:
-    """Workpiece occupying y > 0: penetration y pushes the tool back along -y (N)."""
-    return (0.0, -STIFFNESS_N_M * pos[1]) if pos[1] > 0.0 else (0.0, 0.0)
-
-
+WARM_UP_PERIODS = 20
+LEAD = (2.058e-3, 0.5890, -0.5650)  # Yong eq. (17): gain (m/s)/N, zero, pole
+TASKS = ("straight", "step", "curved")
 CLOCKS = {"process": time.process_time, "wall": time.perf_counter}
 
 
-def time_per_call(fn, periods: int, clock) -> float:
+def spring_contact(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
+    """Workpiece occupying y > 0: penetration y pushes the tool back along -y (N)."""
+    return (0.0, -STIFFNESS_N_M * y) if y > 0.0 else (0.0, 0.0)
+
+
+class LeadRun:
+    """The env driven by the lead compensator; ``step()`` advances one period (resetting when done)."""
+
+    def __init__(self, task: str) -> None:
+        self.env = EdgeFollowEnv(task=task, backend="pybullet")
+        self.act = np.zeros(1, dtype=np.float32)
+        self.restart()
+
+    def restart(self) -> None:
+        obs, _ = self.env.reset(seed=0)
+        self.v, self.fe, self.obs = 0.0, -float(obs[0]), obs
+        for _ in range(WARM_UP_PERIODS):
+            self.step()
+
+    def step(self) -> None:
+        fe = -float(self.obs[0])
+        self.v = LEAD[2] * self.v + LEAD[0] * (fe - LEAD[1] * self.fe)
+        self.fe = fe
+        self.act[0] = max(-1.0, min(1.0, self.v / 0.1))
+        self.obs, _, terminated, truncated, _ = self.env.step(self.act)
+        if terminated or truncated:
+            raise RuntimeError("the lead compensator ended the episode early; shorten --periods")
+
+
+def timed(fn: Callable[[], None], periods: int, clock: Callable[[], float]) -> float:
     start = clock()
-    for k in range(periods):
-        fn(k)
+    for _ in range(periods):
+        fn()
     return (clock() - start) / periods
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--periods", type=int, default=200, help="control periods per run")
-    parser.add_argument("--runs", type=int, default=7, help="runs; the median is reported")
+    parser.add_argument("--periods", type=int, default=150, help="control periods per run (< one episode)")
+    parser.add_argument("--runs", type=int, default=5, help="runs per task; the median is reported")
     parser.add_argument("--clock", choices=sorted(CLOCKS), default="process", help="timer")
     args = parser.parse_args()
     clock = CLOCKS[args.clock]
     backend = PyBulletBackend()
-    polyline = np.array([[0.0, 0.0], [0.3, 0.0]])
+    line = np.array([[0.0, 0.0], [0.3, 0.0]])
     advance = SPEED_M_S * backend.period
-    bare, full = [], []
-    for _ in range(args.runs):
-        backend.reset(polyline, (0.0, 0.0))
-        for k in range(WARM_UP_PERIODS):  # get moving at the benchmark speed
-            backend.step((k * advance, 0.0008), spring_contact)
-        bare.append(time_per_call(lambda k: backend.bare_period(), args.periods, clock))
-        backend.reset(polyline, (0.0, 0.0))
-        full.append(time_per_call(lambda k: backend.step((k * advance, 0.0008), spring_contact), args.periods, clock))
+    print(f"substeps/period: {backend.n_substeps}; {args.runs} runs x {args.periods} periods; {args.clock} clock")
+    print(f"{'task':9s} {'(a) bare us':>11s} {'(b) backend us':>14s} {'(c) env us':>10s} {'steps/s':>8s} {'c/a':>6s}")
+    worst_rate, worst_ratio = float("inf"), 0.0
+    for task in TASKS:
+        run = LeadRun(task)
+        bare, back, full = [], [], []
+        for _ in range(args.runs):
+            run.restart()
+            full.append(timed(run.step, args.periods, clock))
+            bare.append(timed(run.env.backend.bare_period, args.periods, clock))
+            backend.reset(line, (0.0, 0.0))
+            targets = iter([(k * advance, 0.0008) for k in range(args.periods)])
+            back.append(timed(lambda: backend.step(next(targets), spring_contact), args.periods, clock))  # noqa: B023
+        run.env.close()
+        a, b, c = statistics.median(bare), statistics.median(back), statistics.median(full)
+        worst_rate, worst_ratio = min(worst_rate, 1 / c), max(worst_ratio, c / a)
+        print(f"{task:9s} {a * 1e6:11.1f} {b * 1e6:14.1f} {c * 1e6:10.1f} {1 / c:8.0f} {c / a:6.3f}")
+        split = f"PyBullet {a / c:.0%}, backend Python {(b - a) / c:.0%}, env Python {(c - b) / c:.0%}"
+        print(f"{'':9s} split of (c): {split}")
     backend.close()
-    t_bare, t_full = statistics.median(bare), statistics.median(full)
-    print(f"substeps/period: {backend.n_substeps}, {args.runs} runs x {args.periods} periods, {args.clock} clock")
-    print(f"(a) bare PyBullet calls: {t_bare * 1e6:8.1f} us/period = {1 / t_bare:8.0f} periods/s")
-    print(f"(b) full step:           {t_full * 1e6:8.1f} us/period = {1 / t_full:8.0f} steps/s")
-    print(f"ratio step / bare: {t_full / t_bare:.3f}  (target <= {TARGET_RATIO})")
-    verdict = "met" if 1 / t_full >= TARGET_STEPS_PER_S else "NOT met"
-    print(f"steps/s target >= {TARGET_STEPS_PER_S:.0f}: {verdict}")
+    rate = "met" if worst_rate >= TARGET_STEPS_PER_S else "NOT met"
+    ratio = "met" if worst_ratio <= TARGET_RATIO else "NOT met"
+    print(f"slowest env: {worst_rate:.0f} steps/s (target >= {TARGET_STEPS_PER_S:.0f}: {rate}); ")
+    print(f"largest ratio env / bare: {worst_ratio:.3f} (target <= {TARGET_RATIO}: {ratio})")
 
 
 if __name__ == "__main__":

@@ -14,13 +14,16 @@ from typing import Protocol
 from edgefollow.envs.contours import Contour
 from edgefollow.envs.tasks import suggest
 
-ContactCallback = Callable[[tuple[float, float], tuple[float, float]], tuple[float, float]]
+#: ``(x, y, vx, vy) -> (fx, fy)``: the contact force (N) on a tool at (x, y) m moving with (vx, vy) m/s.
+ContactCallback = Callable[[float, float, float, float], tuple[float, float]]
 
 
 class Backend(Protocol):
     """The interface every backend implements."""
 
     name: str
+    #: How many times one ``step`` evaluates the contact callback (physics substeps).
+    n_substeps: int
 
     def reset(self, contour: Contour, tool_position: tuple[float, float]) -> None:
         """Place the tool tip at ``tool_position`` (m), at rest, next to ``contour``."""
@@ -41,6 +44,7 @@ class ModelBackend:
     """
 
     name = "model"
+    n_substeps = 1
 
     def __init__(self, period: float) -> None:
         self.period = period
@@ -56,7 +60,7 @@ class ModelBackend:
         """Move to ``target`` and evaluate the contact there."""
         (x0, y0), (x, y) = self._position, target
         self._position = target
-        return target, contact_force(target, ((x - x0) / self.period, (y - y0) / self.period))
+        return target, contact_force(x, y, (x - x0) / self.period, (y - y0) / self.period)
 
     def close(self) -> None:
         """Nothing to release."""

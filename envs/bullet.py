@@ -34,7 +34,7 @@ from pybullet_utils import bullet_client
 from scipy.linalg import lapack
 
 Vec2 = tuple[float, float]
-ContactForce = Callable[[Vec2, Vec2], Vec2]
+ContactForce = Callable[[float, float, float, float], Vec2]  # (x, y, vx, vy) -> (fx, fy)
 
 PERIOD_S = 0.028  # Yong's control period T (35 Hz)
 SUBSTEP_S = 0.002  # largest physics substep
@@ -226,8 +226,9 @@ class PyBulletBackend:
 
         Args:
             target: Tip position at the end of the period, plane coordinates, m.
-            contact_force: ``(tip_xy m, tip_velocity_xy m/s) -> force_xy N``, the force of the workpiece on
-                the tool; evaluated every substep from the actual tip state and applied at the tip.
+            contact_force: ``(x, y, vx, vy) -> (fx, fy)``: the force (N) of the workpiece on the tool at tip
+                position (x, y) m moving with (vx, vy) m/s; evaluated every substep from the actual tip
+                state and applied at the tip.
 
         Returns:
             (tip position m, sensor force N) at the end of the period, plane coordinates.
@@ -235,14 +236,15 @@ class PyBulletBackend:
         if not self._connected:
             raise RuntimeError("step: the backend is closed; create a new PyBulletBackend")
         ox, oy = PLANE_ORIGIN_WORLD_M
-        velocities = (self._newton_step((target[0] + ox, target[1] + oy, TIP_HEIGHT_M)) / self.period).tolist()
+        period = self.period
+        velocities = [d / period for d in self._newton_step((target[0] + ox, target[1] + oy, TIP_HEIGHT_M)).tolist()]
         self._motor(self._robot, self._joints, p.VELOCITY_CONTROL, targetVelocities=velocities, forces=self._forces)
-        robot, tip, state = self._robot, self._tip, self._state
+        robot, tip, state, world = self._robot, self._tip, self._state, p.WORLD_FRAME
         step_simulation, link_state, apply_force = self._step_simulation, self._link_state, self._apply_force
         for _ in range(self.n_substeps):
             pos, vel = state[0], state[6]
-            fx, fy = contact_force((pos[0] - ox, pos[1] - oy), (vel[0], vel[1]))
-            apply_force(robot, tip, (fx, fy, 0.0), pos, p.WORLD_FRAME)
+            fx, fy = contact_force(pos[0] - ox, pos[1] - oy, vel[0], vel[1])
+            apply_force(robot, tip, (fx, fy, 0.0), pos, world)
             step_simulation()
             state = link_state(robot, tip, 1, 1)  # with velocity and FK: the cached link state lags a substep
         self._state = state
@@ -305,7 +307,7 @@ class PyBulletBackend:
     def _jacobian(self, q: list[float]) -> np.ndarray:
         zeros = [0.0] * len(q)
         linear, angular = self._jacobian_call(self._robot, self._tip, (0.0, 0.0, 0.0), q, zeros, zeros)
-        return np.array((*linear, *angular))
+        return np.array(linear + angular, dtype=float)
 
     def _newton_step(self, target_world: tuple[float, float, float]) -> np.ndarray:
         """Joint increment (rad) taking the measured tip pose to the target pose (one Newton step).
@@ -317,7 +319,7 @@ class PyBulletBackend:
         jac = self._jacobian(q)
         err = self._tip_error(target_world)
         dq, info = lapack.dgesv(jac, err)[2:]
-        if info != 0 or float(np.abs(dq).max()) > IK_MAX_STEP_RAD:
+        if info != 0 or max(map(abs, dq.tolist())) > IK_MAX_STEP_RAD:
             dq = jac.T @ np.linalg.solve(jac @ jac.T + IK_DAMPING**2 * np.eye(6), err)
         return dq
 

@@ -15,17 +15,18 @@ the corner, the next face first touches at its end point (the vertex), so the fo
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from edgefollow.envs.contours import Contour
+from edgefollow.envs.contours import SEARCH_WINDOW, TWO_PI, Contour
 
 #: Sliding speed (m/s) below which Coulomb friction is smoothly regularized (tanh).
 FRICTION_REGULARIZATION_M_S = 1e-4
 #: Deepest penetration (m) a face contact is counted to (K_t lumps the arm's compliance, so with a soft
 #: K_t = 1,000 N/m the bias force alone is 12 mm "deep"); deeper, the centre is taken to be behind the face.
 MAX_PENETRATION_M = 0.03
-#: Feature search window: pieces ``hint - SEARCH_WINDOW ... hint + SEARCH_WINDOW`` are checked.
-SEARCH_WINDOW = 2
+#: Relative widening of the squared-distance vertex test of the fast paths (rounding-safe against hypot).
+VERTEX_GUARD = 1.0 + 1e-9
 
 
 @dataclass(frozen=True)
@@ -88,8 +89,11 @@ class ContactLaw:
         Returns:
             ``(fx, fy, delta_max)``: the force of the workpiece on the tool and the largest penetration (m).
         """
+        features = self._scan(contour, x, y, hint)
+        if features is None:
+            features = self.contacts(contour, x, y, hint)[0]
         fx = fy = dmax = 0.0
-        for delta, nx, ny in self.contacts(contour, x, y, hint)[0]:
+        for delta, nx, ny in features:
             gx, gy = self._feature(delta, nx, ny, vx, vy)
             fx, fy, dmax = fx + gx, fy + gy, max(dmax, delta)
         return fx, fy, dmax
@@ -100,10 +104,164 @@ class ContactLaw:
         |F| / K_t of the static (frictionless) contact while in contact, else minus the gap
         (r - distance < 0): continuous at touch-down.
         """
-        found, distance = self.contacts(contour, x, y, hint, with_distance=True)
+        found = self._scan(contour, x, y, hint)
+        if found is None:
+            found, distance = self.contacts(contour, x, y, hint, with_distance=True)
+        elif not found:  # the distance is only needed out of contact
+            distance = min(
+                contour.piece_distance(rec[-1], x, y, *contour.pieces[rec[-1]].foot(x, y))
+                for rec in contour.windows[hint][0]
+            )
         if not found:
             return self.tool_radius - distance
-        return math.hypot(sum(d * nx for d, nx, _ in found), sum(d * ny for d, _, ny in found))
+        sx = sy = 0.0  # the sums of the resultant, in contacts() order
+        for d, nx, ny in found:
+            sx, sy = sx + d * nx, sy + d * ny
+        return math.hypot(sx, sy)
+
+    def local(self, contour: Contour, x: float, y: float, hint: int, reach: float) -> tuple[tuple, ...] | None:
+        """The faces (piece records) that can touch a tool centred within ``reach`` (m) of (x, y), or None.
+
+        None when a vertex of the search window lies within ``tool_radius + reach`` (the general law is
+        needed there). Otherwise these faces give :meth:`force` (same ``hint``) at every point within
+        ``reach`` (:meth:`local_force`): the signed distance and (for lines) the foot coordinate change by
+        at most the displacement, so a face skipped here cannot enter its contact band
+        ``r - MAX_PENETRATION_M < dist < r``. The PyBullet backend evaluates the contact every substep and
+        finds these faces once per period.
+        """
+        if not 0 <= hint < len(contour.pieces):
+            return None
+        records, vertices = contour.windows[hint]
+        r = self.tool_radius
+        near = (r + reach) ** 2 * VERTEX_GUARD
+        if any((x - px) ** 2 + (y - py) ** 2 < near for px, py in vertices):
+            return None
+        faces = []
+        for rec, piece in zip(records, (contour.pieces[rec[-1]] for rec in records), strict=True):
+            u, dist = piece.foot(x, y)
+            if r - MAX_PENETRATION_M - reach < dist < r + reach and (rec[0] or -reach < u < piece.length + reach):
+                faces.append(rec)
+        return tuple(faces)
+
+    def local_force(
+        self, contour: Contour, x0: float, y0: float, hint: int, reach: float
+    ) -> Callable[[float, float, float, float], tuple[float, float]]:
+        """``(x, y, vx, vy) -> (fx, fy)``: :meth:`force` (same ``hint``), fast within ``reach`` of (x0, y0).
+
+        Bit for bit the same as :meth:`force` everywhere: within ``reach`` it evaluates only the faces of
+        :meth:`local` (one straight face or one arc, the common cases, with the arithmetic of
+        :meth:`_faces` and :meth:`_feature` inlined), beyond it (or where :meth:`local` is None) the
+        full law. The PyBullet backend calls it at every substep of a period.
+        """
+        faces, reach2 = self.local(contour, x0, y0, hint, reach), reach * reach
+        r, k, mu, eps = self.tool_radius, self.stiffness, self.friction, FRICTION_REGULARIZATION_M_S
+        inner = r - MAX_PENETRATION_M
+
+        def full(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
+            fx, fy, _ = self.force(contour, x, y, vx, vy, hint)
+            return fx, fy
+
+        if faces is None:
+            return full
+        if len(faces) != 1:
+
+            def several(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
+                if (x - x0) * (x - x0) + (y - y0) * (y - y0) >= reach2:
+                    return full(x, y, vx, vy)
+                fx = fy = 0.0
+                for delta, nx, ny in self._faces(faces, x, y):
+                    gx, gy = self._feature(delta, nx, ny, vx, vy)
+                    fx, fy = fx + gx, fy + gy
+                return fx, fy
+
+            return several
+        if faces[0][0]:
+            _, cx, cy, radius, theta0, turn, length, sweep, _ = faces[0]
+
+            def one_arc(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
+                if (x - x0) * (x - x0) + (y - y0) * (y - y0) >= reach2:
+                    return full(x, y, vx, vy)
+                dx, dy = x - cx, y - cy
+                dist = turn * (math.hypot(dx, dy) - radius)
+                if inner < dist < r:
+                    rel = (turn * (math.atan2(dy, dx) - theta0)) % TWO_PI
+                    if rel > sweep:
+                        rel = rel - TWO_PI if (TWO_PI - rel) < (rel - sweep) else rel
+                    u = rel * radius
+                    if 0.0 < u < length:
+                        th = theta0 + turn * u / radius
+                        nx, ny = turn * math.cos(th), -(-turn * math.sin(th))
+                        tx, ty = -ny, nx
+                        normal = k * (r - dist)
+                        slide = math.tanh((vx * tx + vy * ty) / eps)
+                        return 0.0 + normal * (nx - mu * slide * tx), 0.0 + normal * (ny - mu * slide * ty)
+                return 0.0, 0.0
+
+            return one_arc
+        _, ax, ay, tx, ty, length, _ = faces[0]
+        ny = -tx  # the feature's normal is (ty, -tx), its tangent rot90(n) = (tx, ty)
+
+        def one_line(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
+            if (x - x0) * (x - x0) + (y - y0) * (y - y0) >= reach2:
+                return full(x, y, vx, vy)
+            dx, dy = x - ax, y - ay
+            u = dx * tx + dy * ty
+            if 0.0 < u < length:
+                dist = dx * ty - dy * tx
+                if inner < dist < r:
+                    normal = k * (r - dist)
+                    slide = math.tanh((vx * tx + vy * ty) / eps)
+                    return 0.0 + normal * (ty - mu * slide * tx), 0.0 + normal * (ny - mu * slide * ty)
+            return 0.0, 0.0
+
+        return one_line
+
+    def _scan(self, contour: Contour, x: float, y: float, hint: int) -> list[tuple[float, float, float]] | None:
+        """The features of :meth:`contacts` when no vertex of the window is within reach, else None.
+
+        Without a vertex closer than ``tool_radius`` only faces count; the squared-distance test is slightly
+        wider than ``hypot(...) < r`` (VERTEX_GUARD) so that it never misses one.
+        """
+        if not 0 <= hint < len(contour.pieces):
+            return None
+        records, vertices = contour.windows[hint]
+        near = self.tool_radius * self.tool_radius * VERTEX_GUARD
+        for px, py in vertices:
+            dx, dy = x - px, y - py
+            if dx * dx + dy * dy < near:
+                return None
+        return self._faces(records, x, y)
+
+    def _faces(self, records: Sequence[tuple], x: float, y: float) -> list[tuple[float, float, float]]:
+        """Face features ``(delta, nx, ny)`` of :meth:`contacts` for piece records (the hot loop).
+
+        The same order and the same arithmetic as ``Line``/``Arc.foot`` and ``tangent_at``, inlined.
+        """
+        r = self.tool_radius
+        inner, found = r - MAX_PENETRATION_M, []
+        for rec in records:
+            if rec[0]:
+                _, cx, cy, radius, theta0, turn, length, sweep, _ = rec
+                dx, dy = x - cx, y - cy
+                dist = turn * (math.hypot(dx, dy) - radius)
+                if not inner < dist < r:
+                    continue
+                rel = (turn * (math.atan2(dy, dx) - theta0)) % TWO_PI
+                if rel > sweep:
+                    rel = rel - TWO_PI if (TWO_PI - rel) < (rel - sweep) else rel
+                u = rel * radius
+                if 0.0 < u < length:
+                    th = theta0 + turn * u / radius
+                    found.append((r - dist, turn * math.cos(th), -(-turn * math.sin(th))))
+            else:
+                _, ax, ay, tx, ty, length, _ = rec
+                dx, dy = x - ax, y - ay
+                u = dx * tx + dy * ty
+                if 0.0 < u < length:
+                    dist = dx * ty - dy * tx
+                    if inner < dist < r:
+                        found.append((r - dist, ty, -tx))
+        return found
 
     def _feature(self, delta: float, nx: float, ny: float, vx: float, vy: float) -> tuple[float, float]:
         tx, ty = -ny, nx

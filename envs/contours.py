@@ -22,6 +22,9 @@ import numpy as np
 LENGTH_TOL_M = 1e-9
 #: Turn angle (rad) below which a vertex counts as smooth (a tangent junction, e.g. line to arc).
 SMOOTH_TURN_RAD = 1e-9
+#: Piece search window: closest-point, distance and contact queries check pieces ``hint ± SEARCH_WINDOW``.
+SEARCH_WINDOW = 2
+TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -45,6 +48,10 @@ class Line:
         dx, dy = x - self.start[0], y - self.start[1]
         tx, ty = self.tangent
         return dx * tx + dy * ty, dx * ty - dy * tx
+
+    def record(self, index: int) -> tuple:
+        """``(False, ax, ay, tx, ty, length, index)``: the plain tuple the hot loops of contact.py read."""
+        return (False, self.start[0], self.start[1], self.tangent[0], self.tangent[1], self.length, index)
 
 
 @dataclass(frozen=True)
@@ -76,6 +83,11 @@ class Arc:
             rel = rel - 2.0 * math.pi if (2.0 * math.pi - rel) < (rel - sweep) else rel
         return rel * self.radius, self.turn * (math.hypot(dx, dy) - self.radius)
 
+    def record(self, index: int) -> tuple:
+        """``(True, cx, cy, radius, theta0, turn, length, sweep, index)`` for the hot loops of contact.py."""
+        cx, cy = self.center
+        return (True, cx, cy, self.radius, self.theta0, self.turn, self.length, self.length / self.radius, index)
+
 
 Piece = Line | Arc
 
@@ -102,6 +114,16 @@ class Contour:
         # End points and end tangents of every piece, (start, end) each: used on hot paths.
         self.ends = tuple(
             ((p.point(0.0), p.tangent_at(0.0)), (p.point(p.length), p.tangent_at(p.length))) for p in self.pieces
+        )
+        # Per hint piece: the records of pieces hint ± SEARCH_WINDOW and the vertices that bound them.
+        records = [p.record(i) for i, p in enumerate(self.pieces)]
+        n = len(self.pieces)
+        self.windows = tuple(
+            (
+                tuple(records[max(h - SEARCH_WINDOW, 0) : h + SEARCH_WINDOW + 1]),
+                self.vertices[max(h - SEARCH_WINDOW, 0) : min(h + SEARCH_WINDOW + 1, n) + 1],
+            )
+            for h in range(n)
         )
 
     def _vertex_turns(self) -> tuple[float, ...]:
@@ -155,9 +177,28 @@ class Contour:
             return self.pieces[-1].point(self.pieces[-1].length)
         return self.pieces[j].point(0.0)
 
-    def closest(self, x: float, y: float, hint: int, window: int = 2) -> tuple[float, int]:
+    def closest(self, x: float, y: float, hint: int, window: int = SEARCH_WINDOW) -> tuple[float, int]:
         """Arc length of the closest contour point to (x, y), searching pieces ``hint ± window``."""
         best_d, best_s, best_i = math.inf, 0.0, hint
+        if window == SEARCH_WINDOW and 0 <= hint < len(self.pieces):  # hot path: the arithmetic inlined
+            for rec in self.windows[hint][0]:
+                if rec[0]:  # arc (Arc.foot, then Arc.point at the clamped coordinate)
+                    _, cx, cy, radius, theta0, turn, length, sweep, i = rec
+                    dx, dy = x - cx, y - cy
+                    rel = (turn * (math.atan2(dy, dx) - theta0)) % TWO_PI
+                    if rel > sweep:
+                        rel = rel - TWO_PI if (TWO_PI - rel) < (rel - sweep) else rel
+                    u = min(max(rel * radius, 0.0), length)
+                    th = theta0 + turn * u / radius
+                    px, py = cx + radius * math.cos(th), cy + radius * math.sin(th)
+                else:
+                    _, ax, ay, tx, ty, length, i = rec
+                    u = min(max((x - ax) * tx + (y - ay) * ty, 0.0), length)
+                    px, py = ax + u * tx, ay + u * ty
+                d = (x - px) ** 2 + (y - py) ** 2
+                if d < best_d:
+                    best_d, best_s, best_i = d, self._starts[i] + u, i
+            return best_s, best_i
         for i in range(max(hint - window, 0), min(hint + window + 1, len(self.pieces))):
             piece = self.pieces[i]
             u = min(max(piece.foot(x, y)[0], 0.0), piece.length)
@@ -167,7 +208,7 @@ class Contour:
                 best_d, best_s, best_i = d, self._starts[i] + u, i
         return best_s, best_i
 
-    def distance(self, x: float, y: float, hint: int, window: int = 2) -> tuple[float, int]:
+    def distance(self, x: float, y: float, hint: int, window: int = SEARCH_WINDOW) -> tuple[float, int]:
         """Distance (m) from (x, y) to the edge and the nearest piece, searching pieces ``hint ± window``.
 
         The end pieces are extended straight beyond the contour's ends (as :meth:`point` is).

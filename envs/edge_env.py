@@ -26,6 +26,9 @@ START_OFFSET_M = 0.005
 END_MARGIN_M = 0.005
 #: Extra time (s) beyond twice the nominal traversal time before truncation.
 EXTRA_TIME_S = 2.0
+#: Slack (m) added to twice the commanded displacement: the reach of the period's local contact faces
+#: (beyond it, e.g. if the arm strays from its target, the substep uses the full contact law).
+LOCAL_CONTACT_SLACK_M = 1e-3
 #: Sensor-noise samples drawn from the generator at a time.
 NOISE_BLOCK = 4096
 
@@ -216,10 +219,15 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         target = (ox + self._arm[0].step(vx), oy + self._arm[1].step(vy))
         hint = self._hint
         contour, law = self.contour, self.law
+        if self.backend.n_substeps > 1:  # many evaluations in one period: the local faces, found once
+            x0, y0 = self.tool
+            reach = 2.0 * math.hypot(target[0] - x0, target[1] - y0) + LOCAL_CONTACT_SLACK_M
+            contact = law.local_force(contour, x0, y0, hint, reach)
+        else:
 
-        def contact(pos: tuple[float, float], vel: tuple[float, float]) -> tuple[float, float]:
-            fx, fy, _ = law.force(contour, pos[0], pos[1], vel[0], vel[1], hint)
-            return fx, fy
+            def contact(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
+                fx, fy, _ = law.force(contour, x, y, vx, vy, hint)
+                return fx, fy
 
         self.tool, true_force = self.backend.step(target, contact)
         self.arc_length, self._hint = contour.closest(self.tool[0], self.tool[1], hint)

@@ -83,7 +83,7 @@ def excite(backend: Backend, samples: int, rng: np.random.Generator) -> tuple[np
     positions = np.empty_like(commands)
     for k, command in enumerate(commands):
         target = tuple(o + _position_step(ch, c) for o, ch, c in zip(origin, channels, command, strict=True))
-        tool, _ = backend.step((target[0], target[1]), lambda p, v: (0.0, 0.0))
+        tool, _ = backend.step((target[0], target[1]), lambda x, y, vx, vy: (0.0, 0.0))
         positions[k] = (tool[0] - origin[0], tool[1] - origin[1])
     return commands, positions
 

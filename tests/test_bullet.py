@@ -11,7 +11,7 @@ STRAIGHT = np.array([[0.0, 0.0], [0.3, 0.0]])
 START = (0.0, -0.002)
 TRACKING_TOLERANCE_M = 5e-5  # brief: 0.05 mm in steady state
 SENSOR_RELATIVE_TOLERANCE = 0.02
-NO_CONTACT = lambda pos, vel: (0.0, 0.0)  # noqa: E731
+NO_CONTACT = lambda x, y, vx, vy: (0.0, 0.0)  # noqa: E731
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +55,7 @@ def test_moving_target_is_tracked_without_lag(backend: PyBulletBackend, speed_m_
 def test_sensor_reads_a_constant_contact_force(backend: PyBulletBackend, force: tuple[float, float]) -> None:
     backend.reset(STRAIGHT, START)
     for _ in range(5):
-        pos, measured = backend.step(START, lambda p, v: force)
+        pos, measured = backend.step(START, lambda x, y, vx, vy: force)
     assert error(pos, START) < TRACKING_TOLERANCE_M  # the stiff servo does not yield to the contact
     assert np.hypot(measured[0] - force[0], measured[1] - force[1]) <= SENSOR_RELATIVE_TOLERANCE * np.hypot(*force)
 
@@ -65,7 +65,9 @@ def test_contact_callback_sees_the_actual_tip_state(backend: PyBulletBackend) ->
     seen: list[tuple[tuple[float, float], tuple[float, float]]] = []
     speed = 0.05
     for k in range(1, 6):
-        backend.step((k * speed * backend.period, 0.0), lambda p, v: seen.append((p, v)) or (0.0, 0.0))
+        backend.step(
+            (k * speed * backend.period, 0.0), lambda x, y, vx, vy: seen.append(((x, y), (vx, vy))) or (0.0, 0.0)
+        )
     assert len(seen) == 5 * backend.n_substeps
     (x_prev, _), _ = seen[-backend.n_substeps - 1]
     (x_last, _), (vx, vy) = seen[-1]

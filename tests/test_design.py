@@ -80,9 +80,7 @@ def test_gains_from_printed_plant_equal_appendix_a(name: str) -> None:
         np.testing.assert_allclose(value, APPENDIX_A[name][key], atol=GAIN_TOL, err_msg=key)
 
 
-@pytest.mark.parametrize(
-    ("name", "ratio"), [("fep", design.FEP_NOISE_RATIO), ("fdp", design.FDP_NOISE_RATIO)]
-)
+@pytest.mark.parametrize(("name", "ratio"), [("fep", design.FEP_NOISE_RATIO), ("fdp", design.FDP_NOISE_RATIO)])
 def test_documented_noise_ratio_is_the_fit_to_appendix_a(name: str, ratio: float) -> None:
     fitted = design.fit_noise_ratio(PLANTS[name](), APPENDIX_A[name]["L"])
     np.testing.assert_allclose(fitted, ratio, rtol=1e-3)

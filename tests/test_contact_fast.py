@@ -1,0 +1,104 @@
+"""The fast paths of the contact law and the closest-point query equal the general code bit for bit.
+
+``ContactLaw.force``/``engagement`` skip the vertex rule when no vertex is within reach, and
+``ContactLaw.local_force`` (the PyBullet backend's per-substep law) evaluates only the faces found once
+per period; ``Contour.closest`` inlines the piece arithmetic. Each is compared with ``==`` against the
+general formulation on points scattered around every task's contour, corners and arc ends included.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from edgefollow.envs.contact import ContactLaw
+from edgefollow.envs.contours import SEARCH_WINDOW, Contour
+from edgefollow.envs.tasks import TASK_NAMES, make_contour
+
+LAW = ContactLaw(stiffness=13850.0, friction=0.07, tool_radius=0.005)
+POINTS = 400
+
+
+def contours() -> list[Contour]:
+    out = [make_contour(task, np.random.default_rng(7), {}) for task in TASK_NAMES]
+    out.append(make_contour("step", None, {"corner": "convex"}))
+    return out
+
+
+def scatter(contour: Contour, seed: int) -> list[tuple[float, float, int]]:
+    """Points within ~12 mm of the edge (both sides), with the hint of their arc length."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for s in rng.uniform(-0.005, contour.length + 0.005, POINTS):
+        px, py = contour.point(float(s))
+        nx, ny = contour.normal(float(s))
+        off = float(rng.uniform(-0.007, 0.012))
+        out.append((px + off * nx, py + off * ny, contour.index(float(s))))
+    for j, (vx, vy) in enumerate(contour.vertices):  # points at the vertices, where the fast paths step aside
+        hint = contour.index(float(contour.starts[j]))
+        out.extend((vx + dx, vy + dy, hint) for dx, dy in rng.uniform(-0.006, 0.006, (20, 2)))
+    return out
+
+
+def reference_force(contour: Contour, x: float, y: float, vx: float, vy: float, hint: int) -> tuple[float, float]:
+    fx = fy = 0.0
+    for delta, nx, ny in LAW.contacts(contour, x, y, hint)[0]:
+        gx, gy = LAW._feature(delta, nx, ny, vx, vy)
+        fx, fy = fx + gx, fy + gy
+    return fx, fy
+
+
+def reference_engagement(contour: Contour, x: float, y: float, hint: int) -> float:
+    found, distance = LAW.contacts(contour, x, y, hint, with_distance=True)
+    if not found:
+        return LAW.tool_radius - distance
+    return math.hypot(sum(d * nx for d, nx, _ in found), sum(d * ny for d, _, ny in found))
+
+
+def reference_closest(contour: Contour, x: float, y: float, hint: int) -> tuple[float, int]:
+    best_d, best_s, best_i = math.inf, 0.0, hint
+    for i in range(max(hint - SEARCH_WINDOW, 0), min(hint + SEARCH_WINDOW + 1, len(contour.pieces))):
+        piece = contour.pieces[i]
+        u = min(max(piece.foot(x, y)[0], 0.0), piece.length)
+        px, py = piece.point(u)
+        d = (x - px) ** 2 + (y - py) ** 2
+        if d < best_d:
+            best_d, best_s, best_i = d, float(contour.starts[i]) + u, i
+    return best_s, best_i
+
+
+@pytest.mark.parametrize("contour", contours(), ids=lambda c: f"{c.name}-{len(c.pieces)}")
+def test_force_engagement_and_closest_equal_the_general_code(contour: Contour) -> None:
+    in_contact = 0
+    for x, y, hint in scatter(contour, 1):
+        vx, vy = 0.02, -0.003
+        fx, fy, _ = LAW.force(contour, x, y, vx, vy, hint)
+        assert (fx, fy) == reference_force(contour, x, y, vx, vy, hint)
+        assert LAW.engagement(contour, x, y, hint) == reference_engagement(contour, x, y, hint)
+        assert contour.closest(x, y, hint) == reference_closest(contour, x, y, hint)
+        in_contact += fx != 0.0 or fy != 0.0
+    assert in_contact > POINTS // 4  # the scatter exercises the contact, not only free space
+
+
+@pytest.mark.parametrize("contour", contours(), ids=lambda c: f"{c.name}-{len(c.pieces)}")
+def test_local_force_equals_force_within_and_beyond_its_reach(contour: Contour) -> None:
+    rng = np.random.default_rng(2)
+    fast = 0
+    for x0, y0, hint in scatter(contour, 3)[::4]:
+        reach = float(rng.uniform(0.0005, 0.004))
+        field = LAW.local_force(contour, x0, y0, hint, reach)
+        fast += LAW.local(contour, x0, y0, hint, reach) is not None
+        for radius in (0.3 * reach, 0.9 * reach, 1.5 * reach):  # the last one is beyond the reach
+            angle = float(rng.uniform(0.0, 2.0 * math.pi))
+            x, y = x0 + radius * math.cos(angle), y0 + radius * math.sin(angle)
+            vx, vy = float(rng.normal(0.0, 0.02)), float(rng.normal(0.0, 0.02))
+            assert field(x, y, vx, vy) == LAW.force(contour, x, y, vx, vy, hint)[:2]
+    assert fast > 0  # the local faces were used, not only the fallback
+
+
+def test_local_is_none_next_to_a_vertex() -> None:
+    contour = make_contour("step", None, {})
+    vx, vy = contour.vertices[1]
+    assert LAW.local(contour, vx, vy - 0.006, 1, 0.002) is None
+    assert LAW.local(contour, 0.02, -0.004, 0, 0.002) is not None
