@@ -119,41 +119,62 @@ class ContactLaw:
             sx, sy = sx + d * nx, sy + d * ny
         return math.hypot(sx, sy)
 
-    def local(self, contour: Contour, x: float, y: float, hint: int, reach: float) -> tuple[tuple, ...] | None:
-        """The faces (piece records) that can touch a tool centred within ``reach`` (m) of (x, y), or None.
+    def local(self, contour: Contour, x: float, y: float, hint: int, reach: float) -> LocalFeatures | None:
+        """The features that can touch a tool centred within ``reach`` (m) of (x, y) (None: bad ``hint``).
 
-        None when a vertex of the search window lies within ``tool_radius + reach`` (the general law is
-        needed there). Otherwise these faces give :meth:`force` (same ``hint``) at every point within
-        ``reach`` (:meth:`local_force`): the signed distance and (for lines) the foot coordinate change by
-        at most the displacement, so a face skipped here cannot enter its contact band
-        ``r - MAX_PENETRATION_M < dist < r``. The PyBullet backend evaluates the contact every substep and
-        finds these faces once per period.
+        Returns ``(pieces, vertices)``: ``pieces`` are ``(record, may_touch)`` of the faces whose contact
+        band ``r - MAX_PENETRATION_M < dist < r`` is within reach (the signed distance and, for lines,
+        the foot coordinate change by at most the displacement), plus the neighbours of the candidate
+        vertices (their interior flags decide the vertex rule; ``may_touch`` is False outside the face
+        window, as in :meth:`contacts`). ``vertices`` are ``(px, py, concave, before, after)`` for the
+        vertices of the window within ``tool_radius + reach``; ``before``/``after`` index ``pieces`` (-1: no
+        piece). :meth:`_local_features` on them equals :meth:`contacts` everywhere within reach.
         """
-        if not 0 <= hint < len(contour.pieces):
+        pieces = contour.pieces
+        n = len(pieces)
+        if not 0 <= hint < n:
             return None
+        lo = max(hint - SEARCH_WINDOW, 0)
         records, vertices = contour.windows[hint]
         r = self.tool_radius
         near = (r + reach) ** 2 * VERTEX_GUARD
-        if any((x - px) ** 2 + (y - py) ** 2 < near for px, py in vertices):
-            return None
-        faces = []
-        for rec, piece in zip(records, (contour.pieces[rec[-1]] for rec in records), strict=True):
-            u, dist = piece.foot(x, y)
-            if r - MAX_PENETRATION_M - reach < dist < r + reach and (rec[0] or -reach < u < piece.length + reach):
-                faces.append(rec)
-        return tuple(faces)
+        band_lo, band_hi = r - MAX_PENETRATION_M - reach, r + reach
+        corners = [lo + k for k, (px, py) in enumerate(vertices) if (x - px) ** 2 + (y - py) ** 2 < near]
+        needed = set()
+        for rec in records:
+            if rec[0]:
+                dist = _arc_foot(rec, x, y)[1]
+                if band_lo < dist < band_hi:
+                    needed.add(rec[-1])
+            else:
+                dx, dy = x - rec[1], y - rec[2]
+                if (
+                    band_lo < dx * rec[4] - dy * rec[3] < band_hi
+                    and -reach < dx * rec[3] + dy * rec[4] < rec[5] + reach
+                ):
+                    needed.add(rec[-1])
+        if not corners:  # the common case: faces only
+            return tuple((rec, True) for rec in records if rec[-1] in needed), ()
+        needed.update(i for j in corners for i in (j - 1, j) if 0 <= i < n)
+        order = sorted(needed)
+        slot = {i: k for k, i in enumerate(order)}
+        hi = lo + len(records)
+        return (
+            tuple((contour.records[i], lo <= i < hi) for i in order),
+            tuple((*contour.vertices[j], contour.concave[j], slot.get(j - 1, -1), slot.get(j, -1)) for j in corners),
+        )
 
     def local_force(
         self, contour: Contour, x0: float, y0: float, hint: int, reach: float
     ) -> Callable[[float, float, float, float], tuple[float, float]]:
         """``(x, y, vx, vy) -> (fx, fy)``: :meth:`force` (same ``hint``), fast within ``reach`` of (x0, y0).
 
-        Bit for bit the same as :meth:`force` everywhere: within ``reach`` it evaluates only the faces of
-        :meth:`local` (one straight face or one arc, the common cases, with the arithmetic of
-        :meth:`_faces` and :meth:`_feature` inlined), beyond it (or where :meth:`local` is None) the
-        full law. The PyBullet backend calls it at every substep of a period.
+        Bit for bit the same as :meth:`force` everywhere: within ``reach`` it evaluates only the features
+        of :meth:`local` (one straight face or one arc, the common cases, with the arithmetic of
+        :meth:`_faces` and :meth:`_feature` inlined), beyond it the full law. The PyBullet backend calls
+        it at every substep of a period.
         """
-        faces, reach2 = self.local(contour, x0, y0, hint, reach), reach * reach
+        features, reach2 = self.local(contour, x0, y0, hint, reach), reach * reach
         r, k, mu, eps = self.tool_radius, self.stiffness, self.friction, FRICTION_REGULARIZATION_M_S
         inner = r - MAX_PENETRATION_M
 
@@ -161,22 +182,24 @@ class ContactLaw:
             fx, fy, _ = self.force(contour, x, y, vx, vy, hint)
             return fx, fy
 
-        if faces is None:
+        if features is None:
             return full
-        if len(faces) != 1:
+        pieces, corners = features
+        if corners or len(pieces) != 1:
 
             def several(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
                 if (x - x0) * (x - x0) + (y - y0) * (y - y0) >= reach2:
                     return full(x, y, vx, vy)
                 fx = fy = 0.0
-                for delta, nx, ny in self._faces(faces, x, y):
+                for delta, nx, ny in self._local_features(pieces, corners, x, y):
                     gx, gy = self._feature(delta, nx, ny, vx, vy)
                     fx, fy = fx + gx, fy + gy
                 return fx, fy
 
             return several
-        if faces[0][0]:
-            _, cx, cy, radius, theta0, turn, length, sweep, _ = faces[0]
+        rec = pieces[0][0]
+        if rec[0]:
+            _, cx, cy, radius, theta0, turn, length, sweep, _ = rec
 
             def one_arc(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
                 if (x - x0) * (x - x0) + (y - y0) * (y - y0) >= reach2:
@@ -198,7 +221,7 @@ class ContactLaw:
                 return 0.0, 0.0
 
             return one_arc
-        _, ax, ay, tx, ty, length, _ = faces[0]
+        _, ax, ay, tx, ty, length, _ = rec
         ny = -tx  # the feature's normal is (ty, -tx), its tangent rot90(n) = (tx, ty)
 
         def one_line(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
@@ -215,6 +238,31 @@ class ContactLaw:
             return 0.0, 0.0
 
         return one_line
+
+    def _local_features(
+        self, pieces: tuple[tuple[tuple, bool], ...], corners: tuple[tuple, ...], x: float, y: float
+    ) -> list[tuple[float, float, float]]:
+        """:meth:`contacts` restricted to the features of :meth:`local` (same order and arithmetic)."""
+        r = self.tool_radius
+        inner, found, inside = r - MAX_PENETRATION_M, [], []
+        for rec, may_touch in pieces:
+            if rec[0]:
+                u, dist = _arc_foot(rec, x, y)
+            else:
+                dx, dy = x - rec[1], y - rec[2]
+                u, dist = dx * rec[3] + dy * rec[4], dx * rec[4] - dy * rec[3]
+            flag = 0.0 < u < rec[6 if rec[0] else 5]
+            inside.append(flag)
+            if may_touch and flag and inner < dist < r:
+                found.append((r - dist, *_normal(rec, u)))
+        for px, py, concave, before, after in corners:
+            d = math.hypot(x - px, y - py)
+            if not 0.0 < d < r:
+                continue
+            b, a = before >= 0 and inside[before], after >= 0 and inside[after]
+            if (not (b and a)) if concave else (not (b or a)):
+                found.append((r - d, (x - px) / d, (y - py) / d))
+        return found
 
     def _scan(self, contour: Contour, x: float, y: float, hint: int) -> list[tuple[float, float, float]] | None:
         """The features of :meth:`contacts` when no vertex of the window is within reach, else None.
@@ -268,3 +316,26 @@ class ContactLaw:
         normal = self.stiffness * delta
         slide = math.tanh((vx * tx + vy * ty) / FRICTION_REGULARIZATION_M_S)
         return normal * (nx - self.friction * slide * tx), normal * (ny - self.friction * slide * ty)
+
+
+#: ``(piece records, corner vertices)`` of :meth:`ContactLaw.local`.
+LocalFeatures = tuple[tuple[tuple[tuple, bool], ...], tuple[tuple, ...]]
+
+
+def _arc_foot(rec: tuple, x: float, y: float) -> tuple[float, float]:
+    """``Arc.foot`` from an arc record (the same arithmetic)."""
+    _, cx, cy, radius, theta0, turn, length, sweep, _ = rec
+    dx, dy = x - cx, y - cy
+    rel = (turn * (math.atan2(dy, dx) - theta0)) % TWO_PI
+    if rel > sweep:
+        rel = rel - TWO_PI if (TWO_PI - rel) < (rel - sweep) else rel
+    return rel * radius, turn * (math.hypot(dx, dy) - radius)
+
+
+def _normal(rec: tuple, u: float) -> tuple[float, float]:
+    """The outward normal ``(t_y, -t_x)`` of ``tangent_at(u)`` from a piece record (the same arithmetic)."""
+    if not rec[0]:
+        return rec[4], -rec[3]
+    _, _, _, radius, theta0, turn, _, _, _ = rec
+    th = theta0 + turn * u / radius
+    return turn * math.cos(th), -(-turn * math.sin(th))

@@ -116,7 +116,7 @@ class Contour:
             ((p.point(0.0), p.tangent_at(0.0)), (p.point(p.length), p.tangent_at(p.length))) for p in self.pieces
         )
         # Per hint piece: the records of pieces hint ± SEARCH_WINDOW and the vertices that bound them.
-        records = [p.record(i) for i, p in enumerate(self.pieces)]
+        self.records = records = tuple(p.record(i) for i, p in enumerate(self.pieces))
         n = len(self.pieces)
         self.windows = tuple(
             (

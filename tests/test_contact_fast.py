@@ -84,21 +84,26 @@ def test_force_engagement_and_closest_equal_the_general_code(contour: Contour) -
 @pytest.mark.parametrize("contour", contours(), ids=lambda c: f"{c.name}-{len(c.pieces)}")
 def test_local_force_equals_force_within_and_beyond_its_reach(contour: Contour) -> None:
     rng = np.random.default_rng(2)
-    fast = 0
+    kinds = set()
     for x0, y0, hint in scatter(contour, 3)[::4]:
         reach = float(rng.uniform(0.0005, 0.004))
         field = LAW.local_force(contour, x0, y0, hint, reach)
-        fast += LAW.local(contour, x0, y0, hint, reach) is not None
+        local = LAW.local(contour, x0, y0, hint, reach)
+        assert local is not None
+        kinds.add(bool(local[1]))
         for radius in (0.3 * reach, 0.9 * reach, 1.5 * reach):  # the last one is beyond the reach
             angle = float(rng.uniform(0.0, 2.0 * math.pi))
             x, y = x0 + radius * math.cos(angle), y0 + radius * math.sin(angle)
             vx, vy = float(rng.normal(0.0, 0.02)), float(rng.normal(0.0, 0.02))
             assert field(x, y, vx, vy) == LAW.force(contour, x, y, vx, vy, hint)[:2]
-    assert fast > 0  # the local faces were used, not only the fallback
+    assert kinds == {False, True}  # both the faces-only and the corner forms were exercised
 
 
-def test_local_is_none_next_to_a_vertex() -> None:
+def test_local_lists_the_corner_only_next_to_it() -> None:
     contour = make_contour("step", None, {})
     vx, vy = contour.vertices[1]
-    assert LAW.local(contour, vx, vy - 0.006, 1, 0.002) is None
-    assert LAW.local(contour, 0.02, -0.004, 0, 0.002) is not None
+    pieces, corners = LAW.local(contour, vx, vy - 0.006, 1, 0.002) or ((), ())
+    assert [c[:3] for c in corners] == [(vx, vy, True)] and len(pieces) == 2
+    pieces, corners = LAW.local(contour, 0.02, -0.004, 0, 0.002) or ((), ())
+    assert corners == () and len(pieces) == 1
+    assert LAW.local(contour, 0.02, -0.004, 5, 0.002) is None  # a hint beyond the contour
