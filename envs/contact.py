@@ -10,6 +10,13 @@ where ``n_i`` is the feature's outward normal at the contact, ``t_i = rot90(n_i)
 ``K_t`` is the *total* stiffness of arm and workpiece (Yong §4.1: 13,850 N/m), lumped into the contact.
 A sphere in a concave corner touches both faces and gets both forces, as a real tool does; approaching
 the corner, the next face first touches at its end point (the vertex), so the force grows continuously.
+
+Speed. :meth:`ContactLaw.contacts` is the reference formulation. The hot paths compute exactly the same
+numbers (the same operations in the same order; ``tests/test_contact_fast.py`` compares with ``==``):
+:meth:`~ContactLaw.force` and :meth:`~ContactLaw.engagement` skip the vertex rule when no vertex of the
+window is within the tool radius, reading plain piece records (``Line.record``/``Arc.record``) instead of
+calling methods; :meth:`~ContactLaw.local_force` finds once per control period the few features that can
+touch the tool within the period's reach, for the PyBullet backend's per-substep evaluations.
 """
 
 from __future__ import annotations
