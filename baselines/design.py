@@ -247,9 +247,7 @@ def _solve_stein(a: FloatArray, b: FloatArray, c: FloatArray) -> FloatArray:
     """X = a^T X b + c by vectorization: (I - b^T ⊗ a^T) vec X = vec c."""
     products = np.abs(np.outer(np.linalg.eigvals(a), np.linalg.eigvals(b)))
     if products.max() >= 1.0 - STEIN_SOLVABILITY_MARGIN:
-        raise ValueError(
-            f"plant: closed loop too slow for preview, max |λ(Φ-ΓK) λ(Φ̃)| = {products.max():.6g} >= 1"
-        )
+        raise ValueError(f"plant: closed loop too slow for preview, max |λ(Φ-ΓK) λ(Φ̃)| = {products.max():.6g} >= 1")
     n, m = c.shape
     lhs = np.eye(n * m) - np.kron(b.T, a.T)
     return np.linalg.solve(lhs, c.reshape(-1, order="F")).reshape(n, m, order="F")
@@ -282,6 +280,4 @@ def _check_plant(plant: PlantModel | ArmModel | None, build: Callable[..., Plant
 def _check_controllable(plant: PlantModel) -> None:
     ctrb = control.ctrb(plant.Phi, plant.Gamma)
     if np.linalg.matrix_rank(ctrb) < plant.order:
-        raise ValueError(
-            f"plant: expected (Φ, Γ) controllable (Yong §3), got rank {np.linalg.matrix_rank(ctrb)}"
-        )
+        raise ValueError(f"plant: expected (Φ, Γ) controllable (Yong §3), got rank {np.linalg.matrix_rank(ctrb)}")
