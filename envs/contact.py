@@ -272,7 +272,7 @@ class ContactLaw:
         return found
 
     def _scan(self, contour: Contour, x: float, y: float, hint: int) -> list[tuple[float, float, float]] | None:
-        """The features of :meth:`contacts` when no vertex of the window is within reach, else None.
+        """The features of :meth:`contacts` when no vertex of the window is within the tool radius, else None.
 
         Without a vertex closer than ``tool_radius`` only faces count; the squared-distance test is slightly
         wider than ``hypot(...) < r`` (VERTEX_GUARD) so that it never misses one.

@@ -24,7 +24,7 @@ LENGTH_TOL_M = 1e-9
 SMOOTH_TURN_RAD = 1e-9
 #: Piece search window: closest-point, distance and contact queries check pieces ``hint ± SEARCH_WINDOW``.
 SEARCH_WINDOW = 2
-TWO_PI = 2.0 * math.pi
+TWO_PI = 2.0 * math.pi  # (rad), the arcs' angular period
 
 
 @dataclass(frozen=True)
