@@ -9,6 +9,7 @@ the two against each other.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from edgefollow.envs.contact import FRICTION_REGULARIZATION_M_S, MAX_PENETRATION_M, SEARCH_WINDOW, ContactLaw
@@ -62,7 +63,8 @@ class ContourBank:
         self.length = f["length"]
         self.width = p
         # One (C*P, F) table so that a window of pieces is fetched with a single gather.
-        self.table = np.stack([f[name].reshape(-1) for name in FIELDS], axis=1)
+        self.table = np.stack([f[name].reshape(-1) for name in FIELDS[:9]], axis=1)
+        self.end_table = np.stack([f[name].reshape(-1) for name in FIELDS[9:]], axis=1)  # only for distances
         self.vertex_table = np.stack([self.vx.reshape(-1), self.vy.reshape(-1), self.v_convex.reshape(-1)], axis=1)
         self.has_arcs = bool(self.is_arc.any())
         # Piece offsets around the hint: the scalar SEARCH_WINDOW, narrowed where contours have fewer pieces
@@ -91,16 +93,18 @@ class ContourBank:
 
     # ------------------------------------------------------------- geometry
     def _gather(self, cid: np.ndarray, idx: np.ndarray) -> list[np.ndarray]:
-        """The FIELDS of pieces ``idx`` of contours ``cid`` (broadcast shapes), one gather."""
+        """The first nine FIELDS (the piece geometry) of pieces ``idx`` of contours ``cid``, one gather."""
         rows = self.table[cid * self.width + idx]
-        return [rows[..., k] for k in range(len(FIELDS))]
+        return [rows[..., k] for k in range(rows.shape[-1])]
 
-    def _foot(self, p: list[np.ndarray], x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Foot of (x, y) on each piece: arc coordinate, signed distance, outward normal, foot point."""
+    def _foot(self, p: list[np.ndarray], x: np.ndarray, y: np.ndarray, points: bool) -> tuple[np.ndarray, ...]:
+        """Foot of (x, y) on each piece: arc coordinate, signed distance, outward normal (and foot point)."""
         ax, ay, tx, ty, r, th0, turn, length, is_arc = p[:9]
         dx, dy = x - ax, y - ay
         u_line = dx * tx + dy * ty
         if not self.has_arcs:
+            if not points:
+                return u_line, dx * ty - dy * tx, ty, -tx
             return u_line, dx * ty - dy * tx, ty, -tx, ax + u_line * tx, ay + u_line * ty
         arc = is_arc > 0.5
         h = np.hypot(dx, dy)
@@ -108,15 +112,17 @@ class ContourBank:
         rel -= TWO_PI * np.floor(rel / TWO_PI)  # mod 2 pi
         sweep = length / r
         rel = np.where((rel > sweep) & (TWO_PI - rel < rel - sweep), rel - TWO_PI, rel)
-        cx, cy = dx / np.where(h > 0.0, h, 1.0), dy / np.where(h > 0.0, h, 1.0)
-        return (
+        hsafe = np.where(h > 0.0, h, 1.0)
+        cx, cy = dx / hsafe, dy / hsafe
+        out = (
             np.where(arc, rel * r, u_line),
             np.where(arc, turn * (h - r), dx * ty - dy * tx),
             np.where(arc, turn * cx, ty),
             np.where(arc, turn * cy, -tx),
-            np.where(arc, ax + r * cx, ax + u_line * tx),
-            np.where(arc, ay + r * cy, ay + u_line * ty),
         )
+        if not points:
+            return out
+        return (*out, np.where(arc, ax + r * cx, ax + u_line * tx), np.where(arc, ay + r * cy, ay + u_line * ty))
 
     def piece_point(self, cid: np.ndarray, idx: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
         """Point and unit tangent at ``u`` on pieces ``idx``; arcs are extended straight beyond their ends."""
@@ -152,7 +158,7 @@ class ContourBank:
         """Distance (m) from points (M, K) to the edge, pieces ``hint ± SEARCH_WINDOW`` (cf. ``Contour.distance``)."""
         m, k = x.shape
         w = self._window(np.repeat(cid, k), hint.reshape(-1), x.reshape(-1, 1), y.reshape(-1, 1))
-        return self._distance(w, x.reshape(-1, 1), y.reshape(-1, 1)).reshape(m, k)
+        return self._distance(w, x.reshape(-1, 1), y.reshape(-1, 1), slice(None)).reshape(m, k)
 
     def engagement(
         self, law: ContactLaw, cid: np.ndarray, hint: np.ndarray, x: np.ndarray, y: np.ndarray
@@ -165,26 +171,34 @@ class ContourBank:
         fx = (face * w["nx"]).sum(1) + (vertex * w["vnx"]).sum(1)
         fy = (face * w["ny"]).sum(1) + (vertex * w["vny"]).sum(1)
         pressed = np.hypot(fx, fy)
-        gap = law.tool_radius - self._distance(w, xs, ys)
-        return np.where(pressed > 0.0, pressed, gap).reshape(m, k)
+        free = np.flatnonzero(pressed <= 0.0)  # out of contact: minus the gap, computed for these rows only
+        if len(free):
+            pressed[free] = law.tool_radius - self._distance(w, xs[free], ys[free], free)
+        return pressed.reshape(m, k)
 
     # --------------------------------------------------------------- contact
-    def _window(self, cid: np.ndarray, hint: np.ndarray, x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
-        """Feet and vertex geometry of tools at (x, y) ((M, 1) each) over the pieces around ``hint``."""
+    def _window(
+        self, cid: np.ndarray, hint: np.ndarray, x: np.ndarray, y: np.ndarray, with_points: bool = False
+    ) -> dict[str, Any]:
+        """Feet and vertex geometry of tools at (x, y) ((M, 1) each) over the pieces around ``hint``.
+
+        The foot points ``px``, ``py`` only ``with_points`` (the closest-point search needs them).
+        """
         cc = cid[:, None]
         raw = hint[:, None] + self.foot_offsets
         count = self.count[cid][:, None]
         valid = (raw >= 0) & (raw < count)
         idx = np.clip(raw, 0, self.width - 1)
+        rows = cc * self.width + idx
         params = self._gather(cc, idx)
-        u, dist, nx, ny, px, py = self._foot(params, x, y)
+        u, dist, nx, ny, *points = self._foot(params, x, y, with_points)
         vraw = hint[:, None] + self.vertex_offsets
         vrows = self.vertex_table[cc * (self.width + 1) + np.clip(vraw, 0, self.width)]
         dx, dy = x - vrows[..., 0], y - vrows[..., 1]
         d = np.hypot(dx, dy)
         dsafe = np.where(d > 0.0, d, 1.0)
         inner = slice(1, -1)  # the face window inside the foot window
-        return {
+        out = {
             "raw": raw[:, inner],
             "count": count,
             "valid": valid[:, inner],
@@ -193,8 +207,7 @@ class ContourBank:
             "dist": dist[:, inner],
             "nx": nx[:, inner],
             "ny": ny[:, inner],
-            "px": px[:, inner],
-            "py": py[:, inner],
+            "rows": rows[:, inner],
             "params": [q[:, inner] for q in params],
             "interior": valid & (u > 0.0) & (u < params[7]),
             "vvalid": (vraw >= 0) & (vraw <= count),
@@ -203,6 +216,9 @@ class ContourBank:
             "vnx": dx / dsafe,
             "vny": dy / dsafe,
         }
+        if with_points:
+            out["px"], out["py"] = points[0][:, inner], points[1][:, inner]
+        return out
 
     @staticmethod
     def _penetrations(w: dict[str, np.ndarray], r: float) -> tuple[np.ndarray, np.ndarray]:
@@ -214,16 +230,16 @@ class ContourBank:
         vertex = w["vvalid"] & (w["d"] > 0.0) & (w["d"] < r) & own
         return np.where(face, r - w["dist"], 0.0), np.where(vertex, r - w["d"], 0.0)
 
-    @staticmethod
-    def _distance(w: dict[str, np.ndarray], x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Distance (m) to the edge over the face window (cf. ``Contour.piece_distance``), shape (M,)."""
-        u, dist, params, raw = w["u"], w["dist"], w["params"], w["raw"]
-        length, start = params[7], u < 0.0
-        ex, ey, etx, ety = (np.where(start, params[9 + k], params[13 + k]) for k in range(4))
-        beyond = ((raw == 0) & start) | ((raw == w["count"] - 1) & (u > length))
+    def _distance(self, w: dict[str, Any], x: np.ndarray, y: np.ndarray, sel: np.ndarray | slice) -> np.ndarray:
+        """Distance (m) to the edge over the face window of rows ``sel`` (cf. ``Contour.piece_distance``)."""
+        u, dist, raw, length = w["u"][sel], w["dist"][sel], w["raw"][sel], w["params"][7][sel]
+        ends = self.end_table[w["rows"][sel]]  # x0 y0 tx0 ty0 x1 y1 tx1 ty1 of each piece
+        start = u < 0.0
+        ex, ey, etx, ety = (np.where(start, ends[..., k], ends[..., 4 + k]) for k in range(4))
+        beyond = ((raw == 0) & start) | ((raw == w["count"][sel] - 1) & (u > length))
         outside = np.where(beyond, np.abs((x - ex) * ety - (y - ey) * etx), np.hypot(x - ex, y - ey))
         d = np.where((u >= 0.0) & (u <= length), np.abs(dist), outside)
-        return np.min(np.where(w["valid"], d, np.inf), axis=-1)
+        return np.min(np.where(w["valid"][sel], d, np.inf), axis=-1)
 
     def contact(
         self, law: ContactLaw, cid: np.ndarray, hint: np.ndarray, pos: np.ndarray, vel: np.ndarray
@@ -233,7 +249,7 @@ class ContourBank:
         The closest point is searched over the face window, as ``Contour.closest`` does.
         """
         x, y, vx, vy = pos[:, :1], pos[:, 1:], vel[:, :1], vel[:, 1:]
-        w = self._window(cid, hint, x, y)
+        w = self._window(cid, hint, x, y, with_points=True)
         face, vertex = self._penetrations(w, law.tool_radius)
         fx, fy = _features(law, face, w["nx"], w["ny"], vx, vy)
         gx, gy = _features(law, vertex, w["vnx"], w["vny"], vx, vy)
