@@ -20,20 +20,17 @@ from __future__ import annotations
 import importlib
 import json
 import pathlib
-import pickle
 import zipfile
 from typing import Any
 
 import numpy as np
 import yaml
+from edgefollow.agents.policies import CONFIG_FILE as AGENT_CONFIG_FILE  # marks an ``edgefollow train`` dir
+from edgefollow.agents.policies import VECNORMALIZE_FILE, load_normalizer
 from edgefollow.baselines.policies import Policy
 
 #: stable-baselines3 algorithms tried when loading a ``.zip``, in order.
 SB3_ALGORITHMS = ("PPO", "SAC", "TD3", "A2C", "DDPG")
-#: File that marks a model directory written by ``edgefollow train`` (edgefollow.agents).
-AGENT_CONFIG_FILE = "config.yaml"
-#: File beside a saved model holding its ``VecNormalize`` statistics.
-VECNORMALIZE_FILE = "vecnormalize.pkl"
 
 
 class SB3Policy:
@@ -118,13 +115,8 @@ def load_sb3(path: pathlib.Path) -> SB3Policy:
     if not path.is_file():
         raise FileNotFoundError(f"controller: no saved model at {path}; expected an SB3 .zip file")
     model = _load_algorithm(path, _algorithm_candidates(path))
-    normalizer = None
     stats = path.parent / VECNORMALIZE_FILE
-    if stats.is_file():
-        with stats.open("rb") as handle:
-            normalizer = pickle.load(handle)  # a VecNormalize without its venv; normalize_obs works
-        normalizer.training = False
-    return SB3Policy(model, normalizer)
+    return SB3Policy(model, load_normalizer(stats) if stats.is_file() else None)
 
 
 def _load_algorithm(path: pathlib.Path, names: tuple[str, ...]) -> Any:
