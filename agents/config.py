@@ -12,13 +12,13 @@ with ``yaml.safe_load``, never ``eval``.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import inspect
 import pathlib
 from dataclasses import dataclass, field
 from typing import Any
 
 import yaml
+from edgefollow.envs.tasks import suggest
 
 #: Supported algorithms: config name -> stable-baselines3 class name.
 ALGORITHMS = {"ppo": "PPO", "sac": "SAC"}
@@ -108,7 +108,7 @@ class TrainConfig:
         names = [f.name for f in dataclasses.fields(cls)]
         for key in data:
             if key not in names:
-                raise ValueError(f"{where}: unknown key {key!r}.{did_you_mean(str(key), names)}")
+                raise ValueError(f"{where}: unknown key {key!r}.{suggest(str(key), names)}")
         return cls(**data)
 
     def to_dict(self) -> dict[str, Any]:
@@ -123,12 +123,6 @@ class TrainConfig:
     def algo_class_name(self) -> str:
         """The stable-baselines3 class name ("PPO", "SAC")."""
         return ALGORITHMS[self.algo]
-
-
-def did_you_mean(name: str, options: list[str] | tuple[str, ...]) -> str:
-    """`` Did you mean 'x'?`` for the closest option, or ""."""
-    close = difflib.get_close_matches(name, list(options), n=1)
-    return f" Did you mean {close[0]!r}?" if close else ""
 
 
 def load_config(path: str | pathlib.Path, overrides: list[str] | tuple[str, ...] = ()) -> TrainConfig:
@@ -215,7 +209,7 @@ def _check_types(config: TrainConfig) -> None:
 
 def _check_values(config: TrainConfig) -> None:
     if config.algo not in ALGORITHMS:
-        hint = did_you_mean(config.algo, tuple(ALGORITHMS))
+        hint = suggest(config.algo, tuple(ALGORITHMS))
         raise ValueError(f"algo: expected one of {tuple(ALGORITHMS)}, got {config.algo!r}.{hint}")
     if config.vec_env not in VEC_ENV_KINDS:
         raise ValueError(f"vec_env: expected one of {VEC_ENV_KINDS}, got {config.vec_env!r}")
@@ -242,7 +236,7 @@ def _check_hyperparams(algo: str, hyperparams: dict[str, Any]) -> None:
         if key not in allowed:
             raise ValueError(
                 f"hyperparams.{key}: not an argument of {ALGORITHMS[algo]} (or set by its own config key)."
-                f"{did_you_mean(str(key), allowed)}"
+                f"{suggest(str(key), allowed)}"
             )
         default = signature.parameters[key].default
         if isinstance(default, int) and not isinstance(default, bool) and _is_integral_float(value):

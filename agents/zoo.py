@@ -14,8 +14,8 @@ from __future__ import annotations
 import pathlib
 from typing import Any
 
-from edgefollow.agents.config import did_you_mean
 from edgefollow.agents.policies import CONFIG_FILE, MODEL_FILE, LearnedController, inference_env_config
+from edgefollow.envs.tasks import suggest
 
 #: Directory of the committed agents.
 ZOO_DIR = pathlib.Path(__file__).resolve().parent / "zoo"
@@ -46,7 +46,7 @@ def agent_dir(name_or_path: str | pathlib.Path) -> pathlib.Path:
     names = zoo_agents()
     raise FileNotFoundError(
         f"agent: expected a zoo name {names} or a model directory, got {str(name_or_path)!r}."
-        f"{did_you_mean(str(name_or_path), names)}"
+        f"{suggest(str(name_or_path), names)}"
     )
 
 

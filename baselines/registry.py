@@ -17,7 +17,6 @@ learned agents, "ppo") with :func:`register_controller`; a factory is called as 
 
 from __future__ import annotations
 
-import difflib
 import warnings
 from collections.abc import Callable
 from typing import Any
@@ -31,6 +30,7 @@ from edgefollow.baselines.design import (
     design_fep,
 )
 from edgefollow.baselines.policies import Policy, PreviewController, StandardController, env_config
+from edgefollow.envs.tasks import suggest
 
 ControllerFactory = Callable[..., Policy]
 """``factory(env, **kwargs) -> Policy``."""
@@ -148,9 +148,7 @@ def make_controller(name: str, env: Any, **kwargs: Any) -> Policy:
         _discover_learned()
     if name not in CONTROLLERS:
         names = controller_names()
-        hint = difflib.get_close_matches(str(name), names, n=1)
-        did_you_mean = f" Did you mean {hint[0]!r}?" if hint else ""
-        raise ValueError(f"controller: expected one of {names}, got {name!r}.{did_you_mean}")
+        raise ValueError(f"controller: expected one of {names}, got {name!r}.{suggest(str(name), names)}")
     return CONTROLLERS[name](env, **kwargs)
 
 

@@ -6,12 +6,12 @@ against; no design code reads it.
 
 from __future__ import annotations
 
-import difflib
 import pathlib
 
 import control
 import numpy as np
 from edgefollow.baselines import design, plants
+from edgefollow.envs.tasks import suggest
 from matplotlib.figure import Figure  # pyplot-free: renders with Agg, no global backend switch
 
 APPENDIX_A: dict[str, dict[str, list[float]]] = {
@@ -72,9 +72,9 @@ def design_report(controller: str, preview_steps: int, out_dir: pathlib.Path) ->
         ValueError: If ``controller`` is unknown or ``preview_steps`` is invalid.
     """
     if controller not in CONTROLLERS:
-        hint = difflib.get_close_matches(str(controller), CONTROLLERS, n=1)
-        did_you_mean = f" Did you mean {hint[0]!r}?" if hint else ""
-        raise ValueError(f"controller: expected one of {CONTROLLERS}, got {controller!r}.{did_you_mean}")
+        raise ValueError(
+            f"controller: expected one of {CONTROLLERS}, got {controller!r}.{suggest(str(controller), CONTROLLERS)}"
+        )
     design.preview_shift_matrix(preview_steps)  # validates N_p for every controller
     if controller == "standard":
         out_dir = pathlib.Path(out_dir)
