@@ -148,18 +148,10 @@ class ContactLaw:
         band_lo, band_hi = r - MAX_PENETRATION_M - reach, r + reach
         corners = [lo + k for k, (px, py) in enumerate(vertices) if (x - px) ** 2 + (y - py) ** 2 < near]
         needed = set()
-        for rec in records:
-            if rec[0]:
-                dist = _arc_foot(rec, x, y)[1]
-                if band_lo < dist < band_hi:
-                    needed.add(rec[-1])
-            else:
-                dx, dy = x - rec[1], y - rec[2]
-                if (
-                    band_lo < dx * rec[4] - dy * rec[3] < band_hi
-                    and -reach < dx * rec[3] + dy * rec[4] < rec[5] + reach
-                ):
-                    needed.add(rec[-1])
+        for rec in records:  # lines: the foot coordinate must also come within reach of the piece
+            u, dist = pieces[rec[-1]].foot(x, y)
+            if band_lo < dist < band_hi and (rec[0] or -reach < u < pieces[rec[-1]].length + reach):
+                needed.add(rec[-1])
         if not corners:  # the common case: faces only
             return tuple((rec, True) for rec in records if rec[-1] in needed), ()
         needed.update(i for j in corners for i in (j - 1, j) if 0 <= i < n)
@@ -198,7 +190,7 @@ class ContactLaw:
                 if (x - x0) * (x - x0) + (y - y0) * (y - y0) >= reach2:
                     return full(x, y, vx, vy)
                 fx = fy = 0.0
-                for delta, nx, ny in self._local_features(pieces, corners, x, y):
+                for delta, nx, ny in self._local_features(contour, pieces, corners, x, y):
                     gx, gy = self._feature(delta, nx, ny, vx, vy)
                     fx, fy = fx + gx, fy + gy
                 return fx, fy
@@ -247,21 +239,24 @@ class ContactLaw:
         return one_line
 
     def _local_features(
-        self, pieces: tuple[tuple[tuple, bool], ...], corners: tuple[tuple, ...], x: float, y: float
+        self,
+        contour: Contour,
+        pieces: tuple[tuple[tuple, bool], ...],
+        corners: tuple[tuple, ...],
+        x: float,
+        y: float,
     ) -> list[tuple[float, float, float]]:
-        """:meth:`contacts` restricted to the features of :meth:`local` (same order and arithmetic)."""
+        """:meth:`contacts` restricted to the features of :meth:`local` (the same arithmetic and order)."""
         r = self.tool_radius
         inner, found, inside = r - MAX_PENETRATION_M, [], []
         for rec, may_touch in pieces:
-            if rec[0]:
-                u, dist = _arc_foot(rec, x, y)
-            else:
-                dx, dy = x - rec[1], y - rec[2]
-                u, dist = dx * rec[3] + dy * rec[4], dx * rec[4] - dy * rec[3]
-            flag = 0.0 < u < rec[6 if rec[0] else 5]
+            piece = contour.pieces[rec[-1]]
+            u, dist = piece.foot(x, y)
+            flag = 0.0 < u < piece.length
             inside.append(flag)
             if may_touch and flag and inner < dist < r:
-                found.append((r - dist, *_normal(rec, u)))
+                tx, ty = piece.tangent_at(u)
+                found.append((r - dist, ty, -tx))
         for px, py, concave, before, after in corners:
             d = math.hypot(x - px, y - py)
             if not 0.0 < d < r:
@@ -327,22 +322,3 @@ class ContactLaw:
 
 #: ``(piece records, corner vertices)`` of :meth:`ContactLaw.local`.
 LocalFeatures = tuple[tuple[tuple[tuple, bool], ...], tuple[tuple, ...]]
-
-
-def _arc_foot(rec: tuple, x: float, y: float) -> tuple[float, float]:
-    """``Arc.foot`` from an arc record (the same arithmetic)."""
-    _, cx, cy, radius, theta0, turn, length, sweep, _ = rec
-    dx, dy = x - cx, y - cy
-    rel = (turn * (math.atan2(dy, dx) - theta0)) % TWO_PI
-    if rel > sweep:
-        rel = rel - TWO_PI if (TWO_PI - rel) < (rel - sweep) else rel
-    return rel * radius, turn * (math.hypot(dx, dy) - radius)
-
-
-def _normal(rec: tuple, u: float) -> tuple[float, float]:
-    """The outward normal ``(t_y, -t_x)`` of ``tangent_at(u)`` from a piece record (the same arithmetic)."""
-    if not rec[0]:
-        return rec[4], -rec[3]
-    _, _, _, radius, theta0, turn, _, _, _ = rec
-    th = theta0 + turn * u / radius
-    return turn * math.cos(th), -(-turn * math.sin(th))
