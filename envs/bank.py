@@ -94,8 +94,12 @@ class ContourBank:
     # ------------------------------------------------------------- geometry
     def _gather(self, cid: np.ndarray, idx: np.ndarray) -> list[np.ndarray]:
         """The first nine FIELDS (the piece geometry) of pieces ``idx`` of contours ``cid``, one gather."""
-        rows = self.table[cid * self.width + idx]
-        return [rows[..., k] for k in range(rows.shape[-1])]
+        return self._fields(cid * self.width + idx)
+
+    def _fields(self, rows: np.ndarray) -> list[np.ndarray]:
+        """The first nine FIELDS of the flat piece rows ``rows`` (``cid * width + idx``), one gather."""
+        table = self.table[rows]
+        return [table[..., k] for k in range(table.shape[-1])]
 
     def _foot(self, p: list[np.ndarray], x: np.ndarray, y: np.ndarray, points: bool) -> tuple[np.ndarray, ...]:
         """Foot of (x, y) on each piece: arc coordinate, signed distance, outward normal (and foot point)."""
@@ -190,7 +194,7 @@ class ContourBank:
         valid = (raw >= 0) & (raw < count)
         idx = np.clip(raw, 0, self.width - 1)
         rows = cc * self.width + idx
-        params = self._gather(cc, idx)
+        params = self._fields(rows)
         u, dist, nx, ny, *points = self._foot(params, x, y, with_points)
         vraw = hint[:, None] + self.vertex_offsets
         vrows = self.vertex_table[cc * (self.width + 1) + np.clip(vraw, 0, self.width)]
