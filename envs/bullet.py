@@ -24,6 +24,7 @@ the tool.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 
@@ -56,6 +57,8 @@ IK_MAX_ITERATIONS = 100  # per target at reset
 IK_MAX_STEP_RAD = 0.1  # largest joint update per IK iteration at reset
 MAX_PHYSICS_CLIENTS = 1024  # PyBullet's client-table size (for connection counting)
 SENSOR_SIGN = -1.0  # PyBullet reports the wrist's force on the tool (tool frame); the contact force opposes it
+TIP_ORIGIN = (0.0, 0.0, 0.0)  # the Jacobian's point in the tip frame
+ZEROS_6 = [0.0] * puma560.N_JOINTS  # joint velocities/accelerations for calculateJacobian (only positions matter)
 TABLE_RGBA = (0.55, 0.4, 0.25, 1.0)
 WORKPIECE_RGBA = (0.3, 0.45, 0.7, 1.0)
 UP_AXIS_Z = 2  # PyBullet camera up-axis index
@@ -239,14 +242,14 @@ class PyBulletBackend:
         period = self.period
         velocities = [d / period for d in self._newton_step((target[0] + ox, target[1] + oy, TIP_HEIGHT_M)).tolist()]
         self._motor(self._robot, self._joints, p.VELOCITY_CONTROL, targetVelocities=velocities, forces=self._forces)
-        robot, tip, state, world = self._robot, self._tip, self._state, p.WORLD_FRAME
-        step_simulation, link_state, apply_force = self._step_simulation, self._link_state, self._apply_force
-        for _ in range(self.n_substeps):
+        robot, tip, state, world, cid = self._robot, self._tip, self._state, p.WORLD_FRAME, self._cid
+        step_simulation, link_state, apply_force = p.stepSimulation, p.getLinkState, p.applyExternalForce
+        for _ in range(self.n_substeps):  # the client id is passed positionally: see _bind_hot_calls
             pos, vel = state[0], state[6]
             fx, fy = contact_force(pos[0] - ox, pos[1] - oy, vel[0], vel[1])
-            apply_force(robot, tip, (fx, fy, 0.0), pos, world)
-            step_simulation()
-            state = link_state(robot, tip, 1, 1)  # with velocity and FK: the cached link state lags a substep
+            apply_force(robot, tip, (fx, fy, 0.0), pos, world, cid)
+            step_simulation(cid)
+            state = link_state(robot, tip, 1, 1, cid)  # with velocity and FK: the cached link state lags a substep
         self._state = state
         return (state[0][0] - ox, state[0][1] - oy), self._sensor_force()
 
@@ -256,26 +259,35 @@ class PyBulletBackend:
         The joints keep their current velocities (so the solver does the same work as in a moving step),
         and a zero external force is applied each substep.
         """
-        robot, tip, joints = self._robot, self._tip, self._joints
+        robot, tip, joints, cid = self._robot, self._tip, self._joints, self._cid
         states = self._joint_states(robot, joints)
         q, qd = [s[0] for s in states], [s[1] for s in states]
         self._jacobian_call(robot, tip, (0.0, 0.0, 0.0), q, qd, qd)
         self._motor(robot, joints, p.VELOCITY_CONTROL, targetVelocities=qd, forces=self._forces)
         pos = self._state[0]
         for _ in range(self.n_substeps):
-            self._apply_force(robot, tip, (0.0, 0.0, 0.0), pos, p.WORLD_FRAME)
-            self._step_simulation()
-            self._link_state(robot, tip, 1, 1)
+            p.applyExternalForce(robot, tip, (0.0, 0.0, 0.0), pos, p.WORLD_FRAME, cid)
+            p.stepSimulation(cid)
+            p.getLinkState(robot, tip, 1, 1, cid)
         self._joint_state(robot, self._ft)
         self._matrix(self._state[1])
 
     def _bind_hot_calls(self) -> None:
-        """Cache the client's bound PyBullet functions: BulletClient.__getattr__ costs ~4 us per call."""
-        c = self._c
-        self._step_simulation, self._link_state = c.stepSimulation, c.getLinkState
-        self._apply_force, self._motor = c.applyExternalForce, c.setJointMotorControlArray
-        self._joint_states, self._joint_state = c.getJointStates, c.getJointState
-        self._jacobian_call, self._matrix = c.calculateJacobian, c.getMatrixFromQuaternion
+        """The PyBullet functions of a period, bound to this client at the least cost per call.
+
+        ``BulletClient.__getattr__`` costs ~4 us per call and the ``functools.partial`` it returns, with its
+        ``physicsClientId`` keyword, ~2 us more (measured). The per-substep calls in :meth:`step` are the
+        module's own functions with the client id passed positionally (it is the last parameter of each);
+        ``tests/test_bullet.py`` checks that two backends stepped interleaved do not disturb each other.
+        """
+        cid = self._cid = self._c._client
+        self._motor = functools.partial(p.setJointMotorControlArray, physicsClientId=cid)
+        self._joint_states = lambda body, joints: p.getJointStates(body, joints, cid)
+        self._joint_state = lambda body, joint: p.getJointState(body, joint, cid)
+        self._jacobian_call = lambda body, link, local, q, qd, qdd: p.calculateJacobian(
+            body, link, local, q, qd, qdd, cid
+        )
+        self._matrix = p.getMatrixFromQuaternion  # pure arithmetic, no client
 
     def tool_position(self) -> Vec2:
         """Current tip position in plane coordinates, m."""
@@ -306,7 +318,7 @@ class PyBulletBackend:
 
     def _jacobian(self, q: list[float]) -> np.ndarray:
         zeros = [0.0] * len(q)
-        linear, angular = self._jacobian_call(self._robot, self._tip, (0.0, 0.0, 0.0), q, zeros, zeros)
+        linear, angular = self._jacobian_call(self._robot, self._tip, TIP_ORIGIN, q, zeros, zeros)
         return np.array(linear + angular, dtype=float)
 
     def _newton_step(self, target_world: tuple[float, float, float]) -> np.ndarray:
@@ -315,8 +327,10 @@ class PyBulletBackend:
         The square solve (LAPACK ``dgesv``, ~3 us against ~15 us for numpy's damped form) is used when the
         Jacobian is regular and the step is small; otherwise the damped least-squares step.
         """
-        q = [s[0] for s in self._joint_states(self._robot, self._joints)]
-        jac = self._jacobian(q)
+        robot, tip, zeros = self._robot, self._tip, ZEROS_6
+        q = [s[0] for s in self._joint_states(robot, self._joints)]
+        linear, angular = self._jacobian_call(robot, tip, TIP_ORIGIN, q, zeros, zeros)
+        jac = np.array(linear + angular, dtype=float)  # as _jacobian, inlined (the once-per-period hot path)
         err = self._tip_error(target_world)
         dq, info = lapack.dgesv(jac, err)[2:]
         if info != 0 or max(map(abs, dq.tolist())) > IK_MAX_STEP_RAD:

@@ -147,13 +147,15 @@ class ContactLaw:
         near = (r + reach) ** 2 * VERTEX_GUARD
         band_lo, band_hi = r - MAX_PENETRATION_M - reach, r + reach
         corners = [lo + k for k, (px, py) in enumerate(vertices) if (x - px) ** 2 + (y - py) ** 2 < near]
-        needed = set()
+        kept = []
         for rec in records:  # lines: the foot coordinate must also come within reach of the piece
-            u, dist = pieces[rec[-1]].foot(x, y)
-            if band_lo < dist < band_hi and (rec[0] or -reach < u < pieces[rec[-1]].length + reach):
-                needed.add(rec[-1])
-        if not corners:  # the common case: faces only
-            return tuple((rec, True) for rec in records if rec[-1] in needed), ()
+            piece = pieces[rec[-1]]
+            u, dist = piece.foot(x, y)
+            if band_lo < dist < band_hi and (rec[0] or -reach < u < piece.length + reach):
+                kept.append((rec, True))
+        if not corners:  # the common case: faces only, in window order
+            return tuple(kept), ()
+        needed = {rec[-1] for rec, _ in kept}
         needed.update(i for j in corners for i in (j - 1, j) if 0 <= i < n)
         order = sorted(needed)
         slot = {i: k for k, i in enumerate(order)}

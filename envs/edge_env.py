@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from itertools import islice
 from typing import Any
 
 import gymnasium as gym
@@ -188,18 +189,20 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         self.steps += 1
         obs = self._observation(force)
         reason = self._termination(force, a)
-        terms = {
-            "reward_force": REWARD_FORCE_WEIGHT * math.exp(-(((force - cfg.bias_force) / REWARD_FORCE_SCALE_N) ** 2)),
-            "reward_effort": REWARD_EFFORT_WEIGHT * (1.0 - a * a),
-        }
+        reward_force = REWARD_FORCE_WEIGHT * math.exp(-(((force - cfg.bias_force) / REWARD_FORCE_SCALE_N) ** 2))
+        reward_effort = REWARD_EFFORT_WEIGHT * (1.0 - a * a)
         if self.render_mode is not None:
             self._path.append((*self.tool, force))
         info = self._info(force, v_n, reason, reason == "success")
-        info.update(terms)
+        info["reward_force"], info["reward_effort"] = reward_force, reward_effort
         truncated = not reason and self.steps >= self.max_steps
-        return obs, terms["reward_force"] + terms["reward_effort"], bool(reason), truncated, info
+        return obs, reward_force + reward_effort, bool(reason), truncated, info
 
     def _action(self, action: Any) -> float:
+        if type(action) is np.ndarray and action.size == 1:  # the common case, without the ravel
+            a = action.item()
+            if type(a) is float and math.isfinite(a):
+                return -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
         try:
             (a,) = np.ravel(action).tolist()
         except ValueError:
@@ -296,8 +299,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         return out
 
     def _observation(self, force: float) -> np.ndarray:
-        errors = list(self._errors)[1:]
-        values = [self._error(force), *self.preview(), *errors, *self._commands, self.speed]
+        values = [self._error(force), *self.preview(), *islice(self._errors, 1, None), *self._commands, self.speed]
         return np.asarray(values, dtype=np.float32)
 
     def _info(self, force: float, v_n: float, reason: str, success: bool) -> dict[str, Any]:

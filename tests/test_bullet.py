@@ -75,6 +75,30 @@ def test_contact_callback_sees_the_actual_tip_state(backend: PyBulletBackend) ->
     assert x_last - x_prev == pytest.approx(speed * backend.period, rel=1e-2)  # one period apart
 
 
+def test_backends_stepped_interleaved_do_not_disturb_each_other() -> None:
+    # The per-substep calls pass the client id positionally (bullet._bind_hot_calls): a wrong client
+    # would step or read the other simulation. Both clients hold a body with the same ids.
+    def run(backends: list[PyBulletBackend], pushes: list[float]) -> list[list[tuple]]:
+        traces: list[list[tuple]] = [[] for _ in backends]
+        for b in backends:
+            b.reset(STRAIGHT, START)
+        for k in range(1, 8):
+            for b, push, trace in zip(backends, pushes, traces, strict=True):
+                contact = lambda x, y, vx, vy, f=push: (0.0, f)  # noqa: E731
+                trace.append(b.step((START[0] + 0.0005 * k, START[1]), contact))
+        return traces
+
+    a, b = PyBulletBackend(), PyBulletBackend()
+    try:
+        together = run([a, b], [-12.0, 5.0])
+        alone = [run([a], [-12.0])[0], run([b], [5.0])[0]]
+    finally:
+        a.close()
+        b.close()
+    assert together == alone  # bit for bit
+    assert together[0] != together[1]  # and the two runs really differ (different contact forces)
+
+
 @pytest.mark.parametrize(
     ("polyline", "tool_position", "match"),
     [(np.array([[0.0, 0.0], [1.5, 0.0]]), (0.0, 0.0), "reachable|singularity"),
