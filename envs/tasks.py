@@ -96,15 +96,30 @@ def polyline_contour(points: Any, name: str = "custom") -> Contour:
     return Contour(pieces, name)
 
 
+#: Segment pairs tested per block by the self-intersection check.
+SELF_INTERSECTION_BLOCK = 1 << 18
+
+
 def _polyline_self_intersects(pts: np.ndarray) -> bool:
-    """True if two non-adjacent segments of the polyline cross or touch."""
+    """True if two non-adjacent segments of the polyline cross or touch.
+
+    All pairs (i, j >= i + 2) of segments are tested at once, in blocks of rows i of about
+    SELF_INTERSECTION_BLOCK pairs (bounded memory for long user polylines); a closed polyline's first and
+    last segments share the closing point and are not a crossing.
+    """
     a, b = pts[:-1], pts[1:]
     n = len(a)
-    for i in range(n - 2):
-        j = np.arange(i + 2, n)
-        if i == 0 and np.allclose(pts[0], pts[-1]):
-            j = j[j != n - 1]
-        if len(j) and np.any(_segments_intersect(a[i], b[i], a[j], b[j])):
+    closed = n > 0 and bool(np.allclose(pts[0], pts[-1]))
+    rows = max(1, SELF_INTERSECTION_BLOCK // max(n, 1))
+    later = np.arange(n)
+    for start in range(0, max(n - 2, 0), rows):
+        first = np.arange(start, min(start + rows, n - 2))
+        k, j = np.nonzero(later[None, :] >= first[:, None] + 2)
+        i = first[k]
+        if closed and start == 0:
+            keep = (i != 0) | (j != n - 1)
+            i, j = i[keep], j[keep]
+        if np.any(_segments_intersect(a[i], b[i], a[j], b[j])):
             return True
     return False
 

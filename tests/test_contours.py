@@ -2,6 +2,7 @@ import math
 
 import numpy as np
 import pytest
+from edgefollow.envs import tasks
 from edgefollow.envs.contours import Arc, Line, curved_contour, step_contour, straight_contour
 from edgefollow.envs.tasks import RandomContourSpec, make_contour, polyline_contour, random_contour
 
@@ -102,6 +103,34 @@ def test_polyline_contour_is_pieces_of_lines():
 def test_polyline_validation(points, match):
     with pytest.raises(ValueError, match=match):
         polyline_contour(points)
+
+
+def pairwise_self_intersects(pts: np.ndarray) -> bool:
+    """Reference: every segment against every later non-adjacent one, a segment at a time."""
+    a, b, n = pts[:-1], pts[1:], len(pts) - 1
+    for i in range(n - 2):
+        for j in range(i + 2, n):
+            if i == 0 and j == n - 1 and np.allclose(pts[0], pts[-1]):
+                continue  # a closed polyline's first and last segments share the closing point
+            if tasks._segments_intersect(a[i], b[i], a[j], b[j]):
+                return True
+    return False
+
+
+@pytest.mark.parametrize("block", [tasks.SELF_INTERSECTION_BLOCK, 5])  # 5: many blocks per polyline
+def test_self_intersection_check_equals_the_pairwise_reference(monkeypatch, block):
+    monkeypatch.setattr(tasks, "SELF_INTERSECTION_BLOCK", block)
+    rng = np.random.default_rng(0)
+    answers = []
+    for trial in range(400):
+        pts = np.cumsum(rng.normal(size=(int(rng.integers(2, 25)), 2)), axis=0)
+        if trial % 3 == 0:
+            pts = np.round(pts)  # collinear, touching and overlapping segments
+        if trial % 5 == 0:
+            pts[-1] = pts[0]  # closed
+        answers.append(tasks._polyline_self_intersects(pts))
+        assert answers[-1] == pairwise_self_intersects(pts), trial
+    assert 0 < sum(answers) < len(answers)  # both outcomes were exercised
 
 
 @pytest.mark.parametrize(
