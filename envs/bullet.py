@@ -19,7 +19,9 @@ reading is tared at reset (tool at rest, no contact), which removes the weight o
 as a real sensor's bias compensation does; the orientation is held constant, so the tare stays valid.
 The tool's inertial force (0.25 kg times mm/s^2 accelerations at constant-velocity travel) is below
 1 mN and is not compensated. The force is reported in plane coordinates as the force of the workpiece on
-the tool.
+the tool. The sensor is enabled only for the last substep of a period, whose reading is the one reported:
+it costs ~5 us per substep and does not take part in the dynamics (readings and motion are bit for bit
+those of a sensor enabled throughout; measured).
 """
 
 from __future__ import annotations
@@ -191,7 +193,7 @@ class PyBulletBackend:
         names = [self._c.getJointInfo(self._robot, j)[1].decode() for j in range(self._c.getNumJoints(self._robot))]
         self._ft = names.index(puma560.FT_SENSOR_JOINT)
         self._tip = names.index(puma560.TIP_JOINT)
-        self._c.enableJointForceTorqueSensor(self._robot, self._ft, True)
+        # The F/T sensor is enabled only for the substep whose reading is reported (step, _tare).
         self._forces = list(puma560.TORQUE_LIMITS_NM)
         self._build_table()
         self._workpiece: int | None = None
@@ -244,14 +246,19 @@ class PyBulletBackend:
         self._motor(self._robot, self._joints, p.VELOCITY_CONTROL, targetVelocities=velocities, forces=self._forces)
         robot, tip, state, world, cid = self._robot, self._tip, self._state, p.WORLD_FRAME, self._cid
         step_simulation, link_state, apply_force = p.stepSimulation, p.getLinkState, p.applyExternalForce
-        for _ in range(self.n_substeps):  # the client id is passed positionally: see _bind_hot_calls
+        last = self.n_substeps - 1
+        for k in range(self.n_substeps):  # the client id is passed positionally: see _bind_hot_calls
             pos, vel = state[0], state[6]
             fx, fy = contact_force(pos[0] - ox, pos[1] - oy, vel[0], vel[1])
             apply_force(robot, tip, (fx, fy, 0.0), pos, world, cid)
+            if k == last:  # the F/T sensor costs ~5 us per substep; only the last one's reading is reported
+                p.enableJointForceTorqueSensor(robot, self._ft, 1, cid)
             step_simulation(cid)
             state = link_state(robot, tip, 1, 1, cid)  # with velocity and FK: the cached link state lags a substep
         self._state = state
-        return (state[0][0] - ox, state[0][1] - oy), self._sensor_force()
+        force = self._sensor_force()
+        p.enableJointForceTorqueSensor(robot, self._ft, 0, cid)
+        return (state[0][0] - ox, state[0][1] - oy), force
 
     def bare_period(self) -> None:
         """Benchmark reference: only the PyBullet calls one :meth:`step` makes, without the Python logic.
@@ -265,12 +272,15 @@ class PyBulletBackend:
         self._jacobian_call(robot, tip, (0.0, 0.0, 0.0), q, qd, qd)
         self._motor(robot, joints, p.VELOCITY_CONTROL, targetVelocities=qd, forces=self._forces)
         pos = self._state[0]
-        for _ in range(self.n_substeps):
+        for k in range(self.n_substeps):
             p.applyExternalForce(robot, tip, (0.0, 0.0, 0.0), pos, p.WORLD_FRAME, cid)
+            if k == self.n_substeps - 1:
+                p.enableJointForceTorqueSensor(robot, self._ft, 1, cid)
             p.stepSimulation(cid)
             p.getLinkState(robot, tip, 1, 1, cid)
         self._joint_state(robot, self._ft)
         self._matrix(self._state[1])
+        p.enableJointForceTorqueSensor(robot, self._ft, 0, cid)
 
     def _bind_hot_calls(self) -> None:
         """The PyBullet functions of a period, bound to this client at the least cost per call.
@@ -387,10 +397,13 @@ class PyBulletBackend:
     def _tare(self) -> None:
         """Hold still for one period without contact and record the sensor bias (tool weight)."""
         self._bias = (0.0, 0.0, 0.0)
-        for _ in range(self.n_substeps):
+        for k in range(self.n_substeps):
+            if k == self.n_substeps - 1:
+                self._c.enableJointForceTorqueSensor(self._robot, self._ft, True)
             self._c.stepSimulation()
         self._state = self._c.getLinkState(self._robot, self._tip, computeLinkVelocity=1, computeForwardKinematics=1)
         self._bias = tuple(self._c.getJointState(self._robot, self._ft)[2][:3])
+        self._c.enableJointForceTorqueSensor(self._robot, self._ft, False)
 
     def _sensor_force(self) -> Vec2:
         """Tared F/T sensor force, world frame -> plane (x, y), N (force of the workpiece on the tool)."""

@@ -99,6 +99,26 @@ def test_backends_stepped_interleaved_do_not_disturb_each_other() -> None:
     assert together[0] != together[1]  # and the two runs really differ (different contact forces)
 
 
+def test_sensor_enabled_only_for_the_last_substep_reads_as_if_enabled_throughout(monkeypatch) -> None:
+    # bullet.py enables the F/T sensor for the reported substep only (it costs ~5 us per substep).
+    def spring(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
+        return (0.3 * float(np.tanh(vx / 1e-4)), -13850.0 * (y - 0.004)) if y > 0.004 else (0.0, 0.0)
+
+    def run(b: PyBulletBackend) -> list[tuple]:
+        b.reset(STRAIGHT, (0.0, 0.0035))
+        out = [b.step((0.0005 * k, 0.0045 + 0.0002 * np.sin(k)), spring) for k in range(40)]
+        b.close()
+        return out
+
+    toggled = run(PyBulletBackend())
+    b = PyBulletBackend()
+    bullet.p.enableJointForceTorqueSensor(b._robot, b._ft, 1, physicsClientId=b._cid)
+    monkeypatch.setattr(bullet.p, "enableJointForceTorqueSensor", lambda *args, **kwargs: None)
+    throughout = run(b)
+    assert max(abs(force[1]) for _, force in toggled) > 5.0  # in contact
+    assert toggled == throughout  # bit for bit
+
+
 @pytest.mark.parametrize(
     ("polyline", "tool_position", "match"),
     [(np.array([[0.0, 0.0], [1.5, 0.0]]), (0.0, 0.0), "reachable|singularity"),
