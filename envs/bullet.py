@@ -285,8 +285,8 @@ class PyBulletBackend:
     def _bind_hot_calls(self) -> None:
         """The PyBullet functions of a period, bound to this client at the least cost per call.
 
-        ``BulletClient.__getattr__`` costs ~4 us per call and the ``functools.partial`` it returns, with its
-        ``physicsClientId`` keyword, ~2 us more (measured). The per-substep calls in :meth:`step` are the
+        ``BulletClient.__getattr__`` costs ~2 us per call and the ``functools.partial`` it returns, with its
+        ``physicsClientId`` keyword, ~0.3 us even when cached (measured). The per-substep calls in :meth:`step` are the
         module's own functions with the client id passed positionally (it is the last parameter of each);
         ``tests/test_bullet.py`` checks that two backends stepped interleaved do not disturb each other.
         """
