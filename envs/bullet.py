@@ -269,7 +269,7 @@ class PyBulletBackend:
         robot, tip, joints, cid = self._robot, self._tip, self._joints, self._cid
         states = self._joint_states(robot, joints)
         q, qd = [s[0] for s in states], [s[1] for s in states]
-        self._jacobian_call(robot, tip, (0.0, 0.0, 0.0), q, qd, qd)
+        self._jacobian_call(robot, tip, TIP_ORIGIN, q, qd, qd)
         self._motor(robot, joints, p.VELOCITY_CONTROL, targetVelocities=qd, forces=self._forces)
         pos = self._state[0]
         for k in range(self.n_substeps):
@@ -327,8 +327,7 @@ class PyBulletBackend:
         return np.array([target_world[0] - pos[0], target_world[1] - pos[1], target_world[2] - pos[2], *rot])
 
     def _jacobian(self, q: list[float]) -> np.ndarray:
-        zeros = [0.0] * len(q)
-        linear, angular = self._jacobian_call(self._robot, self._tip, TIP_ORIGIN, q, zeros, zeros)
+        linear, angular = self._jacobian_call(self._robot, self._tip, TIP_ORIGIN, q, ZEROS_6, ZEROS_6)
         return np.array(linear + angular, dtype=float)
 
     def _newton_step(self, target_world: tuple[float, float, float]) -> np.ndarray:
@@ -337,10 +336,8 @@ class PyBulletBackend:
         The square solve (LAPACK ``dgesv``, ~3 us against ~15 us for numpy's damped form) is used when the
         Jacobian is regular and the step is small; otherwise the damped least-squares step.
         """
-        robot, tip, zeros = self._robot, self._tip, ZEROS_6
-        q = [s[0] for s in self._joint_states(robot, self._joints)]
-        linear, angular = self._jacobian_call(robot, tip, TIP_ORIGIN, q, zeros, zeros)
-        jac = np.array(linear + angular, dtype=float)  # as _jacobian, inlined (the once-per-period hot path)
+        q = [s[0] for s in self._joint_states(self._robot, self._joints)]
+        jac = self._jacobian(q)
         err = self._tip_error(target_world)
         dq, info = lapack.dgesv(jac, err)[2:]
         if info != 0 or max(map(abs, dq.tolist())) > IK_MAX_STEP_RAD:
