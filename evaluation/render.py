@@ -11,6 +11,7 @@ import numpy as np
 from edgefollow.envs.config import BACKENDS
 from edgefollow.envs.tasks import TASK_NAMES
 from edgefollow.evaluation.controllers import load_controller
+from edgefollow.evaluation.runner import ENV_ID_OF_TASK
 
 #: One frame every this many control periods (35 Hz / 5 = 7 frames per second of robot time).
 FRAME_EVERY = 5
@@ -22,9 +23,7 @@ def rollout_frames(
     controller: str, task: str, backend: str, speed: float, seed: int, frame_every: int = FRAME_EVERY
 ) -> tuple[list[np.ndarray], dict[str, Any]]:
     """Frames (H, W, 3 uint8) of one episode and its last ``info``."""
-    env = gym.make(
-        f"EdgeFollow/{task.capitalize()}-v0", backend=backend, tangential_speed=speed, render_mode="rgb_array"
-    )
+    env = gym.make(ENV_ID_OF_TASK[task], backend=backend, tangential_speed=speed, render_mode="rgb_array")
     try:
         policy = load_controller(controller, env)
         obs, info = env.reset(seed=seed)

@@ -74,11 +74,12 @@ def _compliance_prediction(stiffness: float) -> Prediction:
         compliance_compensator,
         positioning_system,
     )
+    from edgefollow.baselines.plants import CONTROL_PERIOD_S
     from edgefollow.baselines.stability import closed_loop_poles
     from scipy.optimize import brentq
 
     h = BOUND_FRACTION * compliance_bounds(STIFFNESS_N_M)[0]
-    plant, zero = positioning_system(), control.tf([0.0], [1.0], 0.028)
+    plant, zero = positioning_system(), control.tf([0.0], [1.0], CONTROL_PERIOD_S)
 
     def margin(scale: float) -> float:
         poles = closed_loop_poles(plant, zero, stiffness, compliance_compensator(scale * h, INTEGRAL_TIME_S))
@@ -118,10 +119,10 @@ def completes(
     controller: str, stiffness: float, speed: float, seeds: tuple[int, ...], scale: float = 1.0, task: str = "straight"
 ) -> tuple[bool, float]:
     """Whether the controller completes ``task`` on every seed, and the mean rms force error (N)."""
-    from edgefollow.evaluation.runner import run_episode
+    from edgefollow.evaluation.runner import ENV_ID_OF_TASK, run_episode
 
     env = gym.make(
-        f"EdgeFollow/{task.capitalize()}-v0",
+        ENV_ID_OF_TASK[task],
         backend=STUDY_BACKEND,
         tangential_speed=speed,
         stiffness=stiffness,
