@@ -12,10 +12,9 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from edgefollow.envs.contact import FRICTION_REGULARIZATION_M_S, MAX_PENETRATION_M, SEARCH_WINDOW, ContactLaw
-from edgefollow.envs.contours import Arc, Contour, Line
+from edgefollow.envs.contact import FRICTION_REGULARIZATION_M_S, MAX_PENETRATION_M, ContactLaw
+from edgefollow.envs.contours import SEARCH_WINDOW, TWO_PI, Arc, Contour, Line
 
-TWO_PI = 2.0 * np.pi
 #: Columns of ``ContourBank.table``.
 FIELDS = (
     "ax",

@@ -77,10 +77,10 @@ class Arc:
     def foot(self, x: float, y: float) -> tuple[float, float]:
         """Arc coordinate of the radial foot of (x, y) (may lie outside [0, length]) and signed distance."""
         dx, dy = x - self.center[0], y - self.center[1]
-        rel = (self.turn * (math.atan2(dy, dx) - self.theta0)) % (2.0 * math.pi)
+        rel = (self.turn * (math.atan2(dy, dx) - self.theta0)) % TWO_PI
         sweep = self.length / self.radius
         if rel > sweep:  # outside the arc: report the nearer side as negative / beyond length
-            rel = rel - 2.0 * math.pi if (2.0 * math.pi - rel) < (rel - sweep) else rel
+            rel = rel - TWO_PI if (TWO_PI - rel) < (rel - sweep) else rel
         return rel * self.radius, self.turn * (math.hypot(dx, dy) - self.radius)
 
     def record(self, index: int) -> tuple:
