@@ -31,7 +31,8 @@ BAR_GROUP_WIDTH = 0.8
 PNG_METADATA = {"Software": None}
 
 
-def _save(fig: plt.Figure, path: pathlib.Path) -> pathlib.Path:
+def save_figure(fig: plt.Figure, path: pathlib.Path) -> pathlib.Path:
+    """Write ``fig`` as a PNG (DPI, no version metadata: re-runs give identical files) and close it."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=DPI, metadata=PNG_METADATA)
     plt.close(fig)
@@ -60,7 +61,7 @@ def trace_figure(
     paper = f" (cf. Yong {TRACE_FIGURES[task]})" if task in TRACE_FIGURES else ""
     fig.suptitle(f"Force error e = f - f_d, {task}, {speed_mm_s} mm/s{paper}", fontsize=10)
     fig.tight_layout()
-    return _save(fig, out / f"traces_{task}.png")
+    return save_figure(fig, out / f"traces_{task}.png")
 
 
 def rms_figure(task: str, sweep: Sequence[Row], out: pathlib.Path) -> pathlib.Path:
@@ -78,7 +79,7 @@ def rms_figure(task: str, sweep: Sequence[Row], out: pathlib.Path) -> pathlib.Pa
     ax.set_yscale("log")
     ax.legend(fontsize=8, title="hollow: not all seeds completed", title_fontsize=7)
     fig.tight_layout()
-    return _save(fig, out / f"rms_vs_speed_{task}.png")
+    return save_figure(fig, out / f"rms_vs_speed_{task}.png")
 
 
 def tolerable_speed_figure(leaderboard: Sequence[Row], out: pathlib.Path) -> pathlib.Path:
@@ -102,7 +103,7 @@ def tolerable_speed_figure(leaderboard: Sequence[Row], out: pathlib.Path) -> pat
     ax.set(ylabel="tolerable speed (mm/s)", title="Tolerable tangential speed (bars: ours, black: paper)")
     ax.legend(fontsize=7, ncols=2)
     fig.tight_layout()
-    return _save(fig, out / "tolerable_speed.png")
+    return save_figure(fig, out / "tolerable_speed.png")
 
 
 def preview_figure(rows: Sequence[Row], out: pathlib.Path) -> pathlib.Path:
@@ -120,7 +121,7 @@ def preview_figure(rows: Sequence[Row], out: pathlib.Path) -> pathlib.Path:
             ax.legend(fontsize=7)
     fig.suptitle(_preview_title(rows), fontsize=9)
     fig.tight_layout()
-    return _save(fig, out / "preview_study.png")
+    return save_figure(fig, out / "preview_study.png")
 
 
 def _preview_lines(speed_ax: plt.Axes, rms_ax: plt.Axes, controller: str, group: Sequence[Row]) -> None:

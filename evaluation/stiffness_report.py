@@ -115,11 +115,8 @@ def _parse(text: str) -> Any:
 
 def figure_bounds(path: pathlib.Path) -> None:
     """Kazerooni Fig. 5 for the benchmark's loop: |h G'(e^{jwT})| against |S + 1/E| = 1/E (S = 0)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from edgefollow.baselines.compliance import BOUND_FRACTION, compliance_bounds, positioning_system
+    from edgefollow.evaluation.figures import plt, save_figure
 
     h = BOUND_FRACTION * compliance_bounds(STIFFNESS_N_M)[0]
     omega = np.geomspace(0.1, 0.9 * np.pi / PERIOD_S, 400)  # G' has a zero at Nyquist (z = -1)
@@ -136,16 +133,12 @@ def figure_bounds(path: pathlib.Path) -> None:
     ax.set_title("Kazerooni (27): stable if |h G'| < |S + 1/E| at every frequency (S = 0)", fontsize=9)
     ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def figure_map(rows: list[dict[str, Any]], path: pathlib.Path) -> None:
     """Stability map: stiffness x gain scale, simulation markers, exact and sufficient bound curves."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from edgefollow.evaluation.figures import plt, save_figure
 
     controllers = sorted({r["controller"] for r in rows}, key=MAP_CONTROLLERS.index)
     fig, axes = plt.subplots(1, len(controllers), figsize=(4.2 * len(controllers), 3.8), sharey=True)
@@ -173,16 +166,12 @@ def figure_map(rows: list[dict[str, Any]], path: pathlib.Path) -> None:
     np.atleast_1d(axes)[0].set_ylabel("controller gain scale c")
     np.atleast_1d(axes)[0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def figure_speed(rows: list[dict[str, Any]], path: pathlib.Path) -> None:
     """Tolerable speed on Straight and Curved against the environment stiffness, per controller."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from edgefollow.evaluation.figures import plt, save_figure
 
     order = [c for c in STUDY_CONTROLLERS if any(r["controller"] == c for r in rows)]
     order += sorted({r["controller"] for r in rows} - set(order))
@@ -200,8 +189,7 @@ def figure_speed(rows: list[dict[str, Any]], path: pathlib.Path) -> None:
     axes[0].set_ylabel("tolerable speed (mm/s, 10 mm/s scan)")
     axes[0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def register(subparsers: Any) -> None:
