@@ -91,13 +91,6 @@ def map_rows(controllers: tuple[str, ...], grid: tuple[float, ...], scales: tupl
     return rows
 
 
-def to_csv(columns: tuple[str, ...], rows: list[dict[str, Any]]) -> str:
-    """CSV text with the project's float formatting (``fmt``)."""
-    lines = [",".join(columns)]
-    lines += [",".join(fmt(row[c]) for c in columns) for row in rows]
-    return "\n".join(lines) + "\n"
-
-
 def merge(out: pathlib.Path, schema: Schema, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Upsert ``rows`` into ``out/<schema.name>`` (same key replaces); return every row, parsed back."""
     merged = upsert(out / schema.name, schema, [{c: fmt(row[c]) for c in schema.columns} for row in rows])

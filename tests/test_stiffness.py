@@ -1,6 +1,6 @@
 import pytest
 from edgefollow.evaluation.stiffness import completes, predict
-from edgefollow.evaluation.stiffness_report import STUDY_COLUMNS, study_rows, to_csv
+from edgefollow.evaluation.stiffness_report import STUDY, STUDY_COLUMNS, merge, study_rows
 
 from edgefollow.cli import main
 
@@ -30,7 +30,8 @@ def test_learned_controllers_have_no_linear_prediction():
 
 def test_rows_and_csv(tmp_path):
     rows = study_rows(("standard",), (13850.0,), (0,))
-    text = to_csv(STUDY_COLUMNS, rows)
+    merge(tmp_path, STUDY, rows)  # the study's writer (leaderboard.upsert with the project's float format)
+    text = (tmp_path / STUDY.name).read_text()
     assert text.splitlines()[0] == ",".join(STUDY_COLUMNS)
     assert rows[0]["top_speed_straight_mm_s"] == pytest.approx(60.0)  # 10 mm/s scan below the 62 mm/s limit
 
