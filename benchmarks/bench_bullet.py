@@ -24,7 +24,9 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from edgefollow.baselines import plants
 from edgefollow.envs.bullet import PyBulletBackend
+from edgefollow.envs.config import EnvConfig
 from edgefollow.envs.edge_env import EdgeFollowEnv
 
 STIFFNESS_N_M = 13_850.0  # Yong's total stiffness K_t, N/m
@@ -32,7 +34,9 @@ SPEED_M_S = 0.05  # tangential travel speed of the backend-only run (b), m/s
 TARGET_STEPS_PER_S = 1_500.0
 TARGET_RATIO = 1.3
 WARM_UP_PERIODS = 20
-LEAD = (2.058e-3, 0.5890, -0.5650)  # Yong eq. (17): gain (m/s)/N, zero, pole
+#: Yong eq. (17): gain (m/s)/N, zero, pole of the lead compensator H(z), as the baselines define them.
+LEAD = (plants.LEAD_GAIN_M_PER_S_PER_N, plants.LEAD_ZERO, plants.LEAD_POLE)
+MAX_NORMAL_SPEED_M_S = EnvConfig().max_normal_speed  # the action is v_n scaled to this limit
 TASKS = ("straight", "step", "curved")
 CLOCKS = {"process": time.process_time, "wall": time.perf_counter}
 
@@ -60,7 +64,7 @@ class LeadRun:
         fe = -float(self.obs[0])
         self.v = LEAD[2] * self.v + LEAD[0] * (fe - LEAD[1] * self.fe)
         self.fe = fe
-        self.act[0] = max(-1.0, min(1.0, self.v / 0.1))
+        self.act[0] = max(-1.0, min(1.0, self.v / MAX_NORMAL_SPEED_M_S))
         self.obs, _, terminated, truncated, _ = self.env.step(self.act)
         if terminated or truncated:
             raise RuntimeError("the lead compensator ended the episode early; shorten --periods")

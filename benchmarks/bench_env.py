@@ -13,16 +13,20 @@ import statistics
 import time
 
 import numpy as np
+from edgefollow.baselines import plants
+from edgefollow.envs.config import EnvConfig
 from edgefollow.envs.edge_env import EdgeFollowEnv
 from edgefollow.envs.vector import EdgeFollowVectorEnv
 
-LEAD = (2.058e-3, 0.5890, -0.5650)  # Yong eq. (17): gain (m/s)/N, zero, pole
+#: Yong eq. (17): gain (m/s)/N, zero, pole of the lead compensator H(z), as the baselines define them.
+LEAD = (plants.LEAD_GAIN_M_PER_S_PER_N, plants.LEAD_ZERO, plants.LEAD_POLE)
+MAX_NORMAL_SPEED_M_S = EnvConfig().max_normal_speed  # the action is v_n scaled to this limit
 
 
 def lead(v, fe_prev, obs):
     fe = -obs[..., 0].astype(np.float64)
     v = LEAD[2] * v + LEAD[0] * (fe - LEAD[1] * fe_prev)
-    return v, fe, np.clip(v / 0.1, -1.0, 1.0)
+    return v, fe, np.clip(v / MAX_NORMAL_SPEED_M_S, -1.0, 1.0)
 
 
 def single(task: str, steps: int) -> float:
@@ -35,7 +39,7 @@ def single(task: str, steps: int) -> float:
         fe_now = -float(obs[0])
         v = LEAD[2] * v + LEAD[0] * (fe_now - LEAD[1] * fe)
         fe = fe_now
-        act[0] = max(-1.0, min(1.0, v / 0.1))
+        act[0] = max(-1.0, min(1.0, v / MAX_NORMAL_SPEED_M_S))
         obs, _, term, trunc, _ = env.step(act)
         if term or trunc:
             obs, _ = env.reset()
