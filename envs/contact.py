@@ -115,10 +115,7 @@ class ContactLaw:
         if found is None:
             found, distance = self.contacts(contour, x, y, hint, with_distance=True)
         elif not found:  # the distance is only needed out of contact
-            distance = min(
-                contour.piece_distance(rec[-1], x, y, *contour.pieces[rec[-1]].foot(x, y))
-                for rec in contour.windows[hint][0]
-            )
+            distance = contour.distance(x, y, hint)[0]
         if not found:
             return self.tool_radius - distance
         sx = sy = 0.0  # the sums of the resultant, in contacts() order
