@@ -15,6 +15,8 @@ import numpy as np
 from edgefollow.envs.contact import FRICTION_REGULARIZATION_M_S, MAX_PENETRATION_M, ContactLaw
 from edgefollow.envs.contours import SEARCH_WINDOW, TWO_PI, Arc, Contour, Line
 
+#: Widening of :meth:`ContourBank.single_face`'s reach: relative, and absolute (m), far above rounding.
+REACH_GUARD, REACH_SLACK_M = 1.0 + 1e-9, 1e-9
 #: Columns of ``ContourBank.table``.
 FIELDS = (
     "ax",
@@ -100,32 +102,42 @@ class ContourBank:
         table = self.table[rows]
         return [table[..., k] for k in range(table.shape[-1])]
 
-    def _foot(self, p: list[np.ndarray], x: np.ndarray, y: np.ndarray, points: bool) -> tuple[np.ndarray, ...]:
-        """Foot of (x, y) on each piece: arc coordinate, signed distance, outward normal (and foot point)."""
-        ax, ay, tx, ty, r, th0, turn, length, is_arc = p[:9]
+    def _foot(
+        self, table: np.ndarray, x: np.ndarray, y: np.ndarray, points: bool
+    ) -> tuple[np.ndarray, ...]:
+        """Foot of (x, y) on each piece: arc coordinate, signed distance, outward normal (and foot point).
+
+        ``table`` holds the pieces' first nine FIELDS on its last axis (as gathered from ``self.table``).
+        Every entry gets the line formulas; the arcs among them are then overwritten with the arc
+        formulas, evaluated on the arcs only (elementwise the same numbers as choosing per entry).
+        """
+        ax, ay, tx, ty = (table[..., k] for k in range(4))
         dx, dy = x - ax, y - ay
-        u_line = dx * tx + dy * ty
+        u = dx * tx + dy * ty
+        dist = dx * ty - dy * tx
+        shape = u.shape
+        nx, ny = np.broadcast_to(ty, shape), np.negative(np.broadcast_to(tx, shape))
+        px_py: tuple[np.ndarray, ...] = (ax + u * tx, ay + u * ty) if points else ()
         if not self.has_arcs:
-            if not points:
-                return u_line, dx * ty - dy * tx, ty, -tx
-            return u_line, dx * ty - dy * tx, ty, -tx, ax + u_line * tx, ay + u_line * ty
-        arc = is_arc > 0.5
-        h = np.hypot(dx, dy)
-        rel = turn * (np.arctan2(dy, dx) - th0)
+            return (u, dist, nx, ny, *px_py)
+        arc = np.nonzero(np.broadcast_to(table[..., 8] > 0.5, shape))
+        if len(arc[0]) == 0:
+            return (u, dist, nx, ny, *px_py)
+        nx = nx.copy()
+        rec = np.broadcast_to(table, (*shape, table.shape[-1]))[arc]
+        cx0, cy0, r, th0, turn, length = rec[:, 0], rec[:, 1], rec[:, 4], rec[:, 5], rec[:, 6], rec[:, 7]
+        adx, ady = dx[arc], dy[arc]
+        h = np.hypot(adx, ady)
+        rel = turn * (np.arctan2(ady, adx) - th0)
         rel -= TWO_PI * np.floor(rel / TWO_PI)  # mod 2 pi
         sweep = length / r
         rel = np.where((rel > sweep) & (TWO_PI - rel < rel - sweep), rel - TWO_PI, rel)
         hsafe = np.where(h > 0.0, h, 1.0)
-        cx, cy = dx / hsafe, dy / hsafe
-        out = (
-            np.where(arc, rel * r, u_line),
-            np.where(arc, turn * (h - r), dx * ty - dy * tx),
-            np.where(arc, turn * cx, ty),
-            np.where(arc, turn * cy, -tx),
-        )
-        if not points:
-            return out
-        return (*out, np.where(arc, ax + r * cx, ax + u_line * tx), np.where(arc, ay + r * cy, ay + u_line * ty))
+        cx, cy = adx / hsafe, ady / hsafe
+        u[arc], dist[arc], nx[arc], ny[arc] = rel * r, turn * (h - r), turn * cx, turn * cy
+        if points:
+            px_py[0][arc], px_py[1][arc] = cx0 + r * cx, cy0 + r * cy
+        return (u, dist, nx, ny, *px_py)
 
     def piece_point(self, cid: np.ndarray, idx: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
         """Point and unit tangent at ``u`` on pieces ``idx``; arcs are extended straight beyond their ends."""
@@ -193,8 +205,9 @@ class ContourBank:
         valid = (raw >= 0) & (raw < count)
         idx = np.clip(raw, 0, self.width - 1)
         rows = cc * self.width + idx
-        params = self._fields(rows)
-        u, dist, nx, ny, *points = self._foot(params, x, y, with_points)
+        table = self.table[rows]
+        params = [table[..., k] for k in range(table.shape[-1])]
+        u, dist, nx, ny, *points = self._foot(table, x, y, with_points)
         vraw = hint[:, None] + self.vertex_offsets
         vrows = self.vertex_table[cc * (self.width + 1) + np.clip(vraw, 0, self.width)]
         dx, dy = x - vrows[..., 0], y - vrows[..., 1]
@@ -251,6 +264,12 @@ class ContourBank:
 
         The closest point is searched over the face window, as ``Contour.closest`` does.
         """
+        return self.contact_window(law, cid, hint, pos, vel)[:3]
+
+    def contact_window(
+        self, law: ContactLaw, cid: np.ndarray, hint: np.ndarray, pos: np.ndarray, vel: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """:meth:`contact` and the window it searched (for :meth:`single_face` and :meth:`probe_engagement`)."""
         x, y, vx, vy = pos[:, :1], pos[:, 1:], vel[:, :1], vel[:, 1:]
         w = self._window(cid, hint, x, y, with_points=True)
         face, vertex = self._penetrations(w, law.tool_radius)
@@ -264,10 +283,74 @@ class ContourBank:
         qx = np.where(inside, w["px"], np.where(at_end, vrows[:, 1:, 0], vrows[:, :-1, 0]))
         qy = np.where(inside, w["py"], np.where(at_end, vrows[:, 1:, 1], vrows[:, :-1, 1]))
         d2 = np.where(w["valid"], (x - qx) ** 2 + (y - qy) ** 2, np.inf)
+        w["x"], w["y"] = x, y
         k = np.argmin(d2, axis=1)
         rows = np.arange(len(k))
         best = w["idx"][rows, k + 1]
-        return force, self.s0[cid, best] + uc[rows, k], best
+        return force, self.s0[cid, best] + uc[rows, k], best, w
+
+    def single_face(self, law: ContactLaw, w: dict[str, Any], reach: np.ndarray) -> np.ndarray:
+        """Per row of window ``w``: the face column whose contact can reach within ``reach`` of its point.
+
+        Returns the column (in the face window) of the only face that can touch a tool centred within
+        ``reach`` (m, per row) of the window's point (x, y), or -1. Such a face has its contact band
+        ``r - MAX_PENETRATION_M < dist < r`` and its interior ``0 < u < length`` within reach: the
+        signed distance and a line's foot coordinate change by at most the displacement; an arc's foot
+        angle by at most ``asin(reach / h)`` (h: distance from its centre). No vertex may come within
+        the tool radius, except the convex ends of that face, which the vertex rule of
+        :meth:`ContactLaw.contacts` never counts while the face's interior is touched. So for every point
+        within ``reach`` searched with the window's hint and pressed into the interior of that face,
+        :meth:`engagement` finds that face alone.
+        """
+        r = law.tool_radius
+        reach = reach[:, None] * REACH_GUARD + REACH_SLACK_M
+        u, dist, p = w["u"], w["dist"], w["params"]
+        du = reach
+        if self.has_arcs:
+            h = np.hypot(w["x"] - p[0], w["y"] - p[1])
+            turn = np.arcsin(np.minimum(reach / np.where(h > reach, h, 1.0), 1.0))
+            du = np.where(p[8] > 0.5, np.where(h > reach, p[4] * turn * REACH_GUARD + REACH_SLACK_M, np.inf), reach)
+        band = w["valid"] & (dist > r - MAX_PENETRATION_M - reach) & (dist < r + reach) & (u > -du) & (u < p[7] + du)
+        col = np.argmax(band, axis=1)[:, None]
+        ends = np.arange(band.shape[1] + 1)
+        exempt = ((ends == col) | (ends == col + 1)) & (w["vrows"][..., 2] > 0.5)  # the face's convex ends
+        clear = ~w["vvalid"] | (w["d"] >= r + reach) | exempt
+        single = (np.count_nonzero(band, axis=1) == 1) & clear.all(axis=1)
+        return np.where(single, col[:, 0], -1)
+
+    def probe_engagement(
+        self,
+        law: ContactLaw,
+        cid: np.ndarray,
+        hint: np.ndarray,
+        x: np.ndarray,
+        y: np.ndarray,
+        w: dict[str, Any],
+        face: np.ndarray,
+        usable: np.ndarray,
+    ) -> np.ndarray:
+        """:meth:`engagement` of points (M, K), evaluating one face where :meth:`single_face` allows it.
+
+        ``w`` is the window of each row's tool with the face column ``face`` of :meth:`single_face` (reach
+        covering the points); ``usable`` (M, K) marks the points searched around the window's own hint.
+        There, a point pressed into that face gets ``hypot(delta n)`` (the same numbers as
+        :meth:`engagement`, whose other features are zero); every other point goes through :meth:`engagement`.
+        """
+        r, m = law.tool_radius, len(cid)
+        one = face >= 0
+        col = np.where(one, face, 0)
+        table = self.table[w["rows"][np.arange(m), col][:, None]]
+        u, dist, nx, ny = self._foot(table, x, y, False)
+        fast = usable & one[:, None] & (u > 0.0) & (u < table[..., 7]) & (dist > r - MAX_PENETRATION_M) & (dist < r)
+        delta = r - dist
+        pressed = np.hypot(delta * nx, delta * ny)
+        slow = np.flatnonzero(~fast)
+        if len(slow):
+            k = x.shape[1]
+            pressed.reshape(-1)[slow] = self.engagement(
+                law, cid[slow // k], hint.reshape(-1)[slow, None], x.reshape(-1)[slow, None], y.reshape(-1)[slow, None]
+            )[:, 0]
+        return pressed
 
 
 def _features(

@@ -67,6 +67,9 @@ class BatchedEdgeModel:
         self.steps, self.max_steps = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
         self.low, self.sat = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
         self.errors, self.commands = np.zeros((n, h + 1)), np.zeros((n, h))
+        # The contact window of every tool at its current position (see observe); stale rows are not _fresh.
+        self._window: dict[str, Any] = {}
+        self._window_hint, self._fresh = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=bool)
 
     def _contours(self, task: str, contour: Any, pool: int) -> list[Contour]:
         if contour is not None:
@@ -84,6 +87,7 @@ class BatchedEdgeModel:
         cfg, m = self.cfg, len(self.cid[rows])
         if m == 0:
             return
+        self._fresh[rows] = False
         self.cid[rows] = self.rng.integers(len(self.bank.contours), size=m)
         lo, hi = cfg.tangential_speed_range or (cfg.tangential_speed, cfg.tangential_speed)
         self.speed[rows] = self.rng.uniform(lo, hi, size=m) if cfg.tangential_speed_range else lo
@@ -170,7 +174,11 @@ class BatchedEdgeModel:
         target = self.origin[rows] + pan
         vel = (target - self.tool[rows]) / cfg.period
         self.tool[rows] = target
-        force, s, hint = self.bank.contact(self.law, self.cid[rows], self.hint[rows], target, vel)
+        force, s, hint, window = self.bank.contact_window(self.law, self.cid[rows], self.hint[rows], target, vel)
+        if isinstance(rows, slice):  # the window of every tool, for observe()'s preview
+            self._window, self._window_hint, self._fresh[:] = window, self.hint.copy(), True
+        else:
+            self._fresh[rows] = False
         self.s[rows], self.hint[rows] = s, hint
         self._sense(rows, force * self.k[rows, None])
 
@@ -214,7 +222,12 @@ class BatchedEdgeModel:
         hints[:, 0] = self.hint
         n = self.frame  # probes along t = rot90(n): c + i v_d T t
         x, y = self.tool[:, :1] - ahead * n[:, 1:], self.tool[:, 1:] + ahead * n[:, :1]
-        pressed = bank.engagement(self.law, self.cid, hints, x, y)
+        if self._fresh.any():  # one face per tool where it is the only feature within the probes' reach
+            face = bank.single_face(self.law, self._window, ahead[:, -1])
+            usable = self._fresh[:, None] & (hints == self._window_hint[:, None])
+            pressed = bank.probe_engagement(self.law, self.cid, hints, x, y, self._window, face, usable)
+        else:
+            pressed = bank.engagement(self.law, self.cid, hints, x, y)
         preview = cfg.preview_gain * (pressed[:, :1] - pressed[:, 1:])  # see EdgeFollowEnv.preview
         obs = np.concatenate(
             [self.errors[:, :1], preview, self.errors[:, 1:], self.commands, self.speed[:, None]], axis=1

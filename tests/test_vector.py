@@ -7,7 +7,7 @@ from edgefollow.envs import ENV_IDS
 from edgefollow.envs.bank import ContourBank
 from edgefollow.envs.contact import ContactLaw
 from edgefollow.envs.edge_env import EdgeFollowEnv
-from edgefollow.envs.tasks import random_contour
+from edgefollow.envs.tasks import make_contour, polyline_contour, random_contour
 from edgefollow.envs.vector import EdgeFollowSB3VecEnv, EdgeFollowVectorEnv
 
 from .conftest import LeadCompensator
@@ -141,3 +141,39 @@ def test_stiffness_scales_the_contact_but_not_the_preview_gain():
     p, n = soft.contour.point(0.03), soft.contour.normal(0.03)
     fx, fy, _ = soft.law.force(soft.contour, p[0] + n[0] * 0.004, p[1] + n[1] * 0.004, 0.0, 0.0, 0)
     assert np.hypot(fx, fy) == pytest.approx(5000.0 * 0.001)
+
+
+def _bank_contours():
+    contours = [random_contour(np.random.default_rng(s)) for s in range(6)]
+    contours += [make_contour(task, None, {}) for task in ("straight", "step", "curved")]
+    contours.append(make_contour("step", None, {"corner": "convex"}))
+    # a slot 9 mm wide (either side): a tool can touch two faces that share no vertex near it
+    slot = [(0.0, 0.0), (0.1, 0.0), (0.1, 0.009), (0.0, 0.009), (0.0, 0.05), (0.1, 0.05)]
+    return contours + [polyline_contour(slot), polyline_contour(slot[::-1])]
+
+
+@pytest.mark.parametrize("stiffness", [13850.0, 1000.0])
+def test_probe_engagement_equals_engagement_bit_for_bit(stiffness):
+    """The one-face preview of the batched backend (single_face + probe_engagement) is engagement() exactly."""
+    contours = _bank_contours()
+    bank, law = ContourBank(contours), ContactLaw(1.0, 0.1, 0.005)
+    rng = np.random.default_rng(4)
+    m, k = 4000, 6
+    cid = rng.integers(len(contours), size=m)
+    s = rng.uniform(-0.005, bank.total[cid] + 0.005)
+    px, py, tx, ty = bank.point(cid, s[:, None])
+    depth = np.where(rng.random(m) < 0.8, 12.0 / stiffness, rng.uniform(-0.004, 0.012, m))[:, None]
+    tool = np.concatenate([px + ty * (0.005 - depth), py - tx * (0.005 - depth)], axis=1)
+    hint = bank.locate(cid, s[:, None])[:, 0]
+    *_, w = bank.contact_window(law, cid, hint, tool, np.zeros((m, 2)))
+    reach = rng.uniform(0.0, 0.01, m)
+    face = bank.single_face(law, w, reach)
+    angle, radius = rng.uniform(0, 2 * np.pi, (m, k)), reach[:, None] * np.sqrt(rng.random((m, k)))
+    x, y = tool[:, :1] + radius * np.cos(angle), tool[:, 1:] + radius * np.sin(angle)
+    hints = np.where(rng.random((m, k)) < 0.9, hint[:, None], rng.integers(0, 12, (m, k)) % bank.count[cid][:, None])
+    usable = hints == hint[:, None]
+    fast = bank.probe_engagement(law, cid, hints, x, y, w, face, usable)
+    np.testing.assert_array_equal(fast, bank.engagement(law, cid, hints, x, y))
+    assert 0.3 < np.mean(face >= 0) < 0.99  # both paths are exercised
+    # and the one-face rows include arcs, lines and tools next to a convex end of their face
+    assert bank.table[w["rows"][face >= 0, face[face >= 0]], 8].any()
