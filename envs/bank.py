@@ -9,13 +9,13 @@ the two against each other.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from edgefollow.envs.contact import FRICTION_REGULARIZATION_M_S, MAX_PENETRATION_M, ContactLaw
 from edgefollow.envs.contours import SEARCH_WINDOW, TWO_PI, Arc, Contour, Line
 
-#: Widening of :meth:`ContourBank.single_face`'s reach: relative, and absolute (m), far above rounding.
+#: Widening of :meth:`ContourBank.near_faces`'s reach: relative, and absolute (m), far above rounding.
 REACH_GUARD, REACH_SLACK_M = 1.0 + 1e-9, 1e-9
 #: Columns of ``ContourBank.table``.
 FIELDS = (
@@ -289,18 +289,19 @@ class ContourBank:
         best = w["idx"][rows, k + 1]
         return force, self.s0[cid, best] + uc[rows, k], best, w
 
-    def single_face(self, law: ContactLaw, w: dict[str, Any], reach: np.ndarray) -> np.ndarray:
-        """Per row of window ``w``: the face column whose contact can reach within ``reach`` of its point.
+    def near_faces(self, law: ContactLaw, w: dict[str, Any], reach: np.ndarray) -> NearFaces:
+        """Per row of window ``w``: the one or two faces that can touch a tool within ``reach`` of its point.
 
-        Returns the column (in the face window) of the only face that can touch a tool centred within
-        ``reach`` (m, per row) of the window's point (x, y), or -1. Such a face has its contact band
-        ``r - MAX_PENETRATION_M < dist < r`` and its interior ``0 < u < length`` within reach: the
-        signed distance and a line's foot coordinate change by at most the displacement; an arc's foot
-        angle by at most ``asin(reach / h)`` (h: distance from its centre). No vertex may come within
-        the tool radius, except the convex ends of that face, which the vertex rule of
-        :meth:`ContactLaw.contacts` never counts while the face's interior is touched. So for every point
-        within ``reach`` searched with the window's hint and pressed into the interior of that face,
-        :meth:`engagement` finds that face alone.
+        A face can touch a tool centred within ``reach`` (m, per row) of the window's point (x, y) only
+        if its contact band ``r - MAX_PENETRATION_M < dist < r`` and its interior ``0 < u < length`` come
+        within reach: the signed distance and a line's foot coordinate change by at most the
+        displacement, an arc's foot angle by at most ``asin(reach / h)`` (h: distance from its centre).
+        A vertex can count only within the tool radius; a convex vertex only while neither face at it
+        has the foot inside (the vertex rule of :meth:`ContactLaw.contacts`). Rows qualify when at most
+        two faces can touch and every vertex that can come within the radius is a convex end of one of
+        them; ``need_first``/``need_second`` mark rows with such a vertex at that face only, whose
+        interior a point must then touch. (A touched face has its foot inside, so a vertex joining the
+        two faces, or at the only one, never counts.) Other rows get ``first = -1``.
         """
         r = law.tool_radius
         reach = reach[:, None] * REACH_GUARD + REACH_SLACK_M
@@ -311,12 +312,21 @@ class ContourBank:
             turn = np.arcsin(np.minimum(reach / np.where(h > reach, h, 1.0), 1.0))
             du = np.where(p[8] > 0.5, np.where(h > reach, p[4] * turn * REACH_GUARD + REACH_SLACK_M, np.inf), reach)
         band = w["valid"] & (dist > r - MAX_PENETRATION_M - reach) & (dist < r + reach) & (u > -du) & (u < p[7] + du)
-        col = np.argmax(band, axis=1)[:, None]
-        ends = np.arange(band.shape[1] + 1)
-        exempt = ((ends == col) | (ends == col + 1)) & (w["vrows"][..., 2] > 0.5)  # the face's convex ends
-        clear = ~w["vvalid"] | (w["d"] >= r + reach) | exempt
-        single = (np.count_nonzero(band, axis=1) == 1) & clear.all(axis=1)
-        return np.where(single, col[:, 0], -1)
+        count, width = np.count_nonzero(band, axis=1), band.shape[1]
+        first = np.argmax(band, axis=1)[:, None]
+        last = width - 1 - np.argmax(band[:, ::-1], axis=1)[:, None]
+        ends = np.arange(width + 1)  # vertex j joins faces j - 1 and j
+        at_first, at_last = (ends == first) | (ends == first + 1), (ends == last) | (ends == last + 1)
+        near = w["vvalid"] & (w["d"] < r + reach)
+        convex = near & (w["vrows"][..., 2] > 0.5)
+        ok = (count >= 1) & (count <= 2) & ~(near & ~(convex & (at_first | at_last))).any(axis=1)
+        second = np.where(count == 2, last[:, 0], -1)
+        return NearFaces(
+            np.where(ok, first[:, 0], -1),
+            np.where(ok, second, -1),
+            (convex & at_first & ~at_last).any(axis=1),
+            (convex & at_last & ~at_first).any(axis=1),
+        )
 
     def probe_engagement(
         self,
@@ -326,24 +336,30 @@ class ContourBank:
         x: np.ndarray,
         y: np.ndarray,
         w: dict[str, Any],
-        face: np.ndarray,
+        faces: NearFaces,
         usable: np.ndarray,
     ) -> np.ndarray:
-        """:meth:`engagement` of points (M, K), evaluating one face where :meth:`single_face` allows it.
+        """:meth:`engagement` of points (M, K), evaluating only the faces of :meth:`near_faces` where it can.
 
-        ``w`` is the window of each row's tool with the face column ``face`` of :meth:`single_face` (reach
-        covering the points); ``usable`` (M, K) marks the points searched around the window's own hint.
-        There, a point pressed into that face gets ``hypot(delta n)`` (the same numbers as
-        :meth:`engagement`, whose other features are zero); every other point goes through :meth:`engagement`.
+        ``w`` is the window of each row's tool with its ``faces`` (reach covering the points); ``usable``
+        (M, K) marks the points searched around the window's own hint. Such a point of a qualifying row,
+        pressed into one of the faces and touching the interiors the flags ask for, gets the resultant
+        of those faces' features (the same numbers as :meth:`engagement`, whose other features are zero);
+        every other point goes through :meth:`engagement`.
         """
-        r, m = law.tool_radius, len(cid)
-        one = face >= 0
-        col = np.where(one, face, 0)
-        table = self.table[w["rows"][np.arange(m), col][:, None]]
-        u, dist, nx, ny = self._foot(table, x, y, False)
-        fast = usable & one[:, None] & (u > 0.0) & (u < table[..., 7]) & (dist > r - MAX_PENETRATION_M) & (dist < r)
-        delta = r - dist
-        pressed = np.hypot(delta * nx, delta * ny)
+        m = len(cid)
+        ok = faces.first >= 0
+        fx, fy, inside, touched = self._face_resultant(law, w, np.arange(m), np.where(ok, faces.first, 0), x, y)
+        inside2 = inside.copy()  # the second face's interior (the first's in rows of one face)
+        two = np.flatnonzero(faces.second >= 0)
+        if len(two):
+            gx, gy, inside2[two], touched2 = self._face_resultant(law, w, two, faces.second[two], x[two], y[two])
+            fx[two] += gx
+            fy[two] += gy
+            touched[two] |= touched2
+        pressed = np.hypot(fx, fy)
+        fast = usable & ok[:, None] & touched & (pressed > 0.0)
+        fast &= (~faces.need_first[:, None] | inside) & (~faces.need_second[:, None] | inside2)
         slow = np.flatnonzero(~fast)
         if len(slow):
             k = x.shape[1]
@@ -351,6 +367,31 @@ class ContourBank:
                 law, cid[slow // k], hint.reshape(-1)[slow, None], x.reshape(-1)[slow, None], y.reshape(-1)[slow, None]
             )[:, 0]
         return pressed
+
+    def _face_resultant(
+        self, law: ContactLaw, w: dict[str, Any], rows: np.ndarray, col: np.ndarray, x: np.ndarray, y: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Static feature ``delta n`` (zero where none) of face column ``col`` of window rows ``rows`` at (x, y).
+
+        Also the face's interior flags and where it is touched (the arithmetic of ``_window`` and
+        ``_penetrations``).
+        """
+        r = law.tool_radius
+        table = self.table[w["rows"][rows, col][:, None]]
+        u, dist, nx, ny = self._foot(table, x, y, False)
+        inside = (u > 0.0) & (u < table[..., 7])
+        touched = inside & (dist > r - MAX_PENETRATION_M) & (dist < r)
+        delta = np.where(touched, r - dist, 0.0)
+        return delta * nx, delta * ny, inside, touched
+
+
+class NearFaces(NamedTuple):
+    """:meth:`ContourBank.near_faces`: face columns (-1: none) and the interiors a point must touch."""
+
+    first: np.ndarray
+    second: np.ndarray
+    need_first: np.ndarray
+    need_second: np.ndarray
 
 
 def _features(

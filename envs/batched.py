@@ -222,10 +222,10 @@ class BatchedEdgeModel:
         hints[:, 0] = self.hint
         n = self.frame  # probes along t = rot90(n): c + i v_d T t
         x, y = self.tool[:, :1] - ahead * n[:, 1:], self.tool[:, 1:] + ahead * n[:, :1]
-        if self._fresh.any():  # one face per tool where it is the only feature within the probes' reach
-            face = bank.single_face(self.law, self._window, ahead[:, -1])
+        if self._fresh.any():  # the one or two faces of each tool that the probes can touch
+            faces = bank.near_faces(self.law, self._window, ahead[:, -1])
             usable = self._fresh[:, None] & (hints == self._window_hint[:, None])
-            pressed = bank.probe_engagement(self.law, self.cid, hints, x, y, self._window, face, usable)
+            pressed = bank.probe_engagement(self.law, self.cid, hints, x, y, self._window, faces, usable)
         else:
             pressed = bank.engagement(self.law, self.cid, hints, x, y)
         preview = cfg.preview_gain * (pressed[:, :1] - pressed[:, 1:])  # see EdgeFollowEnv.preview

@@ -149,12 +149,16 @@ def _bank_contours():
     contours.append(make_contour("step", None, {"corner": "convex"}))
     # a slot 9 mm wide (either side): a tool can touch two faces that share no vertex near it
     slot = [(0.0, 0.0), (0.1, 0.0), (0.1, 0.009), (0.0, 0.009), (0.0, 0.05), (0.1, 0.05)]
-    return contours + [polyline_contour(slot), polyline_contour(slot[::-1])]
+    # a 3 mm piece between two 25-degree corners: a tool on one face can reach the far end of the other
+    a = np.radians(25.0)
+    short = [(0.0, 0.0), (0.05, 0.0), (0.05 + 0.003 * np.cos(a), -0.003 * np.sin(a))]
+    short.append((short[-1][0] + 0.05 * np.cos(2 * a), short[-1][1] - 0.05 * np.sin(2 * a)))
+    return contours + [polyline_contour(c) for c in (slot, slot[::-1], short, short[::-1])]
 
 
 @pytest.mark.parametrize("stiffness", [13850.0, 1000.0])
 def test_probe_engagement_equals_engagement_bit_for_bit(stiffness):
-    """The one-face preview of the batched backend (single_face + probe_engagement) is engagement() exactly."""
+    """The batched preview of near faces only (near_faces + probe_engagement) is engagement() exactly."""
     contours = _bank_contours()
     bank, law = ContourBank(contours), ContactLaw(1.0, 0.1, 0.005)
     rng = np.random.default_rng(4)
@@ -164,16 +168,24 @@ def test_probe_engagement_equals_engagement_bit_for_bit(stiffness):
     px, py, tx, ty = bank.point(cid, s[:, None])
     depth = np.where(rng.random(m) < 0.8, 12.0 / stiffness, rng.uniform(-0.004, 0.012, m))[:, None]
     tool = np.concatenate([px + ty * (0.005 - depth), py - tx * (0.005 - depth)], axis=1)
+    # a third of the tools within 9 mm of a vertex: short pieces, joins and corners
+    corner = rng.random(m) < 0.35
+    j = rng.integers(0, bank.count[cid] + 1)
+    vertex = np.stack([bank.vx[cid, j], bank.vy[cid, j]], axis=1) + rng.uniform(-0.009, 0.009, (m, 2))
+    tool = np.where(corner[:, None], vertex, tool)
+    s = np.where(corner, bank.s0[cid, np.minimum(j, bank.count[cid] - 1)], s)
     hint = bank.locate(cid, s[:, None])[:, 0]
     *_, w = bank.contact_window(law, cid, hint, tool, np.zeros((m, 2)))
     reach = rng.uniform(0.0, 0.01, m)
-    face = bank.single_face(law, w, reach)
+    faces = bank.near_faces(law, w, reach)
     angle, radius = rng.uniform(0, 2 * np.pi, (m, k)), reach[:, None] * np.sqrt(rng.random((m, k)))
     x, y = tool[:, :1] + radius * np.cos(angle), tool[:, 1:] + radius * np.sin(angle)
     hints = np.where(rng.random((m, k)) < 0.9, hint[:, None], rng.integers(0, 12, (m, k)) % bank.count[cid][:, None])
     usable = hints == hint[:, None]
-    fast = bank.probe_engagement(law, cid, hints, x, y, w, face, usable)
+    fast = bank.probe_engagement(law, cid, hints, x, y, w, faces, usable)
     np.testing.assert_array_equal(fast, bank.engagement(law, cid, hints, x, y))
-    assert 0.3 < np.mean(face >= 0) < 0.99  # both paths are exercised
-    # and the one-face rows include arcs, lines and tools next to a convex end of their face
-    assert bank.table[w["rows"][face >= 0, face[face >= 0]], 8].any()
+    one, two = faces.first >= 0, faces.second >= 0
+    assert 0.3 < np.mean(one) < 0.99 and 0.02 < np.mean(two)  # every path is exercised
+    for need in (faces.need_first, faces.need_second):
+        assert (need & one).any()
+    assert bank.table[w["rows"][one, faces.first[one]], 8].any()  # arcs among the faces
