@@ -102,9 +102,7 @@ class ContourBank:
         table = self.table[rows]
         return [table[..., k] for k in range(table.shape[-1])]
 
-    def _foot(
-        self, table: np.ndarray, x: np.ndarray, y: np.ndarray, points: bool
-    ) -> tuple[np.ndarray, ...]:
+    def _foot(self, table: np.ndarray, x: np.ndarray, y: np.ndarray, points: bool) -> tuple[np.ndarray, ...]:
         """Foot of (x, y) on each piece: arc coordinate, signed distance, outward normal (and foot point).
 
         ``table`` holds the pieces' first nine FIELDS on its last axis (as gathered from ``self.table``).
