@@ -73,6 +73,21 @@ class ContourBank:
         w = min(SEARCH_WINDOW, p - 1)
         self.foot_offsets, self.vertex_offsets = np.arange(-w - 1, w + 2), np.arange(-w, w + 2)
         self.face_offsets = self.foot_offsets[1:-1]
+        # The window of every (contour, hint piece), by key cid * width + hint: flat piece rows of its feet
+        # (clipped) and their piece indices, which are real pieces, which is the first / last piece,
+        # and its vertices' flat rows and validity. A query gathers its window in one step.
+        count = self.count[:, None, None]
+        raw = np.arange(p)[:, None] + self.foot_offsets
+        idx = np.clip(raw, 0, p - 1)
+        vraw = np.arange(p)[:, None] + self.vertex_offsets
+        keys, inner = (c * p,), slice(1, -1)
+        self._win_idx = np.broadcast_to(idx, (c, *idx.shape)).reshape(*keys, -1)
+        self._win_rows = (np.arange(c)[:, None, None] * p + idx).reshape(*keys, -1)
+        self._win_valid = ((raw >= 0) & (raw < count)).reshape(*keys, -1)
+        self._win_first = np.broadcast_to(raw[:, inner] == 0, (c, p, len(self.face_offsets))).reshape(*keys, -1)
+        self._win_last = (raw[:, inner] == count - 1).reshape(*keys, -1)
+        self._win_vrows = (np.arange(c)[:, None, None] * (p + 1) + np.clip(vraw, 0, p)).reshape(*keys, -1)
+        self._win_vvalid = ((vraw >= 0) & (vraw <= count)).reshape(*keys, -1)
         # Sorted search keys for locate(): piece starts offset per contour so one searchsorted serves all rows.
         self._offset = 2.0 * float(self.total.max()) + 1.0
         starts = np.where(np.isfinite(self.s0[:, :-1]), self.s0[:, :-1], self.total[:, None])
@@ -161,9 +176,12 @@ class ContourBank:
         flat = np.searchsorted(self._keys, key, side="right") - 1
         return np.clip(flat - cid[:, None] * self.width, 0, self.count[cid][:, None] - 1)
 
-    def point(self, cid: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Point and tangent at arc length ``s`` (shape (M, K) with ``cid`` shape (M,)), ends extended."""
-        idx = self.locate(cid, s)
+    def point(self, cid: np.ndarray, s: np.ndarray, idx: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """Point and tangent at arc length ``s`` (shape (M, K) with ``cid`` shape (M,)), ends extended.
+
+        ``idx``: the pieces of ``s`` if known (``locate(cid, s)``).
+        """
+        idx = self.locate(cid, s) if idx is None else idx
         cc = cid[:, None]
         return self.piece_point(cc, idx, s - self.s0[cc, idx])
 
@@ -197,26 +215,20 @@ class ContourBank:
 
         The foot points ``px``, ``py`` only ``with_points`` (the closest-point search needs them).
         """
-        cc = cid[:, None]
-        raw = hint[:, None] + self.foot_offsets
-        count = self.count[cid][:, None]
-        valid = (raw >= 0) & (raw < count)
-        idx = np.clip(raw, 0, self.width - 1)
-        rows = cc * self.width + idx
+        key = cid * self.width + hint
+        rows, valid = self._win_rows[key], self._win_valid[key]
         table = self.table[rows]
         params = [table[..., k] for k in range(table.shape[-1])]
         u, dist, nx, ny, *points = self._foot(table, x, y, with_points)
-        vraw = hint[:, None] + self.vertex_offsets
-        vrows = self.vertex_table[cc * (self.width + 1) + np.clip(vraw, 0, self.width)]
+        vrows = self.vertex_table[self._win_vrows[key]]
         dx, dy = x - vrows[..., 0], y - vrows[..., 1]
         d = np.hypot(dx, dy)
         dsafe = np.where(d > 0.0, d, 1.0)
         inner = slice(1, -1)  # the face window inside the foot window
         out = {
-            "raw": raw[:, inner],
-            "count": count,
+            "key": key,
             "valid": valid[:, inner],
-            "idx": idx,
+            "idx": self._win_idx[key],
             "u": u[:, inner],
             "dist": dist[:, inner],
             "nx": nx[:, inner],
@@ -224,7 +236,7 @@ class ContourBank:
             "rows": rows[:, inner],
             "params": [q[:, inner] for q in params],
             "interior": valid & (u > 0.0) & (u < params[7]),
-            "vvalid": (vraw >= 0) & (vraw <= count),
+            "vvalid": self._win_vvalid[key],
             "vrows": vrows,
             "d": d,
             "vnx": dx / dsafe,
@@ -246,11 +258,11 @@ class ContourBank:
 
     def _distance(self, w: dict[str, Any], x: np.ndarray, y: np.ndarray, sel: np.ndarray | slice) -> np.ndarray:
         """Distance (m) to the edge over the face window of rows ``sel`` (cf. ``Contour.piece_distance``)."""
-        u, dist, raw, length = w["u"][sel], w["dist"][sel], w["raw"][sel], w["params"][7][sel]
+        u, dist, key, length = w["u"][sel], w["dist"][sel], w["key"][sel], w["params"][7][sel]
         ends = self.end_table[w["rows"][sel]]  # x0 y0 tx0 ty0 x1 y1 tx1 ty1 of each piece
         start = u < 0.0
         ex, ey, etx, ety = (np.where(start, ends[..., k], ends[..., 4 + k]) for k in range(4))
-        beyond = ((raw == 0) & start) | ((raw == w["count"][sel] - 1) & (u > length))
+        beyond = (self._win_first[key] & start) | (self._win_last[key] & (u > length))
         outside = np.where(beyond, np.abs((x - ex) * ety - (y - ey) * etx), np.hypot(x - ex, y - ey))
         d = np.where((u >= 0.0) & (u <= length), np.abs(dist), outside)
         return np.min(np.where(w["valid"][sel], d, np.inf), axis=-1)

@@ -210,15 +210,18 @@ class BatchedEdgeModel:
             self.sat >= cfg.saturation_steps,
             away,
         ]
-        return np.select(conditions, list(range(1, len(REASONS))), default=0)
+        code = np.zeros(self.n, dtype=np.int64)
+        for reason in range(len(conditions), 0, -1):  # the first condition that holds names the reason
+            code[conditions[reason - 1]] = reason
+        return code
 
     # ---------------------------------------------------------- observation
     def observe(self) -> tuple[np.ndarray, np.ndarray]:
         """Observations (N, size) float32 and the current contact points (N, 2)."""
         cfg, bank = self.cfg, self.bank
         ahead = self.speed[:, None] * (np.arange(cfg.preview_steps + 1) * cfg.period)  # (N, N_p + 1), m
-        px, py, _, _ = bank.point(self.cid, self.s[:, None])
-        hints = bank.locate(self.cid, self.s[:, None] + ahead)
+        hints = bank.locate(self.cid, self.s[:, None] + ahead)  # ahead[:, 0] = 0: the contact point's piece first
+        px, py, _, _ = bank.point(self.cid, self.s[:, None], hints[:, :1].copy())
         hints[:, 0] = self.hint
         n = self.frame  # probes along t = rot90(n): c + i v_d T t
         x, y = self.tool[:, :1] - ahead * n[:, 1:], self.tool[:, 1:] + ahead * n[:, :1]
