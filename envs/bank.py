@@ -309,9 +309,10 @@ class ContourBank:
         A vertex can count only within the tool radius; a convex vertex only while neither face at it
         has the foot inside (the vertex rule of :meth:`ContactLaw.contacts`). Rows qualify when at most
         two faces can touch and every vertex that can come within the radius is a convex end of one of
-        them; ``need_first``/``need_second`` mark rows with such a vertex at that face only, whose
-        interior a point must then touch. (A touched face has its foot inside, so a vertex joining the
-        two faces, or at the only one, never counts.) Other rows get ``first = -1``.
+        them, or the concave vertex joining them (``corner``: its column, which :meth:`probe_engagement`
+        evaluates). ``need_first``/``need_second`` mark rows with a convex vertex at that face only,
+        whose interior a point must then touch. (A touched face has its foot inside, so a convex vertex
+        joining the two faces, or at the only one, never counts.) Other rows get ``first = -1``.
         """
         r = law.tool_radius
         reach = reach[:, None] * REACH_GUARD + REACH_SLACK_M
@@ -329,13 +330,15 @@ class ContourBank:
         at_first, at_last = (ends == first) | (ends == first + 1), (ends == last) | (ends == last + 1)
         near = w["vvalid"] & (w["d"] < r + reach)
         convex = near & (w["vrows"][..., 2] > 0.5)
-        ok = (count >= 1) & (count <= 2) & ~(near & ~(convex & (at_first | at_last))).any(axis=1)
+        joint = near & ~convex & (ends == last) & (last == first + 1)  # a concave corner between the two
+        ok = (count >= 1) & (count <= 2) & ~(near & ~(convex & (at_first | at_last)) & ~joint).any(axis=1)
         second = np.where(count == 2, last[:, 0], -1)
         return NearFaces(
             np.where(ok, first[:, 0], -1),
             np.where(ok, second, -1),
             (convex & at_first & ~at_last).any(axis=1),
             (convex & at_last & ~at_first).any(axis=1),
+            np.where(ok & joint.any(axis=1), last[:, 0], -1),
         )
 
     def probe_engagement(
@@ -367,6 +370,18 @@ class ContourBank:
             fx[two] += gx
             fy[two] += gy
             touched[two] |= touched2
+        corner = np.flatnonzero(faces.corner >= 0)
+        if len(corner):  # the concave vertex between the two faces counts unless both interiors are touched
+            vertex = w["vrows"][corner, faces.corner[corner]]  # x, y, convex
+            vx, vy = vertex[:, :1], vertex[:, 1:2]
+            dx, dy = x[corner] - vx, y[corner] - vy
+            d = np.hypot(dx, dy)
+            dsafe = np.where(d > 0.0, d, 1.0)
+            own = ~(inside[corner] & inside2[corner]) & (d > 0.0) & (d < law.tool_radius)
+            delta = np.where(own, law.tool_radius - d, 0.0)
+            fx[corner] += delta * (dx / dsafe)
+            fy[corner] += delta * (dy / dsafe)
+            touched[corner] |= own
         pressed = np.hypot(fx, fy)
         fast = usable & ok[:, None] & touched & (pressed > 0.0)
         fast &= (~faces.need_first[:, None] | inside) & (~faces.need_second[:, None] | inside2)
@@ -402,6 +417,7 @@ class NearFaces(NamedTuple):
     second: np.ndarray
     need_first: np.ndarray
     need_second: np.ndarray
+    corner: np.ndarray
 
 
 def _features(

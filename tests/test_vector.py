@@ -189,3 +189,4 @@ def test_probe_engagement_equals_engagement_bit_for_bit(stiffness):
     for need in (faces.need_first, faces.need_second):
         assert (need & one).any()
     assert bank.table[w["rows"][one, faces.first[one]], 8].any()  # arcs among the faces
+    assert (faces.corner >= 0).any()  # and concave corners
