@@ -216,25 +216,31 @@ class BatchedEdgeModel:
         return code
 
     # ---------------------------------------------------------- observation
-    def observe(self) -> tuple[np.ndarray, np.ndarray]:
-        """Observations (N, size) float32 and the current contact points (N, 2)."""
+    def observe(self, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Observations (N, size) float32 and the current contact points (N, 2); of ``rows`` only if given.
+
+        Every row's preview goes through :meth:`ContourBank.probe_engagement` (the faces near each tool
+        found in the window of its last contact query), rows given explicitly (just reset) through the
+        general :meth:`ContourBank.engagement`.
+        """
         cfg, bank = self.cfg, self.bank
-        ahead = self.speed[:, None] * (np.arange(cfg.preview_steps + 1) * cfg.period)  # (N, N_p + 1), m
-        hints = bank.locate(self.cid, self.s[:, None] + ahead)  # ahead[:, 0] = 0: the contact point's piece first
-        px, py, _, _ = bank.point(self.cid, self.s[:, None], hints[:, :1].copy())
-        hints[:, 0] = self.hint
-        n = self.frame  # probes along t = rot90(n): c + i v_d T t
-        x, y = self.tool[:, :1] - ahead * n[:, 1:], self.tool[:, 1:] + ahead * n[:, :1]
-        if self._fresh.any():  # the one or two faces of each tool that the probes can touch
+        sel = slice(None) if rows is None else rows
+        cid, s, tool, speed = self.cid[sel], self.s[sel], self.tool[sel], self.speed[sel]
+        ahead = speed[:, None] * (np.arange(cfg.preview_steps + 1) * cfg.period)  # (N, N_p + 1), m
+        hints = bank.locate(cid, s[:, None] + ahead)  # ahead[:, 0] = 0: the contact point's piece first
+        px, py, _, _ = bank.point(cid, s[:, None], hints[:, :1].copy())
+        hints[:, 0] = self.hint[sel]
+        n = self.frame[sel]  # probes along t = rot90(n): c + i v_d T t
+        x, y = tool[:, :1] - ahead * n[:, 1:], tool[:, 1:] + ahead * n[:, :1]
+        if rows is None and self._fresh.any():  # the one or two faces of each tool that the probes can touch
             faces = bank.near_faces(self.law, self._window, ahead[:, -1])
             usable = self._fresh[:, None] & (hints == self._window_hint[:, None])
-            pressed = bank.probe_engagement(self.law, self.cid, hints, x, y, self._window, faces, usable)
+            pressed = bank.probe_engagement(self.law, cid, hints, x, y, self._window, faces, usable)
         else:
-            pressed = bank.engagement(self.law, self.cid, hints, x, y)
+            pressed = bank.engagement(self.law, cid, hints, x, y)
         preview = cfg.preview_gain * (pressed[:, :1] - pressed[:, 1:])  # see EdgeFollowEnv.preview
-        obs = np.concatenate(
-            [self.errors[:, :1], preview, self.errors[:, 1:], self.commands, self.speed[:, None]], axis=1
-        )
+        errors = self.errors[sel]
+        obs = np.concatenate([errors[:, :1], preview, errors[:, 1:], self.commands[sel], speed[:, None]], axis=1)
         return obs.astype(np.float32), np.concatenate([px[:, :1], py[:, :1]], axis=1)
 
     def info(self, v_n: np.ndarray, code: np.ndarray) -> dict[str, Any]:

@@ -78,7 +78,7 @@ class EdgeFollowVectorEnv(VectorEnv):
                 final[i] = obs[i].copy()
             info["final_obs"], info["_final_obs"] = final, terminated | truncated
             self.model.reset(done)
-            obs, _ = self.model.observe()
+            obs[done] = self.model.observe(done)[0]
         return obs, reward, terminated, truncated, info
 
 
@@ -122,8 +122,9 @@ class EdgeFollowSB3VecEnv(VecEnv):
                 "termination_reason": info["termination_reason"][i],
             }
         if done.any():
-            self.model.reset(np.flatnonzero(done))
-            obs = self.model.observe()[0]
+            rows = np.flatnonzero(done)
+            self.model.reset(rows)
+            obs[rows] = self.model.observe(rows)[0]
         return obs, reward.astype(np.float32), done, infos
 
     def seed(self, seed: int | None = None) -> list[int | None]:
