@@ -92,6 +92,7 @@ class ContourBank:
         self._offset = 2.0 * float(self.total.max()) + 1.0
         starts = np.where(np.isfinite(self.s0[:, :-1]), self.s0[:, :-1], self.total[:, None])
         self._keys = (starts + self._offset * np.arange(c)[:, None]).reshape(-1)
+        self._keys_ext = np.append(self._keys, np.inf)  # keys[j + 1] for the last j too
 
     def _fill(self, f: dict[str, np.ndarray], i: int, j: int, piece: Line | Arc) -> None:
         f["length"][i, j] = piece.length
@@ -169,11 +170,20 @@ class ContourBank:
         py = np.where(arc, ay + r * np.sin(th) + extra * aty, ay + u * ty)
         return px, py, np.where(arc, atx, tx), np.where(arc, aty, ty)
 
-    def locate(self, cid: np.ndarray, s: np.ndarray) -> np.ndarray:
-        """Piece index containing arc length ``s`` (shape (M, K), ``cid`` shape (M,)), clamped to the contour."""
+    def locate(self, cid: np.ndarray, s: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+        """Piece index containing arc length ``s`` (shape (M, K), ``cid`` shape (M,)), clamped to the contour.
+
+        ``guess`` (piece indices broadcasting to ``s``) is checked first: where its key interval holds
+        ``s``, the binary search is skipped (the result is the same).
+        """
         base = cid[:, None] * self._offset
         key = base + np.clip(s, 0.0, self.total[cid][:, None])
-        flat = np.searchsorted(self._keys, key, side="right") - 1
+        if guess is None:
+            flat = np.searchsorted(self._keys, key, side="right") - 1
+        else:
+            flat = np.broadcast_to(cid[:, None] * self.width + guess, key.shape).copy()
+            miss = ~((self._keys_ext[flat] <= key) & (key < self._keys_ext[flat + 1]))
+            flat[miss] = np.searchsorted(self._keys, key[miss], side="right") - 1
         return np.clip(flat - cid[:, None] * self.width, 0, self.count[cid][:, None] - 1)
 
     def point(self, cid: np.ndarray, s: np.ndarray, idx: np.ndarray | None = None) -> tuple[np.ndarray, ...]:

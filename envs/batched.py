@@ -227,7 +227,7 @@ class BatchedEdgeModel:
         sel = slice(None) if rows is None else rows
         cid, s, tool, speed = self.cid[sel], self.s[sel], self.tool[sel], self.speed[sel]
         ahead = speed[:, None] * (np.arange(cfg.preview_steps + 1) * cfg.period)  # (N, N_p + 1), m
-        hints = bank.locate(cid, s[:, None] + ahead)  # ahead[:, 0] = 0: the contact point's piece first
+        hints = bank.locate(cid, s[:, None] + ahead, self.hint[sel, None])  # ahead[:, 0] = 0: the contact point
         px, py, _, _ = bank.point(cid, s[:, None], hints[:, :1].copy())
         hints[:, 0] = self.hint[sel]
         n = self.frame[sel]  # probes along t = rot90(n): c + i v_d T t

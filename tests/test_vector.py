@@ -61,6 +61,18 @@ def test_bank_geometry_matches_scalar_contour():
             assert (found[0], piece[0]) == pytest.approx(contour.closest(x, y, hint), abs=1e-12)
 
 
+def test_locate_with_a_guess_equals_the_search():
+    contours = _bank_contours()
+    bank, rng = ContourBank(contours), np.random.default_rng(2)
+    cid = rng.integers(len(contours), size=3000)
+    s = rng.uniform(-0.01, bank.total[cid] + 0.01)[:, None] + rng.uniform(0.0, 0.02, (1, 6))
+    s[::7, 0] = bank.s0[cid[::7], 0]  # on piece starts and contour ends
+    s[1::7, 0] = bank.total[cid[1::7]]
+    guess = rng.integers(-1, 3, size=(3000, 1)) + bank.locate(cid, s[:, :1])
+    guess = np.clip(guess, 0, bank.count[cid][:, None] - 1)
+    np.testing.assert_array_equal(bank.locate(cid, s, guess), bank.locate(cid, s))
+
+
 def test_bank_distance_matches_scalar_contour():
     contours = [random_contour(np.random.default_rng(s)) for s in range(4)]
     bank = ContourBank(contours)
