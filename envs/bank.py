@@ -328,10 +328,13 @@ class ContourBank:
         reach = reach[:, None] * REACH_GUARD + REACH_SLACK_M
         u, dist, p = w["u"], w["dist"], w["params"]
         du = reach
-        if self.has_arcs:
-            h = np.hypot(w["x"] - p[0], w["y"] - p[1])
-            turn = np.arcsin(np.minimum(reach / np.where(h > reach, h, 1.0), 1.0))
-            du = np.where(p[8] > 0.5, np.where(h > reach, p[4] * turn * REACH_GUARD + REACH_SLACK_M, np.inf), reach)
+        arc = np.nonzero(p[8] > 0.5) if self.has_arcs else ()
+        if len(arc) and len(arc[0]):  # arcs: the reach of the foot angle, times the radius
+            rows, within = arc[0], reach[arc[0], 0]
+            h = np.hypot(w["x"][rows, 0] - p[0][arc], w["y"][rows, 0] - p[1][arc])
+            turn = np.arcsin(np.minimum(within / np.where(h > within, h, 1.0), 1.0))
+            du = np.broadcast_to(reach, u.shape).copy()
+            du[arc] = np.where(h > within, p[4][arc] * turn * REACH_GUARD + REACH_SLACK_M, np.inf)
         band = w["valid"] & (dist > r - MAX_PENETRATION_M - reach) & (dist < r + reach) & (u > -du) & (u < p[7] + du)
         count, width = np.count_nonzero(band, axis=1), band.shape[1]
         first = np.argmax(band, axis=1)[:, None]
