@@ -4,6 +4,14 @@ A :class:`ContourBank` holds a set of contours as padded NumPy arrays (contour c
 function here computes, for many (contour, tool) rows at once, exactly what the scalar code of
 :mod:`edgefollow.envs.contours` and :mod:`edgefollow.envs.contact` computes for one; the tests check
 the two against each other.
+
+Speed. Each query gathers its window (the pieces ``hint ± SEARCH_WINDOW`` and their vertices) with one
+index lookup, and arc formulas are evaluated on the arcs only. The preview's N_p + 1 probes per tool
+take a fast path: :meth:`ContourBank.near_faces` finds, from the window of the tool's own contact
+query, the one or two faces (and a concave corner between them) that any point within the probes'
+reach can touch, and :meth:`ContourBank.probe_engagement` evaluates only those, bit for bit what
+:meth:`ContourBank.engagement` gives (``tests/test_vector.py`` compares with ``==``). Probes near
+other features, searched around another piece, or out of contact go through :meth:`engagement`.
 """
 
 from __future__ import annotations
