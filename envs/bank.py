@@ -297,7 +297,7 @@ class ContourBank:
     def contact_window(
         self, law: ContactLaw, cid: np.ndarray, hint: np.ndarray, pos: np.ndarray, vel: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        """:meth:`contact` and the window it searched (for :meth:`single_face` and :meth:`probe_engagement`)."""
+        """:meth:`contact` and the window it searched (for :meth:`near_faces` and :meth:`probe_engagement`)."""
         x, y, vx, vy = pos[:, :1], pos[:, 1:], vel[:, :1], vel[:, 1:]
         w = self._window(cid, hint, x, y, with_points=True)
         face, vertex = self._penetrations(w, law.tool_radius)

@@ -202,3 +202,17 @@ def test_probe_engagement_equals_engagement_bit_for_bit(stiffness):
         assert (need & one).any()
     assert bank.table[w["rows"][one, faces.first[one]], 8].any()  # arcs among the faces
     assert (faces.corner >= 0).any()  # and concave corners
+
+
+def test_observing_some_rows_equals_observing_all():
+    env = EdgeFollowVectorEnv(num_envs=64, task="random")
+    obs, _ = env.reset(seed=1)
+    lead = LeadCompensator(n=64)
+    for _ in range(30):
+        obs, *_ = env.step(lead(obs))
+    rows = np.array([0, 7, 8, 63])
+    env.model.reset(rows)
+    full = env.model.observe()
+    part = env.model.observe(rows)
+    np.testing.assert_array_equal(part[0], full[0][rows])
+    np.testing.assert_array_equal(part[1], full[1][rows])
