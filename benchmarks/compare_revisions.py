@@ -53,7 +53,8 @@ def export(revision: str, dest: pathlib.Path) -> None:
     tar_path = dest / "src.tar"
     tar_path.write_bytes(archive.stdout)
     with tarfile.open(tar_path) as tar:
-        tar.extractall(raw, filter="data")
+        safe = {"filter": "data"} if hasattr(tarfile, "data_filter") else {}  # Python >= 3.10.12 / 3.11.4
+        tar.extractall(raw, **safe)  # noqa: S202 - our own git archive
     for source, target in PACKAGE_DIRS.items():
         (dest / "tree" / target).parent.mkdir(parents=True, exist_ok=True)
         (raw / source).rename(dest / "tree" / target)
