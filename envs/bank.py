@@ -82,14 +82,13 @@ class ContourBank:
         self.foot_offsets, self.vertex_offsets = np.arange(-w - 1, w + 2), np.arange(-w, w + 2)
         self.face_offsets = self.foot_offsets[1:-1]
         # The window of every (contour, hint piece), by key cid * width + hint: flat piece rows of its feet
-        # (clipped) and their piece indices, which are real pieces, which is the first / last piece,
-        # and its vertices' flat rows and validity. A query gathers its window in one step.
+        # (clipped), which are real pieces, which is the first / last piece, and its vertices' flat rows
+        # and validity. A query gathers its window in one step.
         count = self.count[:, None, None]
         raw = np.arange(p)[:, None] + self.foot_offsets
         idx = np.clip(raw, 0, p - 1)
         vraw = np.arange(p)[:, None] + self.vertex_offsets
         keys, inner = (c * p,), slice(1, -1)
-        self._win_idx = np.broadcast_to(idx, (c, *idx.shape)).reshape(*keys, -1)
         self._win_rows = (np.arange(c)[:, None, None] * p + idx).reshape(*keys, -1)
         self._win_valid = ((raw >= 0) & (raw < count)).reshape(*keys, -1)
         self._win_first = np.broadcast_to(raw[:, inner] == 0, (c, p, len(self.face_offsets))).reshape(*keys, -1)
@@ -123,8 +122,7 @@ class ContourBank:
 
     def _fields(self, rows: np.ndarray) -> list[np.ndarray]:
         """The first nine FIELDS of the flat piece rows ``rows`` (``cid * width + idx``), one gather."""
-        table = self.table[rows]
-        return [table[..., k] for k in range(table.shape[-1])]
+        return _columns(self.table[rows])
 
     def _foot(self, table: np.ndarray, x: np.ndarray, y: np.ndarray, points: bool) -> tuple[np.ndarray, ...]:
         """Foot of (x, y) on each piece: arc coordinate, signed distance, outward normal (and foot point).
@@ -231,22 +229,23 @@ class ContourBank:
     ) -> dict[str, Any]:
         """Feet and vertex geometry of tools at (x, y) ((M, 1) each) over the pieces around ``hint``.
 
-        The foot points ``px``, ``py`` only ``with_points`` (the closest-point search needs them).
+        The window keeps its point and ``hint`` (for :meth:`near_faces` and its users); the foot points
+        ``px``, ``py`` only ``with_points`` (the closest-point search needs them).
         """
         key = cid * self.width + hint
         rows, valid = self._win_rows[key], self._win_valid[key]
         table = self.table[rows]
-        params = [table[..., k] for k in range(table.shape[-1])]
+        params = _columns(table)
         u, dist, nx, ny, *points = self._foot(table, x, y, with_points)
         vrows = self.vertex_table[self._win_vrows[key]]
-        dx, dy = x - vrows[..., 0], y - vrows[..., 1]
-        d = np.hypot(dx, dy)
-        dsafe = np.where(d > 0.0, d, 1.0)
+        d, vnx, vny = _radial(x - vrows[..., 0], y - vrows[..., 1])
         inner = slice(1, -1)  # the face window inside the foot window
         out = {
+            "x": x,
+            "y": y,
+            "hint": hint,
             "key": key,
             "valid": valid[:, inner],
-            "idx": self._win_idx[key],
             "u": u[:, inner],
             "dist": dist[:, inner],
             "nx": nx[:, inner],
@@ -257,8 +256,8 @@ class ContourBank:
             "vvalid": self._win_vvalid[key],
             "vrows": vrows,
             "d": d,
-            "vnx": dx / dsafe,
-            "vny": dy / dsafe,
+            "vnx": vnx,
+            "vny": vny,
         }
         if with_points:
             out["px"], out["py"] = points[0][:, inner], points[1][:, inner]
@@ -268,11 +267,10 @@ class ContourBank:
     def _penetrations(w: dict[str, np.ndarray], r: float) -> tuple[np.ndarray, np.ndarray]:
         """Penetration (m, 0 where none) of every face and vertex feature (the rules of ContactLaw.contacts)."""
         interior = w["interior"]
-        face = interior[:, 1:-1] & (w["dist"] > r - MAX_PENETRATION_M) & (w["dist"] < r)
+        face = _touch_face(interior[:, 1:-1], w["dist"], r)[1]
         before, after = interior[:, :-1], interior[:, 1:]  # the faces ending / starting at each vertex
         own = np.where(w["vrows"][..., 2] > 0.5, ~before & ~after, ~(before & after))
-        vertex = w["vvalid"] & (w["d"] > 0.0) & (w["d"] < r) & own
-        return np.where(face, r - w["dist"], 0.0), np.where(vertex, r - w["d"], 0.0)
+        return face, _touch_vertex(w["vvalid"] & own, w["d"], r)[1]
 
     def _distance(self, w: dict[str, Any], x: np.ndarray, y: np.ndarray, sel: np.ndarray | slice) -> np.ndarray:
         """Distance (m) to the edge over the face window of rows ``sel`` (cf. ``Contour.piece_distance``)."""
@@ -311,10 +309,9 @@ class ContourBank:
         qx = np.where(inside, w["px"], np.where(at_end, vrows[:, 1:, 0], vrows[:, :-1, 0]))
         qy = np.where(inside, w["py"], np.where(at_end, vrows[:, 1:, 1], vrows[:, :-1, 1]))
         d2 = np.where(w["valid"], (x - qx) ** 2 + (y - qy) ** 2, np.inf)
-        w["x"], w["y"] = x, y
         k = np.argmin(d2, axis=1)
         rows = np.arange(len(k))
-        best = w["idx"][rows, k + 1]
+        best = w["rows"][rows, k] - cid * self.width  # the piece of the nearest face
         return force, self.s0[cid, best] + uc[rows, k], best, w
 
     def near_faces(self, law: ContactLaw, w: dict[str, Any], reach: np.ndarray) -> NearFaces:
@@ -394,14 +391,10 @@ class ContourBank:
         corner = np.flatnonzero(faces.corner >= 0)
         if len(corner):  # the concave vertex between the two faces counts unless both interiors are touched
             vertex = w["vrows"][corner, faces.corner[corner]]  # x, y, convex
-            vx, vy = vertex[:, :1], vertex[:, 1:2]
-            dx, dy = x[corner] - vx, y[corner] - vy
-            d = np.hypot(dx, dy)
-            dsafe = np.where(d > 0.0, d, 1.0)
-            own = ~(inside[corner] & inside2[corner]) & (d > 0.0) & (d < law.tool_radius)
-            delta = np.where(own, law.tool_radius - d, 0.0)
-            fx[corner] += delta * (dx / dsafe)
-            fy[corner] += delta * (dy / dsafe)
+            d, vnx, vny = _radial(x[corner] - vertex[:, :1], y[corner] - vertex[:, 1:2])
+            own, delta = _touch_vertex(~(inside[corner] & inside2[corner]), d, law.tool_radius)
+            fx[corner] += delta * vnx
+            fy[corner] += delta * vny
             touched[corner] |= own
         pressed = np.hypot(fx, fy)
         fast = usable & ok[:, None] & touched & (pressed > 0.0)
@@ -422,12 +415,10 @@ class ContourBank:
         Also the face's interior flags and where it is touched (the arithmetic of ``_window`` and
         ``_penetrations``).
         """
-        r = law.tool_radius
         table = self.table[w["rows"][rows, col][:, None]]
         u, dist, nx, ny = self._foot(table, x, y, False)
         inside = (u > 0.0) & (u < table[..., 7])
-        touched = inside & (dist > r - MAX_PENETRATION_M) & (dist < r)
-        delta = np.where(touched, r - dist, 0.0)
+        touched, delta = _touch_face(inside, dist, law.tool_radius)
         return delta * nx, delta * ny, inside, touched
 
 
@@ -439,6 +430,30 @@ class NearFaces(NamedTuple):
     need_first: np.ndarray
     need_second: np.ndarray
     corner: np.ndarray
+
+
+def _columns(table: np.ndarray) -> list[np.ndarray]:
+    """The columns (last axis) of a gathered piece table, one array per field."""
+    return [table[..., k] for k in range(table.shape[-1])]
+
+
+def _radial(dx: np.ndarray, dy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distance from a vertex and the unit direction away from it (0 where the distance is 0)."""
+    d = np.hypot(dx, dy)
+    dsafe = np.where(d > 0.0, d, 1.0)
+    return d, dx / dsafe, dy / dsafe
+
+
+def _touch_face(inside: np.ndarray, dist: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """Where a face is touched (foot inside, ``r - MAX_PENETRATION_M < dist < r``) and its penetration (m)."""
+    touched = inside & (dist > r - MAX_PENETRATION_M) & (dist < r)
+    return touched, np.where(touched, r - dist, 0.0)
+
+
+def _touch_vertex(own: np.ndarray, d: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """Where a vertex the rule gives the contact (``own``) is touched (``0 < d < r``) and its penetration."""
+    touched = own & (d > 0.0) & (d < r)
+    return touched, np.where(touched, r - d, 0.0)
 
 
 def _features(

@@ -69,7 +69,7 @@ class BatchedEdgeModel:
         self.errors, self.commands = np.zeros((n, h + 1)), np.zeros((n, h))
         # The contact window of every tool at its current position (see observe); stale rows are not _fresh.
         self._window: dict[str, Any] = {}
-        self._window_hint, self._fresh = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=bool)
+        self._fresh = np.zeros(n, dtype=bool)
 
     def _contours(self, task: str, contour: Any, pool: int) -> list[Contour]:
         if contour is not None:
@@ -176,7 +176,7 @@ class BatchedEdgeModel:
         self.tool[rows] = target
         force, s, hint, window = self.bank.contact_window(self.law, self.cid[rows], self.hint[rows], target, vel)
         if isinstance(rows, slice):  # the window of every tool, for observe()'s preview
-            self._window, self._window_hint, self._fresh[:] = window, self.hint.copy(), True
+            self._window, self._fresh[:] = window, True
         else:
             self._fresh[rows] = False
         self.s[rows], self.hint[rows] = s, hint
@@ -234,7 +234,7 @@ class BatchedEdgeModel:
         x, y = tool[:, :1] - ahead * n[:, 1:], tool[:, 1:] + ahead * n[:, :1]
         if rows is None and self._fresh.any():  # the one or two faces of each tool that the probes can touch
             faces = bank.near_faces(self.law, self._window, ahead[:, -1])
-            usable = self._fresh[:, None] & (hints == self._window_hint[:, None])
+            usable = self._fresh[:, None] & (hints == self._window["hint"][:, None])
             pressed = bank.probe_engagement(self.law, cid, hints, x, y, self._window, faces, usable)
         else:
             pressed = bank.engagement(self.law, cid, hints, x, y)
