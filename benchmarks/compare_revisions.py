@@ -20,15 +20,12 @@ import sys
 import tarfile
 import tempfile
 
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    tomllib = None  # type: ignore[assignment]
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-#: Source folder -> package folder of the import root (pyproject's package-dir).
-PACKAGE_DIRS = {
-    "edgefollow": "edgefollow",
-    "envs": "edgefollow/envs",
-    "baselines": "edgefollow/baselines",
-    "agents": "edgefollow/agents",
-    "evaluation": "edgefollow/evaluation",
-}
 TASKS = ("straight", "step", "curved", "random")
 RUN = """
 import json, sys
@@ -39,25 +36,35 @@ print(json.dumps({{t: calls[{mode!r}](t) for t in {tasks!r}}}))
 """
 
 
+def package_dirs(revision: str) -> dict[str, str]:
+    """Package -> source folder of the import root at ``revision`` (its pyproject's ``package-dir``)."""
+    if tomllib is None:
+        raise SystemExit("compare_revisions: needs Python >= 3.11 (tomllib) to read the revisions' pyproject")
+    text = git("show", f"{revision}:pyproject.toml").decode()
+    return dict(tomllib.loads(text)["tool"]["setuptools"]["package-dir"])
+
+
+def git(*args: str) -> bytes:
+    out = subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True, check=False)
+    if out.returncode:
+        raise SystemExit(f"revision: git {' '.join(args)} failed: {out.stderr.decode().strip()}")
+    return out.stdout
+
+
 def export(revision: str, dest: pathlib.Path) -> None:
-    """The package of ``revision`` as an import tree under ``dest`` (dest/edgefollow/...)."""
-    archive = subprocess.run(
-        ["git", "-C", str(ROOT), "archive", "--format=tar", revision, *PACKAGE_DIRS],
-        capture_output=True,
-        check=False,
-    )
-    if archive.returncode:
-        raise SystemExit(f"revision: git archive failed for {revision!r}: {archive.stderr.decode().strip()}")
+    """The package of ``revision`` as an import tree under ``dest`` (dest/tree/edgefollow/...)."""
+    mapping = package_dirs(revision)
     raw = dest / "raw"
     raw.mkdir(parents=True)
     tar_path = dest / "src.tar"
-    tar_path.write_bytes(archive.stdout)
+    tar_path.write_bytes(git("archive", "--format=tar", revision, *sorted(set(mapping.values()))))
     with tarfile.open(tar_path) as tar:
         safe = {"filter": "data"} if hasattr(tarfile, "data_filter") else {}  # Python >= 3.10.12 / 3.11.4
         tar.extractall(raw, **safe)  # noqa: S202 - our own git archive
-    for source, target in PACKAGE_DIRS.items():
-        (dest / "tree" / target).parent.mkdir(parents=True, exist_ok=True)
-        (raw / source).rename(dest / "tree" / target)
+    for package, source in sorted(mapping.items()):  # parents first: edgefollow before edgefollow.envs
+        target = dest / "tree" / package.replace(".", "/")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        (raw / source).rename(target)
 
 
 def main() -> None:
