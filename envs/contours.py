@@ -199,6 +199,11 @@ class Contour:
                 if d < best_d:
                     best_d, best_s, best_i = d, self._starts[i] + u, i
             return best_s, best_i
+        return self.closest_by_pieces(x, y, hint, window)
+
+    def closest_by_pieces(self, x: float, y: float, hint: int, window: int = SEARCH_WINDOW) -> tuple[float, int]:
+        """:meth:`closest` through the pieces' own ``foot`` and ``point`` (the reference formulation)."""
+        best_d, best_s, best_i = math.inf, 0.0, hint
         for i in range(max(hint - window, 0), min(hint + window + 1, len(self.pieces))):
             piece = self.pieces[i]
             u = min(max(piece.foot(x, y)[0], 0.0), piece.length)

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 from edgefollow.envs.contact import ContactLaw
-from edgefollow.envs.contours import SEARCH_WINDOW, Contour
+from edgefollow.envs.contours import Contour
 from edgefollow.envs.tasks import TASK_NAMES, make_contour
 
 LAW = ContactLaw(stiffness=13850.0, friction=0.07, tool_radius=0.005)
@@ -56,18 +56,6 @@ def reference_engagement(contour: Contour, x: float, y: float, hint: int) -> flo
     return math.hypot(sum(d * nx for d, nx, _ in found), sum(d * ny for d, _, ny in found))
 
 
-def reference_closest(contour: Contour, x: float, y: float, hint: int) -> tuple[float, int]:
-    best_d, best_s, best_i = math.inf, 0.0, hint
-    for i in range(max(hint - SEARCH_WINDOW, 0), min(hint + SEARCH_WINDOW + 1, len(contour.pieces))):
-        piece = contour.pieces[i]
-        u = min(max(piece.foot(x, y)[0], 0.0), piece.length)
-        px, py = piece.point(u)
-        d = (x - px) ** 2 + (y - py) ** 2
-        if d < best_d:
-            best_d, best_s, best_i = d, float(contour.starts[i]) + u, i
-    return best_s, best_i
-
-
 @pytest.mark.parametrize("contour", contours(), ids=lambda c: f"{c.name}-{len(c.pieces)}")
 def test_force_engagement_and_closest_equal_the_general_code(contour: Contour) -> None:
     in_contact = 0
@@ -76,7 +64,7 @@ def test_force_engagement_and_closest_equal_the_general_code(contour: Contour) -
         fx, fy, _ = LAW.force(contour, x, y, vx, vy, hint)
         assert (fx, fy) == reference_force(contour, x, y, vx, vy, hint)
         assert LAW.engagement(contour, x, y, hint) == reference_engagement(contour, x, y, hint)
-        assert contour.closest(x, y, hint) == reference_closest(contour, x, y, hint)
+        assert contour.closest(x, y, hint) == contour.closest_by_pieces(x, y, hint)
         in_contact += fx != 0.0 or fy != 0.0
     assert in_contact > POINTS // 4  # the scatter exercises the contact, not only free space
 
