@@ -27,6 +27,7 @@ those of a sensor enabled throughout; measured).
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 from collections.abc import Callable
 
@@ -328,7 +329,7 @@ class PyBulletBackend:
 
     def _jacobian(self, q: list[float]) -> np.ndarray:
         linear, angular = self._jacobian_call(self._robot, self._tip, TIP_ORIGIN, q, ZEROS_6, ZEROS_6)
-        return np.array(linear + angular, dtype=float)
+        return np.fromiter(itertools.chain(*linear, *angular), float, 36).reshape(6, 6)
 
     def _newton_step(self, target_world: tuple[float, float, float]) -> np.ndarray:
         """Joint increment (rad) taking the measured tip pose to the target pose (one Newton step).
@@ -339,7 +340,9 @@ class PyBulletBackend:
         q = [s[0] for s in self._joint_states(self._robot, self._joints)]
         jac = self._jacobian(q)
         err = self._tip_error(target_world)
-        dq, info = lapack.dgesv(jac, err)[2:]
+        # overwrite_a: jac (C order) is copied to Fortran order by the wrapper all the same; overwrite_b:
+        # the solution replaces a copy of err, kept for the damped step.
+        dq, info = lapack.dgesv(jac, err.copy(), overwrite_a=1, overwrite_b=1)[2:]
         if info != 0 or max(map(abs, dq.tolist())) > IK_MAX_STEP_RAD:
             dq = jac.T @ np.linalg.solve(jac @ jac.T + IK_DAMPING**2 * np.eye(6), err)
         return dq
@@ -404,12 +407,12 @@ class PyBulletBackend:
 
     def _sensor_force(self) -> Vec2:
         """Tared F/T sensor force, world frame -> plane (x, y), N (force of the workpiece on the tool)."""
-        reading = self._joint_state(self._robot, self._ft)[2]
-        local = [reading[k] - self._bias[k] for k in range(3)]
+        reading, (bx, by, bz) = self._joint_state(self._robot, self._ft)[2], self._bias
+        lx, ly, lz = reading[0] - bx, reading[1] - by, reading[2] - bz
         rot = self._matrix(self._state[1])
         return (
-            SENSOR_SIGN * (rot[0] * local[0] + rot[1] * local[1] + rot[2] * local[2]),
-            SENSOR_SIGN * (rot[3] * local[0] + rot[4] * local[1] + rot[5] * local[2]),
+            SENSOR_SIGN * (rot[0] * lx + rot[1] * ly + rot[2] * lz),
+            SENSOR_SIGN * (rot[3] * lx + rot[4] * ly + rot[5] * lz),
         )
 
     def _build_table(self) -> None:

@@ -126,16 +126,14 @@ class ContactLaw:
     def local(self, contour: Contour, x: float, y: float, hint: int, reach: float) -> LocalFeatures | None:
         """The features that can touch a tool centred within ``reach`` (m) of (x, y) (None: bad ``hint``).
 
-        Returns ``(pieces, vertices)``: ``pieces`` are ``(record, may_touch)`` of the faces whose contact
-        band ``r - MAX_PENETRATION_M < dist < r`` is within reach (the signed distance and, for lines,
-        the foot coordinate change by at most the displacement), plus the neighbours of the candidate
-        vertices (their interior flags decide the vertex rule; ``may_touch`` is False outside the face
-        window, as in :meth:`contacts`). ``vertices`` are ``(px, py, concave, before, after)`` for the
-        vertices of the window within ``tool_radius + reach``; ``before``/``after`` index ``pieces`` (-1: no
-        piece). :meth:`_local_features` on them equals :meth:`contacts` everywhere within reach.
+        Returns ``(records, corners)``: ``records`` are the piece records of the window's faces whose
+        contact band ``r - MAX_PENETRATION_M < dist < r`` is within reach (the signed distance and, for
+        lines, the foot coordinate change by at most the displacement), in window order. ``corners`` are
+        ``(px, py, concave, before, after)`` for the window's vertices within ``tool_radius + reach``, with
+        the indices of the pieces before and after the vertex (-1: no piece), whose interior flags decide
+        the vertex rule. :meth:`_local_features` on them equals :meth:`contacts` everywhere within reach.
         """
-        pieces = contour.pieces
-        n = len(pieces)
+        n = len(contour.pieces)
         if not 0 <= hint < n:
             return None
         lo = max(hint - SEARCH_WINDOW, 0)
@@ -143,24 +141,23 @@ class ContactLaw:
         r = self.tool_radius
         near = (r + reach) ** 2 * VERTEX_GUARD
         band_lo, band_hi = r - MAX_PENETRATION_M - reach, r + reach
-        corners = [lo + k for k, (px, py) in enumerate(vertices) if (x - px) ** 2 + (y - py) ** 2 < near]
         kept = []
-        for rec in records:  # lines: the foot coordinate must also come within reach of the piece
-            piece = pieces[rec[-1]]
-            u, dist = piece.foot(x, y)
-            if band_lo < dist < band_hi and (rec[0] or -reach < u < piece.length + reach):
-                kept.append((rec, True))
-        if not corners:  # the common case: faces only, in window order
-            return tuple(kept), ()
-        needed = {rec[-1] for rec, _ in kept}
-        needed.update(i for j in corners for i in (j - 1, j) if 0 <= i < n)
-        order = sorted(needed)
-        slot = {i: k for k, i in enumerate(order)}
-        hi = lo + len(records)
-        return (
-            tuple((contour.records[i], lo <= i < hi) for i in order),
-            tuple((*contour.vertices[j], contour.concave[j], slot.get(j - 1, -1), slot.get(j, -1)) for j in corners),
+        for rec in records:  # the arithmetic of Line/Arc.foot, inlined
+            if rec[0]:
+                _, cx, cy, radius, _, turn, _, _, _ = rec
+                if band_lo < turn * (math.hypot(x - cx, y - cy) - radius) < band_hi:
+                    kept.append(rec)
+            else:  # lines: the foot coordinate must also come within reach of the piece
+                _, ax, ay, tx, ty, length, _ = rec
+                dx, dy = x - ax, y - ay
+                if band_lo < dx * ty - dy * tx < band_hi and -reach < dx * tx + dy * ty < length + reach:
+                    kept.append(rec)
+        corners = tuple(
+            (px, py, contour.concave[j], j - 1, j if j < n else -1)
+            for j, (px, py) in enumerate(vertices, lo)
+            if (x - px) ** 2 + (y - py) ** 2 < near
         )
+        return tuple(kept), corners
 
     def local_force(
         self, contour: Contour, x0: float, y0: float, hint: int, reach: float
@@ -182,20 +179,20 @@ class ContactLaw:
 
         if features is None:
             return full
-        pieces, corners = features
-        if corners or len(pieces) != 1:
+        records, corners = features
+        if corners or len(records) != 1:
 
             def several(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
                 if (x - x0) * (x - x0) + (y - y0) * (y - y0) >= reach2:
                     return full(x, y, vx, vy)
                 fx = fy = 0.0
-                for delta, nx, ny in self._local_features(contour, pieces, corners, x, y):
+                for delta, nx, ny in self._local_features(contour, records, corners, x, y):
                     gx, gy = self._feature(delta, nx, ny, vx, vy)
                     fx, fy = fx + gx, fy + gy
                 return fx, fy
 
             return several
-        rec = pieces[0][0]
+        rec = records[0]
         if rec[0]:
             _, cx, cy, radius, theta0, turn, length, sweep, _ = rec
 
@@ -238,29 +235,17 @@ class ContactLaw:
         return one_line
 
     def _local_features(
-        self,
-        contour: Contour,
-        pieces: tuple[tuple[tuple, bool], ...],
-        corners: tuple[tuple, ...],
-        x: float,
-        y: float,
+        self, contour: Contour, records: Sequence[tuple], corners: Sequence[tuple], x: float, y: float
     ) -> list[tuple[float, float, float]]:
         """:meth:`contacts` restricted to the features of :meth:`local` (the same arithmetic and order)."""
-        r = self.tool_radius
-        inner, found, inside = r - MAX_PENETRATION_M, [], []
-        for rec, may_touch in pieces:
-            piece = contour.pieces[rec[-1]]
-            u, dist = piece.foot(x, y)
-            flag = 0.0 < u < piece.length
-            inside.append(flag)
-            if may_touch and flag and inner < dist < r:
-                tx, ty = piece.tangent_at(u)
-                found.append((r - dist, ty, -tx))
+        found = self._faces(records, x, y)
+        r, pieces = self.tool_radius, contour.pieces
         for px, py, concave, before, after in corners:
             d = math.hypot(x - px, y - py)
             if not 0.0 < d < r:
                 continue
-            b, a = before >= 0 and inside[before], after >= 0 and inside[after]
+            b = before >= 0 and 0.0 < pieces[before].foot(x, y)[0] < pieces[before].length
+            a = after >= 0 and 0.0 < pieces[after].foot(x, y)[0] < pieces[after].length
             if (not (b and a)) if concave else (not (b or a)):
                 found.append((r - d, (x - px) / d, (y - py) / d))
         return found
@@ -319,5 +304,5 @@ class ContactLaw:
         return normal * (nx - self.friction * slide * tx), normal * (ny - self.friction * slide * ty)
 
 
-#: ``(piece records, corner vertices)`` of :meth:`ContactLaw.local`.
-LocalFeatures = tuple[tuple[tuple[tuple, bool], ...], tuple[tuple, ...]]
+#: ``(face records, corner vertices)`` of :meth:`ContactLaw.local`.
+LocalFeatures = tuple[tuple[tuple, ...], tuple[tuple, ...]]

@@ -150,6 +150,19 @@ class Contour:
                 hi = mid - 1
         return lo
 
+    def indices_ahead(self, s0: float, step: float, count: int, start: int) -> list[int]:
+        """``[index(s0 + i * step) for i in 1..count]``, walking on from piece ``start`` (at or before s0)."""
+        starts = self._starts
+        if not (step >= 0.0 and 0 <= start < len(self.pieces) and starts[start] <= s0):
+            return [self.index(s0 + i * step) for i in range(1, count + 1)]
+        last, out = len(self.pieces) - 1, []
+        for i in range(1, count + 1):
+            s = s0 + i * step
+            while start < last and starts[start + 1] <= s:
+                start += 1
+            out.append(start)
+        return out
+
     def point(self, s: float) -> tuple[float, float]:
         """Point (m) at arc length ``s``; beyond the ends the end pieces are extended straight."""
         i = self.index(s)
@@ -178,8 +191,18 @@ class Contour:
         return self.pieces[j].point(0.0)
 
     def closest(self, x: float, y: float, hint: int, window: int = SEARCH_WINDOW) -> tuple[float, int]:
-        """Arc length of the closest contour point to (x, y), searching pieces ``hint ± window``."""
-        best_d, best_s, best_i = math.inf, 0.0, hint
+        """Arc length of the closest contour point to (x, y) and its piece, searching pieces ``hint ± window``."""
+        s, i, _, _ = self.closest_point(x, y, hint, window)
+        return s, i
+
+    def closest_point(
+        self, x: float, y: float, hint: int, window: int = SEARCH_WINDOW
+    ) -> tuple[float, int, float, float]:
+        """:meth:`closest` and the closest point itself (m): ``(s, piece, px, py)``.
+
+        The point is the one the search compared (equal to ``point(s)`` up to rounding).
+        """
+        best_d, best_s, best_i, best_x, best_y = math.inf, 0.0, hint, x, y
         if window == SEARCH_WINDOW and 0 <= hint < len(self.pieces):  # hot path: the arithmetic inlined
             for rec in self.windows[hint][0]:
                 if rec[0]:  # arc (Arc.foot, then Arc.point at the clamped coordinate)
@@ -197,9 +220,10 @@ class Contour:
                     px, py = ax + u * tx, ay + u * ty
                 d = (x - px) ** 2 + (y - py) ** 2
                 if d < best_d:
-                    best_d, best_s, best_i = d, self._starts[i] + u, i
-            return best_s, best_i
-        return self.closest_by_pieces(x, y, hint, window)
+                    best_d, best_s, best_i, best_x, best_y = d, self._starts[i] + u, i, px, py
+            return best_s, best_i, best_x, best_y
+        best_s, best_i = self.closest_by_pieces(x, y, hint, window)
+        return (best_s, best_i, *self.point(best_s))
 
     def closest_by_pieces(self, x: float, y: float, hint: int, window: int = SEARCH_WINDOW) -> tuple[float, int]:
         """:meth:`closest` through the pieces' own ``foot`` and ``point`` (the reference formulation)."""

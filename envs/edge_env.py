@@ -147,7 +147,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         for channel in self._arm:
             channel.reset()
         nx, ny = self.contour.normal(START_OFFSET_M)
-        px, py = self.contour.point(START_OFFSET_M)
+        px, py = self._contact_point = self.contour.point(START_OFFSET_M)
         gap = -cfg.bias_force / self.stiffness if cfg.start == "contact" else cfg.approach_distance
         self._origin = (px + nx * (cfg.tool_radius + gap), py + ny * (cfg.tool_radius + gap))
         self.backend.reset(self.contour, self._origin)
@@ -233,7 +233,8 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
                 return fx, fy
 
         self.tool, true_force = self.backend.step(target, contact)
-        self.arc_length, self._hint = contour.closest(self.tool[0], self.tool[1], hint)
+        self.arc_length, self._hint, px, py = contour.closest_point(self.tool[0], self.tool[1], hint)
+        self._contact_point = (px, py)
         return self._sense(true_force)
 
     def _sense(self, force: tuple[float, float]) -> float:
@@ -261,7 +262,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         cfg = self.config
         self._low_force_steps = self._low_force_steps + 1 if force < cfg.min_force else 0
         self._saturated_steps = self._saturated_steps + 1 if abs(a) >= 1.0 else 0
-        px, py = self._contact_point  # set by preview()
+        px, py = self._contact_point  # the closest contour point
         if self.arc_length >= self.contour.length - END_MARGIN_M:
             return "success"
         if force > cfg.force_ceiling:
@@ -287,14 +288,14 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         concave corner or arc before the contact point reaches it (see README, "Preview").
         """
         cfg, contour, law = self.config, self.contour, self.law
-        self._contact_point = contour.point(self.arc_length)
         nx, ny = self._frame
         x, y = self.tool
         step, k = self.speed * cfg.period, cfg.preview_gain
         now = law.engagement(contour, x, y, self._hint)
+        # Each probe is searched around the piece i v_d T further on.
+        hints = contour.indices_ahead(self.arc_length, step, cfg.preview_steps, self._hint)
         out = []
-        for i in range(1, cfg.preview_steps + 1):  # each probe searched around the piece i v_d T further on
-            hint = contour.index(self.arc_length + i * step)
+        for i, hint in enumerate(hints, 1):
             out.append(k * (now - law.engagement(contour, x - i * step * ny, y + i * step * nx, hint)))
         return out
 

@@ -63,6 +63,33 @@ def test_closest_point_recovers_arc_length(contour):
             assert found == pytest.approx(s, abs=1e-9)
 
 
+@pytest.mark.parametrize("contour", paper_contours(), ids=lambda c: c.name)
+def test_closest_point_is_the_point_at_the_closest_arc_length(contour):
+    rng = np.random.default_rng(4)
+    for s in rng.uniform(-0.01, contour.length + 0.01, 60):
+        p, n = contour.point(float(s)), contour.normal(float(s))
+        off = float(rng.uniform(-0.006, 0.008))
+        x, y, hint = p[0] + off * n[0], p[1] + off * n[1], contour.index(float(s))
+        found, piece, px, py = contour.closest_point(x, y, hint)
+        assert (found, piece) == contour.closest(x, y, hint) == contour.closest_by_pieces(x, y, hint)
+        assert (px, py) == pytest.approx(contour.point(found), abs=1e-15)
+        assert contour.closest_point(x, y, hint, window=4)[2:] == pytest.approx(contour.point(found), abs=1e-15)
+
+
+@pytest.mark.parametrize("contour", paper_contours(), ids=lambda c: c.name)
+def test_indices_ahead_equal_index(contour):
+    rng = np.random.default_rng(5)
+    for s0 in [*contour.starts, *rng.uniform(-0.01, contour.length + 0.01, 40)]:
+        s0 = float(s0)
+        for step in (0.0, 0.0005, 0.003, 0.05):
+            expected = [contour.index(s0 + i * step) for i in range(1, 8)]
+            start = contour.index(s0)
+            assert contour.indices_ahead(s0, step, 7, start) == expected
+            assert contour.indices_ahead(s0, step, 7, 0) == expected  # walking from the first piece
+            assert contour.indices_ahead(s0, step, 7, len(contour.pieces) - 1) == expected  # beyond s0
+    assert contour.indices_ahead(0.05, -0.01, 3, 0) == [contour.index(0.05 - 0.01 * i) for i in (1, 2, 3)]
+
+
 def test_random_contours_respect_their_ranges_and_seed():
     spec = RandomContourSpec()
     a, b = random_contour(np.random.default_rng(7)), random_contour(np.random.default_rng(7))
