@@ -13,7 +13,8 @@ Measured side by side in one process, runs interleaved (issue 4 asks for the rat
 
 The split of (c) is reported as: PyBullet calls (a), the backend's Python (b - a), the env's Python
 (c - b). Run: ``python benchmarks/bench_bullet.py [--periods N] [--runs R] [--clock process|wall]``.
-Medians over the runs; the default clock is this process's CPU time (robust on a shared machine).
+Medians over the runs (the ratio: the median of the runs' own c/a); the default clock is this process's CPU
+time (robust on a shared machine).
 """
 
 from __future__ import annotations
@@ -80,7 +81,7 @@ def timed(fn: Callable[[], None], periods: int, clock: Callable[[], float]) -> f
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--periods", type=int, default=150, help="control periods per run (< one episode)")
-    parser.add_argument("--runs", type=int, default=5, help="runs per task; the median is reported")
+    parser.add_argument("--runs", type=int, default=7, help="runs per task; the median is reported")
     parser.add_argument("--clock", choices=sorted(CLOCKS), default="process", help="timer")
     args = parser.parse_args()
     clock = CLOCKS[args.clock]
@@ -102,8 +103,13 @@ def main() -> None:
             back.append(timed(lambda: backend.step(next(targets), spring_contact), args.periods, clock))  # noqa: B023
         run.env.close()
         a, b, c = statistics.median(bare), statistics.median(back), statistics.median(full)
-        worst_rate, worst_ratio = min(worst_rate, 1 / c), max(worst_ratio, c / a)
-        print(f"{task:9s} {a * 1e6:11.1f} {b * 1e6:14.1f} {c * 1e6:10.1f} {1 / c:8.0f} {c / a:6.3f}")
+        # The ratio is the median of the runs' own ratios: (c) and (a) of one run are measured back to back,
+        # so a change of the shared machine's speed between runs cancels.
+        ratios = sorted(ci / ai for ci, ai in zip(full, bare, strict=True))
+        ratio = statistics.median(ratios)
+        worst_rate, worst_ratio = min(worst_rate, 1 / c), max(worst_ratio, ratio)
+        spread = f"runs {ratios[0]:.3f}-{ratios[-1]:.3f}"
+        print(f"{task:9s} {a * 1e6:11.1f} {b * 1e6:14.1f} {c * 1e6:10.1f} {1 / c:8.0f} {ratio:6.3f}  ({spread})")
         split = f"PyBullet {a / c:.0%}, backend Python {(b - a) / c:.0%}, env Python {(c - b) / c:.0%}"
         print(f"{'':9s} split of (c): {split}")
     backend.close()

@@ -13,9 +13,10 @@ the corner, the next face first touches at its end point (the vertex), so the fo
 
 Speed. :meth:`ContactLaw.contacts` is the reference formulation. The hot paths compute exactly the same
 numbers (the same operations in the same order; ``tests/test_contact_fast.py`` compares with ``==``):
-:meth:`~ContactLaw.force` and :meth:`~ContactLaw.engagement` skip the vertex rule when no vertex of the
-window is within the tool radius, reading plain piece records (``Line.record``/``Arc.record``) instead of
-calling methods; :meth:`~ContactLaw.local_force` finds once per control period the few features that can
+:meth:`~ContactLaw.force` and :meth:`~ContactLaw.engagement` read plain piece records
+(``Line.record``/``Arc.record``) instead of calling methods, and skip the vertex rule when no vertex of the
+window is within the tool radius (otherwise they compute only the interior flags of the pieces next to the
+vertices that are); :meth:`~ContactLaw.local_force` finds once per control period the few features that can
 touch the tool within the period's reach, for the PyBullet backend's per-substep evaluations.
 """
 
@@ -113,11 +114,9 @@ class ContactLaw:
         """
         found = self._scan(contour, x, y, hint)
         if found is None:
-            found, distance = self.contacts(contour, x, y, hint, with_distance=True)
-        elif not found:  # the distance is only needed out of contact
-            distance = contour.distance(x, y, hint)[0]
-        if not found:
-            return self.tool_radius - distance
+            found = self.contacts(contour, x, y, hint)[0]
+        if not found:  # the distance is only needed out of contact (the window's, as contacts() gives it)
+            return self.tool_radius - contour.distance(x, y, hint)[0]
         sx = sy = 0.0  # the sums of the resultant, in contacts() order
         for d, nx, ny in found:
             sx, sy = sx + d * nx, sy + d * ny
@@ -133,11 +132,9 @@ class ContactLaw:
         the indices of the pieces before and after the vertex (-1: no piece), whose interior flags decide
         the vertex rule. :meth:`_local_features` on them equals :meth:`contacts` everywhere within reach.
         """
-        n = len(contour.pieces)
-        if not 0 <= hint < n:
+        if not 0 <= hint < len(contour.pieces):
             return None
-        lo = max(hint - SEARCH_WINDOW, 0)
-        records, vertices = contour.windows[hint]
+        records = contour.windows[hint][0]
         r = self.tool_radius
         near = (r + reach) ** 2 * VERTEX_GUARD
         band_lo, band_hi = r - MAX_PENETRATION_M - reach, r + reach
@@ -152,12 +149,11 @@ class ContactLaw:
                 dx, dy = x - ax, y - ay
                 if band_lo < dx * ty - dy * tx < band_hi and -reach < dx * tx + dy * ty < length + reach:
                     kept.append(rec)
-        corners = tuple(
-            (px, py, contour.concave[j], j - 1, j if j < n else -1)
-            for j, (px, py) in enumerate(vertices, lo)
-            if (x - px) ** 2 + (y - py) ** 2 < near
-        )
-        return tuple(kept), corners
+        corners = []  # a loop, not a generator: x and y stay fast locals
+        for corner in contour.window_corners[hint]:
+            if (x - corner[0]) ** 2 + (y - corner[1]) ** 2 < near:
+                corners.append(corner)
+        return tuple(kept), tuple(corners)
 
     def local_force(
         self, contour: Contour, x0: float, y0: float, hint: int, reach: float
@@ -251,10 +247,11 @@ class ContactLaw:
         return found
 
     def _scan(self, contour: Contour, x: float, y: float, hint: int) -> list[tuple[float, float, float]] | None:
-        """The features of :meth:`contacts` when no vertex of the window is within the tool radius, else None.
+        """The features of :meth:`contacts` (None for a ``hint`` outside the contour).
 
-        Without a vertex closer than ``tool_radius`` only faces count; the squared-distance test is slightly
-        wider than ``hypot(...) < r`` (VERTEX_GUARD) so that it never misses one.
+        Without a vertex closer than ``tool_radius`` only faces count (:meth:`_faces`); the squared-distance
+        test is slightly wider than ``hypot(...) < r`` (VERTEX_GUARD) so that it never misses one. Otherwise
+        :meth:`_with_vertices`.
         """
         if not 0 <= hint < len(contour.pieces):
             return None
@@ -263,8 +260,12 @@ class ContactLaw:
         for px, py in vertices:
             dx, dy = x - px, y - py
             if dx * dx + dy * dy < near:
-                return None
+                return self._with_vertices(contour, x, y, hint)
         return self._faces(records, x, y)
+
+    def _with_vertices(self, contour: Contour, x: float, y: float, hint: int) -> list[tuple[float, float, float]]:
+        """:meth:`contacts` (features only) as :meth:`_local_features` of the window's faces and vertices."""
+        return self._local_features(contour, contour.windows[hint][0], contour.window_corners[hint], x, y)
 
     def _faces(self, records: Sequence[tuple], x: float, y: float) -> list[tuple[float, float, float]]:
         """Face features ``(delta, nx, ny)`` of :meth:`contacts` for piece records (the hot loop).

@@ -125,6 +125,14 @@ class Contour:
             )
             for h in range(n)
         )
+        # Per hint piece: those vertices as (px, py, concave, piece before, piece after) (-1: no such piece).
+        self.window_corners = tuple(
+            tuple(
+                (*self.vertices[j], self.concave[j], j - 1, j if j < n else -1)
+                for j in range(max(h - SEARCH_WINDOW, 0), min(h + SEARCH_WINDOW + 1, n) + 1)
+            )
+            for h in range(n)
+        )
 
     def _vertex_turns(self) -> tuple[float, ...]:
         """Signed turn angle (rad) at every vertex; free ends count as convex (+pi)."""
