@@ -1,24 +1,33 @@
-"""Model-backend throughput of two git revisions, measured side by side (runs interleaved).
+"""Throughput of two git revisions, measured side by side in one process (samples alternated).
 
-Each revision's package is exported (``git archive``) into a flat import tree in a temporary
-directory; the runs alternate between the two, one subprocess each, so both see the same machine
-phases. The benchmark functions are this checkout's ``bench_env.single`` / ``bench_env.batched``.
+Each revision's package is exported (``git archive``) into an import tree in a temporary directory, the
+old one under the import root ``edgefollow_old`` (its imports rewritten), so that both are imported into
+this one process. Short samples then alternate between the two (ABBA order), so both see the same phases of
+the shared machine, and the reported ratio is the median of the samples' paired ratios (new / old).
 
-Run: ``python benchmarks/compare_revisions.py dab56e9 HEAD [--rounds 5] [--mode batched|single]
-[--tasks straight,step,curved,random]``. Prints medians over the rounds and their ratio (new / old).
+Modes: ``single`` (one env, model backend), ``batched`` (the batched VectorEnv, 1,024 envs) and ``bullet``
+(one env, PyBullet backend), each driven by the lead compensator of Yong eq. (17) along the task at
+20 mm/s; episode resets are not timed (the vector env resets inside its step, as in training).
+
+Run: ``python benchmarks/compare_revisions.py dab56e9 HEAD [--mode single|batched|bullet] [--samples 60]
+[--tasks straight,step,curved,random]``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
+import importlib
 import pathlib
+import re
 import statistics
 import subprocess
 import sys
 import tarfile
 import tempfile
+import time
+from types import ModuleType
+
+import numpy as np
 
 try:
     import tomllib
@@ -27,13 +36,10 @@ except ModuleNotFoundError:  # Python 3.10
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 TASKS = ("straight", "step", "curved", "random")
-RUN = """
-import json, sys
-sys.path.insert(0, {bench!r})
-import bench_env
-calls = {{"batched": lambda t: bench_env.batched(t, 1024, 100), "single": lambda t: bench_env.single(t, 20000)}}
-print(json.dumps({{t: calls[{mode!r}](t) for t in {tasks!r}}}))
-"""
+MODES = {"single": ("model", 400), "batched": ("model", 10), "bullet": ("pybullet", 40)}  # backend, steps/sample
+NUM_ENVS = 1024
+OLD_ROOT = "edgefollow_old"
+IMPORT = re.compile(r"\bedgefollow(?=[.\s:])")  # the import root in imports and entry-point strings
 
 
 def package_dirs(revision: str) -> dict[str, str]:
@@ -67,41 +73,113 @@ def export(revision: str, dest: pathlib.Path) -> None:
         (raw / source).rename(target)
 
 
+def rename_root(tree: pathlib.Path) -> None:
+    """Move ``tree/edgefollow`` to ``tree/edgefollow_old`` and rewrite the import root in its sources."""
+    (tree / "edgefollow").rename(tree / OLD_ROOT)
+    for path in (tree / OLD_ROOT).rglob("*.py"):
+        path.write_text(IMPORT.sub(OLD_ROOT, path.read_text()))
+
+
+class LeadLoop:
+    """One env (or the vector env) of a revision, driven by that revision's lead compensator (Yong eq. 17)."""
+
+    def __init__(self, root: str, mode: str, task: str) -> None:
+        plants = importlib.import_module(f"{root}.baselines.plants")
+        self.lead = (plants.LEAD_GAIN_M_PER_S_PER_N, plants.LEAD_ZERO, plants.LEAD_POLE)
+        backend, self.steps = MODES[mode]
+        if mode == "batched":
+            vector = importlib.import_module(f"{root}.envs.vector")
+            self.env = vector.EdgeFollowVectorEnv(num_envs=NUM_ENVS, task=task)
+        else:
+            edge_env = importlib.import_module(f"{root}.envs.edge_env")
+            self.env = edge_env.EdgeFollowEnv(task=task, backend=backend)
+        self.vmax = self.env.config.max_normal_speed if mode != "batched" else self._vmax(root)
+        self.batched = mode == "batched"
+        self.restart()
+
+    @staticmethod
+    def _vmax(root: str) -> float:
+        return float(importlib.import_module(f"{root}.envs.config").EnvConfig().max_normal_speed)
+
+    def restart(self) -> None:
+        self.obs, _ = self.env.reset(seed=0)
+        self.v = np.zeros(NUM_ENVS) if self.batched else 0.0
+        self.fe = -self.obs[..., 0].astype(np.float64) if self.batched else -float(self.obs[0])
+
+    def step(self) -> bool:
+        """One control period; True when the (single) episode ended."""
+        gain, zero, pole = self.lead
+        if self.batched:
+            fe = -self.obs[:, 0].astype(np.float64)
+            self.v = pole * self.v + gain * (fe - zero * self.fe)
+            self.fe = fe
+            self.obs, _, term, trunc, _ = self.env.step(np.clip(self.v / self.vmax, -1.0, 1.0)[:, None])
+            done = term | trunc
+            self.v[done], self.fe[done] = 0.0, -self.obs[done, 0]
+            return False
+        fe = -float(self.obs[0])
+        self.v = pole * self.v + gain * (fe - zero * self.fe)
+        self.fe = fe
+        action = np.array([max(-1.0, min(1.0, self.v / self.vmax))], dtype=np.float32)
+        self.obs, _, term, trunc, _ = self.env.step(action)
+        return bool(term or trunc)
+
+    def sample(self) -> float:
+        """Seconds per env step over ``steps`` periods (resets of single envs excluded)."""
+        total = 0.0
+        for _ in range(self.steps):
+            start = time.perf_counter()
+            done = self.step()
+            total += time.perf_counter() - start
+            if done:
+                self.restart()
+        return total / (self.steps * (NUM_ENVS if self.batched else 1))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("old", help="git revision measured first in each round (e.g. the previous release)")
+    parser.add_argument("old", help="git revision measured against (e.g. the previous release)")
     parser.add_argument("new", help="git revision compared with it (e.g. HEAD)")
-    parser.add_argument("--rounds", type=int, default=5)
-    parser.add_argument("--mode", choices=("batched", "single"), default="batched")
+    parser.add_argument("--samples", type=int, default=60, help="samples per revision and task")
+    parser.add_argument("--mode", choices=sorted(MODES), default="single")
     parser.add_argument("--tasks", default=",".join(TASKS), help="comma-separated subset of " + ",".join(TASKS))
     args = parser.parse_args()
     tasks = args.tasks.split(",")
     unknown = sorted(set(tasks) - set(TASKS))
     if unknown:
         parser.error(f"--tasks: expected names among {', '.join(TASKS)}, got {', '.join(unknown)}")
-    if args.rounds < 1:
-        parser.error(f"--rounds: expected a positive integer, got {args.rounds}")
-    code = RUN.format(bench=str(ROOT / "benchmarks"), mode=args.mode, tasks=tasks)
+    if args.samples < 2:
+        parser.error(f"--samples: expected an integer >= 2, got {args.samples}")
     with tempfile.TemporaryDirectory() as tmp:
-        trees = {}
-        for name in ("old", "new"):
+        roots = {}
+        for name, root in (("old", OLD_ROOT), ("new", "edgefollow")):
             export(getattr(args, name), pathlib.Path(tmp) / name)
-            trees[name] = str(pathlib.Path(tmp) / name / "tree")
-        runs: dict[str, list[dict[str, float]]] = {"old": [], "new": []}
-        for _ in range(args.rounds):
-            for name in ("old", "new"):
-                env = {**os.environ, "PYTHONPATH": trees[name]}  # ahead of the installed (editable) package
-                out = subprocess.run(  # run from the tree: the current directory comes first on sys.path
-                    [sys.executable, "-c", code], env=env, cwd=trees[name], capture_output=True, text=True
-                )
-                if out.returncode:
-                    raise SystemExit(f"{name} ({getattr(args, name)}): the benchmark failed:\n{out.stderr}")
-                runs[name].append(json.loads(out.stdout.strip().splitlines()[-1]))
-    print(f"{args.mode}, medians of {args.rounds} interleaved rounds: {args.old} (old) vs {args.new} (new)")
-    for task in tasks:
-        old = statistics.median(r[task] for r in runs["old"])
-        new = statistics.median(r[task] for r in runs["new"])
-        print(f"{task:9s} old {old:11,.0f}  new {new:11,.0f} steps/s  new/old {new / old:5.2f}")
+            tree = pathlib.Path(tmp) / name / "tree"
+            if name == "old":
+                rename_root(tree)
+            sys.path.insert(0, str(tree))  # ahead of the installed (editable) package
+            roots[name] = root
+        for name in ("edgefollow", OLD_ROOT):
+            if name in sys.modules:
+                raise SystemExit(f"compare_revisions: {name} was imported before the trees were exported")
+        modules: list[ModuleType] = [importlib.import_module(root) for root in roots.values()]
+        print(f"{args.mode}: {args.old} (old, {modules[0].__file__}) vs {args.new} (new, {modules[1].__file__})")
+        print(f"medians of {args.samples} alternated samples per revision; ratio = median of paired ratios new/old")
+        for task in tasks:
+            loops = {name: LeadLoop(root, args.mode, task) for name, root in roots.items()}
+            times: dict[str, list[float]] = {"old": [], "new": []}
+            for k in range(args.samples):
+                for name in ("old", "new") if k % 2 == 0 else ("new", "old"):
+                    times[name].append(loops[name].sample())
+            ratios = [o / n for o, n in zip(times["old"], times["new"], strict=True)]  # throughput new / old
+            old, new = (1.0 / statistics.median(times[name]) for name in ("old", "new"))
+            q1, q3 = np.percentile(ratios, [25, 75])
+            print(
+                f"{task:9s} old {old:11,.0f}  new {new:11,.0f} steps/s  new/old {statistics.median(ratios):5.3f}"
+                f"  (IQR {q1:.3f}-{q3:.3f})"
+            )
+            for loop in loops.values():
+                loop.env.close()
 
 
 if __name__ == "__main__":
