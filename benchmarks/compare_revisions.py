@@ -93,13 +93,10 @@ class LeadLoop:
         else:
             edge_env = importlib.import_module(f"{root}.envs.edge_env")
             self.env = edge_env.EdgeFollowEnv(task=task, backend=backend)
-        self.vmax = self.env.config.max_normal_speed if mode != "batched" else self._vmax(root)
+        # The action is v_n scaled to the default limit (as in bench_env.py; the envs keep the default).
+        self.vmax = float(importlib.import_module(f"{root}.envs.config").EnvConfig().max_normal_speed)
         self.batched = mode == "batched"
         self.restart()
-
-    @staticmethod
-    def _vmax(root: str) -> float:
-        return float(importlib.import_module(f"{root}.envs.config").EnvConfig().max_normal_speed)
 
     def restart(self) -> None:
         self.obs, _ = self.env.reset(seed=0)

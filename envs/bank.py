@@ -118,11 +118,7 @@ class ContourBank:
     # ------------------------------------------------------------- geometry
     def _gather(self, cid: np.ndarray, idx: np.ndarray) -> list[np.ndarray]:
         """The first nine FIELDS (the piece geometry) of pieces ``idx`` of contours ``cid``, one gather."""
-        return self._fields(cid * self.width + idx)
-
-    def _fields(self, rows: np.ndarray) -> list[np.ndarray]:
-        """The first nine FIELDS of the flat piece rows ``rows`` (``cid * width + idx``), one gather."""
-        return _columns(self.table[rows])
+        return _columns(self.table[cid * self.width + idx])
 
     def _foot(self, table: np.ndarray, x: np.ndarray, y: np.ndarray, points: bool) -> tuple[np.ndarray, ...]:
         """Foot of (x, y) on each piece: arc coordinate, signed distance, outward normal (and foot point).

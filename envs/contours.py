@@ -115,23 +115,20 @@ class Contour:
         self.ends = tuple(
             ((p.point(0.0), p.tangent_at(0.0)), (p.point(p.length), p.tangent_at(p.length))) for p in self.pieces
         )
-        # Per hint piece: the records of pieces hint ± SEARCH_WINDOW and the vertices that bound them.
+        # Per hint piece: the vertices bounding pieces hint ± SEARCH_WINDOW, as (px, py, concave, piece before,
+        # piece after) (-1: no such piece), and the window itself: those pieces' records and the vertices' points.
         self.records = records = tuple(p.record(i) for i, p in enumerate(self.pieces))
         n = len(self.pieces)
-        self.windows = tuple(
-            (
-                tuple(records[max(h - SEARCH_WINDOW, 0) : h + SEARCH_WINDOW + 1]),
-                self.vertices[max(h - SEARCH_WINDOW, 0) : min(h + SEARCH_WINDOW + 1, n) + 1],
-            )
-            for h in range(n)
-        )
-        # Per hint piece: those vertices as (px, py, concave, piece before, piece after) (-1: no such piece).
         self.window_corners = tuple(
             tuple(
                 (*self.vertices[j], self.concave[j], j - 1, j if j < n else -1)
                 for j in range(max(h - SEARCH_WINDOW, 0), min(h + SEARCH_WINDOW + 1, n) + 1)
             )
             for h in range(n)
+        )
+        self.windows = tuple(
+            (tuple(records[max(h - SEARCH_WINDOW, 0) : h + SEARCH_WINDOW + 1]), tuple(c[:2] for c in corners))
+            for h, corners in enumerate(self.window_corners)
         )
 
     def _vertex_turns(self) -> tuple[float, ...]:
