@@ -183,8 +183,9 @@ class ContactLaw:
                     return full(x, y, vx, vy)
                 fx = fy = 0.0
                 for delta, nx, ny in self._local_features(contour, records, corners, x, y):
-                    gx, gy = self._feature(delta, nx, ny, vx, vy)
-                    fx, fy = fx + gx, fy + gy
+                    normal = k * delta  # _feature, inlined (tangent (-ny, nx))
+                    slide = math.tanh((vx * -ny + vy * nx) / eps)
+                    fx, fy = fx + normal * (nx - mu * slide * -ny), fy + normal * (ny - mu * slide * nx)
                 return fx, fy
 
             return several
@@ -235,13 +236,13 @@ class ContactLaw:
     ) -> list[tuple[float, float, float]]:
         """:meth:`contacts` restricted to the features of :meth:`local` (the same arithmetic and order)."""
         found = self._faces(records, x, y)
-        r, pieces = self.tool_radius, contour.pieces
+        r, table = self.tool_radius, contour.records
         for px, py, concave, before, after in corners:
             d = math.hypot(x - px, y - py)
             if not 0.0 < d < r:
                 continue
-            b = before >= 0 and 0.0 < pieces[before].foot(x, y)[0] < pieces[before].length
-            a = after >= 0 and 0.0 < pieces[after].foot(x, y)[0] < pieces[after].length
+            b = before >= 0 and _interior(table[before], x, y)
+            a = after >= 0 and _interior(table[after], x, y)
             if (not (b and a)) if concave else (not (b or a)):
                 found.append((r - d, (x - px) / d, (y - py) / d))
         return found
@@ -303,6 +304,18 @@ class ContactLaw:
         normal = self.stiffness * delta
         slide = math.tanh((vx * tx + vy * ty) / FRICTION_REGULARIZATION_M_S)
         return normal * (nx - self.friction * slide * tx), normal * (ny - self.friction * slide * ty)
+
+
+def _interior(rec: tuple, x: float, y: float) -> bool:
+    """``0 < u < length`` for the foot u of (x, y) on the piece of record ``rec`` (the arithmetic of ``foot``)."""
+    if rec[0]:
+        _, cx, cy, radius, theta0, turn, length, sweep, _ = rec
+        rel = (turn * (math.atan2(y - cy, x - cx) - theta0)) % TWO_PI
+        if rel > sweep:
+            rel = rel - TWO_PI if (TWO_PI - rel) < (rel - sweep) else rel
+        return 0.0 < rel * radius < length
+    _, ax, ay, tx, ty, length, _ = rec
+    return 0.0 < (x - ax) * tx + (y - ay) * ty < length
 
 
 #: ``(face records, corner vertices)`` of :meth:`ContactLaw.local`.

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from edgefollow.envs.contact import ContactLaw
+from edgefollow.envs.contact import ContactLaw, _interior
 from edgefollow.envs.contours import Contour
 from edgefollow.envs.tasks import TASK_NAMES, make_contour
 
@@ -95,3 +95,20 @@ def test_local_lists_the_corner_only_next_to_it() -> None:
     pieces, corners = LAW.local(contour, 0.02, -0.004, 0, 0.002) or ((), ())
     assert corners == () and len(pieces) == 1
     assert LAW.local(contour, 0.02, -0.004, 5, 0.002) is None  # a hint beyond the contour
+
+
+@pytest.mark.parametrize("contour", contours(), ids=lambda c: f"{c.name}-{len(c.pieces)}")
+def test_interior_flags_from_records_equal_the_pieces_feet(contour: Contour) -> None:
+    """The vertex rule's interior flags, read from piece records, equal ``0 < foot < length`` near both ends."""
+    checked = 0
+    for piece, rec in zip(contour.pieces, contour.records, strict=True):
+        length = piece.length
+        for u in (-1e-6, 0.0, 1e-9, 0.5 * length, (1.0 - 1e-4) * length, length, length + 1e-6):
+            on = min(max(u, 0.0), length)  # beyond the ends: along the end tangent
+            (px, py), (tx, ty) = piece.point(on), piece.tangent_at(on)
+            for off in (-0.004, 0.0, 0.003):  # along the outward normal (ty, -tx)
+                x, y = px + (u - on) * tx + off * ty, py + (u - on) * ty - off * tx
+                inside = 0.0 < piece.foot(x, y)[0] < length
+                assert _interior(rec, x, y) == inside, (rec, u, off)
+                checked += inside
+    assert checked > 0
