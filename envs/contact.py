@@ -97,6 +97,13 @@ class ContactLaw:
         Returns:
             ``(fx, fy, delta_max)``: the force of the workpiece on the tool and the largest penetration (m).
         """
+        fx, fy, dmax, _ = self.force_features(contour, x, y, vx, vy, hint)
+        return fx, fy, dmax
+
+    def force_features(
+        self, contour: Contour, x: float, y: float, vx: float, vy: float, hint: int
+    ) -> tuple[float, float, float, list[tuple[float, float, float]]]:
+        """:meth:`force` and the features it summed (for :meth:`engagement` at the same point and hint)."""
         features = self._scan(contour, x, y, hint)
         if features is None:
             features = self.contacts(contour, x, y, hint)[0]
@@ -104,17 +111,21 @@ class ContactLaw:
         for delta, nx, ny in features:
             gx, gy = self._feature(delta, nx, ny, vx, vy)
             fx, fy, dmax = fx + gx, fy + gy, max(dmax, delta)
-        return fx, fy, dmax
+        return fx, fy, dmax, features
 
-    def engagement(self, contour: Contour, x: float, y: float, hint: int) -> float:
+    def engagement(
+        self, contour: Contour, x: float, y: float, hint: int, found: list[tuple[float, float, float]] | None = None
+    ) -> float:
         """How far the tool centred at (x, y) is pressed into the edge (m).
 
         |F| / K_t of the static (frictionless) contact while in contact, else minus the gap
-        (r - distance < 0): continuous at touch-down.
+        (r - distance < 0): continuous at touch-down. ``found``: the features at this point and hint if
+        already known (from :meth:`force_features`).
         """
-        found = self._scan(contour, x, y, hint)
         if found is None:
-            found = self.contacts(contour, x, y, hint)[0]
+            found = self._scan(contour, x, y, hint)
+            if found is None:
+                found = self.contacts(contour, x, y, hint)[0]
         if not found:  # the distance is only needed out of contact (the window's, as contacts() gives it)
             return self.tool_radius - contour.distance(x, y, hint)[0]
         sx = sy = 0.0  # the sums of the resultant, in contacts() order

@@ -143,6 +143,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         self.law = ContactLaw(self.stiffness, cfg.friction, cfg.tool_radius)
         self.steps = self._low_force_steps = self._saturated_steps = 0
         self._hint = 0
+        self._features_at: tuple | None = None
         self.arc_length = START_OFFSET_M
         for channel in self._arm:
             channel.reset()
@@ -229,9 +230,11 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         else:
 
             def contact(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
-                fx, fy, _ = law.force(contour, x, y, vx, vy, hint)
+                fx, fy, _, features = law.force_features(contour, x, y, vx, vy, hint)
+                self._features_at = (x, y, hint, features)
                 return fx, fy
 
+        self._features_at = None
         self.tool, true_force = self.backend.step(target, contact)
         self.arc_length, self._hint, px, py = contour.closest_point(self.tool[0], self.tool[1], hint)
         self._contact_point = (px, py)
@@ -291,7 +294,11 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         nx, ny = self._frame
         x, y = self.tool
         step, k = self.speed * cfg.period, cfg.preview_gain
-        now = law.engagement(contour, x, y, self._hint)
+        known = self._features_at  # the features of the last contact evaluation, if at the tool with this hint
+        if known is not None and known[0] == x and known[1] == y and known[2] == self._hint:
+            now = law.engagement(contour, x, y, self._hint, known[3])
+        else:
+            now = law.engagement(contour, x, y, self._hint)
         # Each probe is searched around the piece i v_d T further on.
         hints = contour.indices_ahead(self.arc_length, step, cfg.preview_steps, self._hint)
         out = []
