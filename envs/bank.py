@@ -249,6 +249,8 @@ class ContourBank:
             "rows": rows[:, inner],
             "params": [q[:, inner] for q in params],
             "interior": valid & (u > 0.0) & (u < params[7]),
+            "past": ~valid | (u >= params[7]),  # beyond the piece's end (or no piece)
+            "short": ~valid | (u <= 0.0),  # before the piece's start (or no piece)
             "vvalid": self._win_vvalid[key],
             "vrows": vrows,
             "d": d,
@@ -265,7 +267,7 @@ class ContourBank:
         interior = w["interior"]
         face = _touch_face(interior[:, 1:-1], w["dist"], r)[1]
         before, after = interior[:, :-1], interior[:, 1:]  # the faces ending / starting at each vertex
-        own = np.where(w["vrows"][..., 2] > 0.5, ~before & ~after, ~(before & after))
+        own = np.where(w["vrows"][..., 2] > 0.5, w["past"][:, :-1] & w["short"][:, 1:], ~(before & after))
         return face, _touch_vertex(w["vvalid"] & own, w["d"], r)[1]
 
     def _distance(self, w: dict[str, Any], x: np.ndarray, y: np.ndarray, sel: np.ndarray | slice) -> np.ndarray:

@@ -26,7 +26,7 @@ from edgefollow.envs.edge_env import (
 )
 from edgefollow.envs.loop import G_DEN, G_GAIN, G_NUM
 from edgefollow.envs.observation import FORCE_BOUND_N, ObservationLayout
-from edgefollow.envs.tasks import make_contour, polyline_contour
+from edgefollow.envs.tasks import make_contour, user_contour
 
 #: Seed of the Random pool when none is given (the evaluation's Random contours come from reset seeds).
 RANDOM_POOL_SEED = 20260101
@@ -73,7 +73,7 @@ class BatchedEdgeModel:
 
     def _contours(self, task: str, contour: Any, pool: int) -> list[Contour]:
         if contour is not None:
-            return [contour if isinstance(contour, Contour) else polyline_contour(contour)]
+            return [user_contour(contour, self.cfg.tool_radius)]
         if task != "random":
             return [make_contour(task, None, self.cfg.contour_options)]
         pool_rng = np.random.default_rng(self.pool_seed)
@@ -95,10 +95,12 @@ class BatchedEdgeModel:
         self.max_steps[rows] = cfg.max_episode_steps or np.ceil(
             (2.0 * total / self.speed[rows] + EXTRA_TIME_S) / cfg.period
         )
-        for arr in (self.pc, self.pa, self.v_prev, self.steps, self.low, self.sat, self.hint, self.commands):
+        for arr in (self.pc, self.pa, self.v_prev, self.steps, self.low, self.sat, self.commands):
             arr[rows] = 0
         cid = self.cid[rows]
-        px, py, tx, ty = self.bank.point(cid, np.full((m, 1), START_OFFSET_M))
+        start = self.bank.locate(cid, np.full((m, 1), START_OFFSET_M))  # the piece of the start point
+        self.hint[rows] = start[:, 0]
+        px, py, tx, ty = self.bank.point(cid, np.full((m, 1), START_OFFSET_M), start)
         normal = np.concatenate([ty, -tx], axis=1)
         self.k[rows] = cfg.draw_stiffness(self.rng, m)
         gap = (-cfg.bias_force / self.k[rows] if cfg.start == "contact" else np.full(m, cfg.approach_distance))[:, None]

@@ -64,12 +64,16 @@ class ContactLaw:
         lo, hi = max(hint - SEARCH_WINDOW, 0), min(hint + SEARCH_WINDOW + 1, len(pieces))
         found: list[tuple[float, float, float]] = []
         first = max(lo - 1, 0)  # feet one wider than the faces: the vertex rule needs them
-        interior = [False] * (min(hi + 1, len(pieces)) - first + 2)  # index i - first + 1; ends stay False
+        size = min(hi + 1, len(pieces)) - first + 2  # index i - first + 1; the ends stand for "no piece"
+        interior = [False] * size  # 0 < u < length
+        past, short = [True] * size, [True] * size  # u >= length (beyond the end), u <= 0 (before the start)
         distance = math.inf
         for i in range(first, min(hi + 1, len(pieces))):
             piece = pieces[i]
             u, dist = piece.foot(x, y)
-            interior[i - first + 1] = inside = 0.0 < u < piece.length
+            k = i - first + 1
+            interior[k] = inside = 0.0 < u < piece.length
+            past[k], short[k] = u >= piece.length, u <= 0.0
             if lo <= i < hi:
                 if inside and r - MAX_PENETRATION_M < dist < r:
                     tx, ty = piece.tangent_at(u)
@@ -82,10 +86,12 @@ class ContactLaw:
             d = math.hypot(x - px, y - py)
             if not 0.0 < d < r:
                 continue
-            before, after = interior[j - first], interior[j - first + 1]
+            b, a = j - first, j - first + 1  # the faces ending / starting at vertex j
             # Concave vertex: the closest point of the face whose foot lies beyond it (unless both faces
-            # touch inside), handing over continuously to that face. Convex/smooth: its Voronoi region only.
-            if (not (before and after)) if contour.concave[j] else (not (before or after)):
+            # touch inside), handing over continuously to that face. Convex/smooth: its Voronoi region only,
+            # beyond the end of the face before it and before the start of the face after it (with pieces
+            # shorter than the tool radius, a vertex that is not theirs can be within reach of a foot).
+            if (not (interior[b] and interior[a])) if contour.concave[j] else (past[b] and short[a]):
                 found.append((r - d, (x - px) / d, (y - py) / d))
         return found, distance
 
@@ -252,9 +258,15 @@ class ContactLaw:
             d = math.hypot(x - px, y - py)
             if not 0.0 < d < r:
                 continue
-            b = before >= 0 and _interior(table[before], x, y)
-            a = after >= 0 and _interior(table[after], x, y)
-            if (not (b and a)) if concave else (not (b or a)):
+            if concave:  # the rules of contacts()
+                counts = not (
+                    before >= 0 and _interior(table[before], x, y) and after >= 0 and _interior(table[after], x, y)
+                )
+            else:
+                counts = (before < 0 or _past_end(table[before], x, y)) and (
+                    after < 0 or _foot_u(table[after], x, y) <= 0.0
+                )
+            if counts:
                 found.append((r - d, (x - px) / d, (y - py) / d))
         return found
 
@@ -317,16 +329,25 @@ class ContactLaw:
         return normal * (nx - self.friction * slide * tx), normal * (ny - self.friction * slide * ty)
 
 
-def _interior(rec: tuple, x: float, y: float) -> bool:
-    """``0 < u < length`` for the foot u of (x, y) on the piece of record ``rec`` (the arithmetic of ``foot``)."""
+def _foot_u(rec: tuple, x: float, y: float) -> float:
+    """The foot coordinate u (m, unclamped) of (x, y) on the piece of record ``rec`` (the arithmetic of ``foot``)."""
     if rec[0]:
-        _, cx, cy, radius, theta0, turn, length, sweep, _ = rec
+        _, cx, cy, radius, theta0, turn, _, sweep, _ = rec
         rel = (turn * (math.atan2(y - cy, x - cx) - theta0)) % TWO_PI
         if rel > sweep:
             rel = rel - TWO_PI if (TWO_PI - rel) < (rel - sweep) else rel
-        return 0.0 < rel * radius < length
-    _, ax, ay, tx, ty, length, _ = rec
-    return 0.0 < (x - ax) * tx + (y - ay) * ty < length
+        return rel * radius
+    return (x - rec[1]) * rec[3] + (y - rec[2]) * rec[4]
+
+
+def _interior(rec: tuple, x: float, y: float) -> bool:
+    """``0 < u < length`` for the foot u of (x, y) on the piece of record ``rec``."""
+    return 0.0 < _foot_u(rec, x, y) < rec[6 if rec[0] else 5]
+
+
+def _past_end(rec: tuple, x: float, y: float) -> bool:
+    """``u >= length`` for the foot u of (x, y) on the piece of record ``rec``."""
+    return _foot_u(rec, x, y) >= rec[6 if rec[0] else 5]
 
 
 #: ``(face records, corner vertices)`` of :meth:`ContactLaw.local`.

@@ -15,7 +15,7 @@ from edgefollow.envs.contact import ContactLaw
 from edgefollow.envs.contours import Contour
 from edgefollow.envs.loop import ArmChannel, constraint_frame
 from edgefollow.envs.observation import FORCE_BOUND_N, ObservationLayout
-from edgefollow.envs.tasks import TASK_NAMES, make_contour, polyline_contour, suggest
+from edgefollow.envs.tasks import TASK_NAMES, make_contour, suggest, user_contour
 from gymnasium import spaces
 
 #: Reward weights (dimensionless, sum 1) and the force-error scale (N) of the regulation term.
@@ -105,7 +105,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
         self.config = config = EnvConfig.from_kwargs(kwargs)
         self.task, self.render_mode = task, render_mode
-        self._fixed_contour = self._user_contour(contour)
+        self._fixed_contour = None if contour is None else user_contour(contour, config.tool_radius)
         self.contour: Contour = self._fixed_contour or make_contour(task, None, config.contour_options)
         self.layout = ObservationLayout(config.preview_steps, config.history)
         self.observation_space = self.layout.space(
@@ -116,12 +116,6 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         self.backend = make_backend(config.backend, config.period, config.tool_radius)
         self._arm = (ArmChannel(config.period), ArmChannel(config.period))
         self._path: list[tuple[float, float, float]] = []
-
-    @staticmethod
-    def _user_contour(contour: Any) -> Contour | None:
-        if contour is None or isinstance(contour, Contour):
-            return contour
-        return polyline_contour(contour)
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
@@ -142,7 +136,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         self.stiffness = float(cfg.draw_stiffness(rng))
         self.law = ContactLaw(self.stiffness, cfg.friction, cfg.tool_radius)
         self.steps = self._low_force_steps = self._saturated_steps = 0
-        self._hint = 0
+        self._hint = self.contour.index(START_OFFSET_M)  # the piece of the start point
         self._features_at: tuple | None = None
         self.arc_length = START_OFFSET_M
         for channel in self._arm:
@@ -154,7 +148,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         self.backend.reset(self.contour, self._origin)
         self.tool = self._origin
         self._frame = (nx, ny)
-        force = self._sense(self.law.force(self.contour, *self._origin, 0.0, 0.0, 0)[:2])
+        force = self._sense(self.law.force(self.contour, *self._origin, 0.0, 0.0, self._hint)[:2])
         if cfg.start == "approach":
             force = self._approach()
         # _errors holds e(k), e(k-1), ..., e(k-h); _commands holds v_n(k-1), ..., v_n(k-h).

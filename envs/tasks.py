@@ -19,6 +19,14 @@ from edgefollow.envs.contours import (
     straight_contour,
 )
 
+#: Where Random contours may go, as (cx, cy, r_min, r_max) in plane coordinates (m): an annulus around the
+#: PUMA 560's base. The PyBullet backend puts the plane origin at world (0.20, -0.52) m (its
+#: PLANE_ORIGIN_WORLD_M), so the base axis is at plane (-0.20, 0.52); with the tool vertical, the smallest
+#: singular value of the tip Jacobian depends on the distance from that axis only and is >= 0.10 (twice the
+#: backend's reset threshold MIN_SINGULAR_VALUE) from 0.375 to 0.825 m (measured; tests/test_bullet.py).
+#: Without this bound about 1 % of Random contours came near a singularity and failed the PyBullet reset.
+WORKSPACE_ANNULUS = (-0.20, 0.52, 0.375, 0.825)
+
 
 @dataclass(frozen=True)
 class RandomContourSpec:
@@ -33,19 +41,35 @@ class RandomContourSpec:
     corner_range: tuple[float, float] = (math.radians(10.0), math.radians(45.0))  # rad, corners <= 45 deg
     piece_probabilities: tuple[float, float, float] = (0.3, 0.4, 0.3)  # straight, arc, corner
     max_attempts: int = 100
+    #: (cx, cy, r_min, r_max) m: the annulus (centre in plane coordinates) every contour point stays in
+    #: (None: anywhere); by default the PUMA 560's well-conditioned annulus.
+    workspace: tuple[float, float, float, float] | None = WORKSPACE_ANNULUS
 
 
 def random_contour(rng: np.random.Generator, spec: RandomContourSpec | None = None) -> Contour:
     """A seeded smooth contour of straight runs, arcs and sharp corners, convex and concave.
 
-    The draw is repeated (from the same generator) until the contour does not intersect itself.
+    The draw is repeated (from the same generator) until the contour does not intersect itself and stays
+    inside ``spec.workspace``.
     """
     spec = spec or RandomContourSpec()
     for _ in range(spec.max_attempts):
         contour = _draw_random(rng, spec)
-        if not _polyline_self_intersects(contour.polyline(2e-3)):
+        points = contour.polyline(2e-3)
+        if not (_polyline_self_intersects(points) or _leaves(points, spec.workspace)):
             return contour
-    raise RuntimeError(f"random_contour: no non-self-intersecting contour in {spec.max_attempts} draws")
+    raise RuntimeError(
+        f"random_contour: no contour inside the workspace without self-intersection in {spec.max_attempts} draws"
+    )
+
+
+def _leaves(points: np.ndarray, annulus: tuple[float, float, float, float] | None) -> bool:
+    """Whether a polyline leaves the annulus (cx, cy, r_min, r_max) (m); never if there is none."""
+    if annulus is None:
+        return False
+    cx, cy, r_min, r_max = annulus
+    r = np.hypot(points[:, 0] - cx, points[:, 1] - cy)
+    return bool(r.min() < r_min or r.max() > r_max)
 
 
 def _draw_random(rng: np.random.Generator, spec: RandomContourSpec) -> Contour:
@@ -96,6 +120,26 @@ def polyline_contour(points: Any, name: str = "custom") -> Contour:
     return Contour(pieces, name)
 
 
+def user_contour(contour: Any, tool_radius: float) -> Contour:
+    """A user's ``contour`` argument (a :class:`Contour` or a polyline in metres), checked for the tool.
+
+    Raises:
+        ValueError: an invalid polyline (see :func:`polyline_contour`), or a piece shorter than the tool
+            radius: the contact law searches two pieces either side of the contact, so shorter pieces can
+            leave a touching feature out of its window.
+    """
+    built = contour if isinstance(contour, Contour) else polyline_contour(contour)
+    for k, piece in enumerate(built.pieces):
+        if piece.length < tool_radius:
+            what = "segment" if not isinstance(contour, Contour) else "piece"
+            raise ValueError(
+                f"contour: {what} {k} is {piece.length * 1e3:.2f} mm long, expected at least the tool radius "
+                f"({tool_radius * 1e3:.2f} mm); resample the polyline more coarsely, or build curves from arcs "
+                "with edgefollow.envs.contours.ChainBuilder"
+            )
+    return built
+
+
 #: Segment pairs tested per block by the self-intersection check.
 SELF_INTERSECTION_BLOCK = 1 << 18
 
@@ -124,15 +168,30 @@ def _polyline_self_intersects(pts: np.ndarray) -> bool:
     return False
 
 
+#: Relative size of a cross product below which three points count as collinear (rounding of coordinates).
+COLLINEAR_TOL = 1e-12
+
+
 def _segments_intersect(p: np.ndarray, q: np.ndarray, r: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Whether segments pq and rs (arrays of points, last axis x, y) cross or touch.
+
+    Orientations within rounding of zero count as collinear, so that a straight run sampled at many points
+    is not taken for a crossing; segments on one line intersect where their projections overlap.
+    """
+
     def orient(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-        return np.sign(
-            (b[..., 0] - a[..., 0]) * (c[..., 1] - a[..., 1]) - (b[..., 1] - a[..., 1]) * (c[..., 0] - a[..., 0])
-        )
+        ux, uy, vx, vy = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1], c[..., 0] - a[..., 0], c[..., 1] - a[..., 1]
+        cross = ux * vy - uy * vx
+        flat = cross * cross <= COLLINEAR_TOL**2 * (ux * ux + uy * uy) * (vx * vx + vy * vy)
+        return np.where(flat, 0.0, np.sign(cross))
 
     o1, o2 = orient(p, q, r), orient(p, q, s)
     o3, o4 = orient(r, s, p), orient(r, s, q)
-    return (o1 != o2) & (o3 != o4)
+    d = q - p
+    along_r, along_s = ((r - p) * d).sum(axis=-1), ((s - p) * d).sum(axis=-1)  # projections, times |pq|
+    overlap = np.maximum(np.minimum(along_r, along_s), 0.0) <= np.minimum(np.maximum(along_r, along_s), (d * d).sum(-1))
+    collinear = (o1 == 0) & (o2 == 0) & (o3 == 0) & (o4 == 0)
+    return np.where(collinear, overlap, (o1 != o2) & (o3 != o4))
 
 
 TASKS: dict[str, Callable[..., Contour]] = {

@@ -1,11 +1,13 @@
+import math
 import pathlib
 import re
 from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from edgefollow.envs import bullet
+from edgefollow.envs import bullet, tasks
 from edgefollow.envs.bullet import PyBulletBackend
+from edgefollow.envs.edge_env import EdgeFollowEnv
 
 STRAIGHT = np.array([[0.0, 0.0], [0.3, 0.0]])
 START = (0.0, -0.002)
@@ -175,3 +177,31 @@ def test_only_the_backend_imports_pybullet() -> None:
         if pattern.search(path.read_text()) and path.name != "bullet.py"
     ]
     assert offenders == []
+
+
+def test_random_contours_stay_where_the_arm_is_well_conditioned():
+    """WORKSPACE_ANNULUS is centred on the base axis, and sigma_min >= 2 x the reset threshold across it."""
+    cx, cy, r_min, r_max = tasks.WORKSPACE_ANNULUS
+    assert (cx, cy) == pytest.approx((-bullet.PLANE_ORIGIN_WORLD_M[0], -bullet.PLANE_ORIGIN_WORLD_M[1]))
+    backend = PyBulletBackend()
+    try:
+        q = np.array(bullet.NOMINAL_Q_RAD)
+        for angle in (-0.5, 0.0, 0.5):  # rays from the base axis through the plane
+            base, c, s = np.array([cx, cy]), math.cos(angle), math.sin(angle)
+            ray = np.array([[c, -s], [s, c]]) @ (-base / np.linalg.norm(base))  # towards the plane origin, turned
+            for rho in np.linspace(r_min, r_max, 10):
+                q = backend._solve_ik(base + rho * ray, q, "point")
+                sigma = np.linalg.svd(backend._jacobian(q.tolist()), compute_uv=False)[-1]
+                assert sigma >= 2.0 * bullet.MIN_SINGULAR_VALUE, (angle, rho, sigma)
+    finally:
+        backend.close()
+
+
+def test_random_contours_reset_on_pybullet():
+    """Seeds whose unbounded Random contour came near a singularity (140, 176, 256), and a run of others."""
+    env = EdgeFollowEnv(task="random")
+    try:
+        for seed in [140, 176, 256, *range(100, 120)]:
+            env.reset(seed=seed)
+    finally:
+        env.close()

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from edgefollow.envs.contact import ContactLaw, _interior
 from edgefollow.envs.contours import Contour
-from edgefollow.envs.tasks import TASK_NAMES, make_contour
+from edgefollow.envs.tasks import TASK_NAMES, make_contour, polyline_contour
 
 LAW = ContactLaw(stiffness=13850.0, friction=0.07, tool_radius=0.005)
 POINTS = 400
@@ -112,3 +112,22 @@ def test_interior_flags_from_records_equal_the_pieces_feet(contour: Contour) -> 
                 assert _interior(rec, x, y) == inside, (rec, u, off)
                 checked += inside
     assert checked > 0
+
+
+def test_a_finely_sampled_straight_edge_presses_like_one_segment():
+    """Pieces shorter than the tool radius: only the vertex whose Voronoi region holds the centre counts.
+
+    (With "neither neighbouring face has the foot inside" as the convex rule, every vertex within the
+    radius whose faces the foot has passed would add a feature: several times the force.)
+    """
+    angle, spacing = 0.3, 0.0007
+    direction, normal = np.array([math.cos(angle), math.sin(angle)]), np.array([math.sin(angle), -math.cos(angle)])
+    fine = polyline_contour(np.arange(0.0, 0.1, spacing)[:, None] * direction)
+    coarse = polyline_contour(np.array([[0.0, 0.0], fine.vertices[-1]]))
+    rng = np.random.default_rng(5)
+    for s, depth in zip(rng.uniform(0.01, 0.09, 200), rng.uniform(0.0, 0.002, 200), strict=True):
+        x, y = s * direction + (LAW.tool_radius - depth) * normal
+        hint = fine.closest(x, y, fine.index(float(s)))[1]
+        fx, fy, _ = LAW.force(fine, x, y, 0.01, 0.0, hint)
+        assert (fx, fy) == pytest.approx(LAW.force(coarse, x, y, 0.01, 0.0, 0)[:2], rel=1e-9, abs=1e-9)
+        assert fx * fx + fy * fy > 0.0

@@ -124,12 +124,21 @@ def test_polyline_contour_is_pieces_of_lines():
         ([[0, 0], [np.nan, 1]], "finite"),
         ([[0, 0], [0.1, 0], [0.1, 0], [0.2, 0]], "zero length"),
         ([[0, 0], [0.1, 0], [0.1, 0.1], [0.05, -0.05]], "intersects itself"),
+        ([[0, 0], [0.1, 0], [0.2, 0], [0.05, 0]], "intersects itself"),  # doubles back along itself
+        ([[0, 0], [0.1, 0], [0.2, 0], [0.2, 0.1], [0.1, 0]], "intersects itself"),  # touches a vertex
         ("not points", "expected an"),
     ],
 )
 def test_polyline_validation(points, match):
     with pytest.raises(ValueError, match=match):
         polyline_contour(points)
+
+
+def test_a_straight_run_sampled_at_many_points_is_not_a_self_intersection():
+    s = np.arange(0.0, 0.2, 0.0007)
+    for angle in (0.0, 0.3, 2.0):  # slanted: the collinear points' orientations are rounding noise
+        contour = polyline_contour(np.column_stack([s * math.cos(angle), s * math.sin(angle)]))
+        assert len(contour.pieces) == len(s) - 1
 
 
 def pairwise_self_intersects(pts: np.ndarray) -> bool:
@@ -173,3 +182,15 @@ def test_self_intersection_check_equals_the_pairwise_reference(monkeypatch, bloc
 def test_make_contour_errors(task, options, error, match):
     with pytest.raises(error, match=match):
         make_contour(task, None, options)
+
+
+def test_random_contours_stay_inside_the_workspace_annulus():
+    cx, cy, r_min, r_max = tasks.WORKSPACE_ANNULUS
+    left = 0
+    for seed in range(200):
+        points = make_contour("random", np.random.default_rng(seed)).polyline(2e-3)
+        r = np.hypot(points[:, 0] - cx, points[:, 1] - cy)
+        assert r_min <= r.min() and r.max() <= r_max, seed
+        free = make_contour("random", np.random.default_rng(seed), {"workspace": None}).polyline(2e-3)
+        left += tasks._leaves(free, tasks.WORKSPACE_ANNULUS)
+    assert left > 0  # unbounded, some contours do leave it

@@ -39,7 +39,9 @@ def test_batched_equals_single_env(task, start):
 
 
 def test_bank_geometry_matches_scalar_contour():
+    fine = np.arange(0.0, 0.1, 0.0007)  # a straight edge in pieces shorter than the tool radius
     contours = [random_contour(np.random.default_rng(s)) for s in range(5)]
+    contours.append(polyline_contour(np.column_stack([fine * np.cos(0.3), fine * np.sin(0.3)])))
     bank = ContourBank(contours)
     law = ContactLaw()
     rng = np.random.default_rng(0)
