@@ -73,7 +73,7 @@ class BatchedEdgeModel:
 
     def _contours(self, task: str, contour: Any, pool: int) -> list[Contour]:
         if contour is not None:
-            return [user_contour(contour, self.cfg.tool_radius)]
+            return [user_contour(contour, self.cfg.tool_radius, self.cfg.max_speed * self.cfg.period)]
         if task != "random":
             return [make_contour(task, None, self.cfg.contour_options)]
         pool_rng = np.random.default_rng(self.pool_seed)

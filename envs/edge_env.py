@@ -105,7 +105,9 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
         self.config = config = EnvConfig.from_kwargs(kwargs)
         self.task, self.render_mode = task, render_mode
-        self._fixed_contour = None if contour is None else user_contour(contour, config.tool_radius)
+        self._fixed_contour = (
+            None if contour is None else user_contour(contour, config.tool_radius, config.max_speed * config.period)
+        )
         self.contour: Contour = self._fixed_contour or make_contour(task, None, config.contour_options)
         self.layout = ObservationLayout(config.preview_steps, config.history)
         self.observation_space = self.layout.space(

@@ -120,22 +120,26 @@ def polyline_contour(points: Any, name: str = "custom") -> Contour:
     return Contour(pieces, name)
 
 
-def user_contour(contour: Any, tool_radius: float) -> Contour:
+def user_contour(contour: Any, tool_radius: float, travel: float = 0.0) -> Contour:
     """A user's ``contour`` argument (a :class:`Contour` or a polyline in metres), checked for the tool.
 
+    The contact law and the closest-point search look two pieces either side of the piece found in the
+    previous period, so every piece must be at least the tool radius long (the contact's reach) and half
+    the tool's ``travel`` in one period (m; the fastest tangential speed times the period).
+
     Raises:
-        ValueError: an invalid polyline (see :func:`polyline_contour`), or a piece shorter than the tool
-            radius: the contact law searches two pieces either side of the contact, so shorter pieces can
-            leave a touching feature out of its window.
+        ValueError: an invalid polyline (see :func:`polyline_contour`), or a piece shorter than that.
     """
     built = contour if isinstance(contour, Contour) else polyline_contour(contour)
+    shortest = max(tool_radius, 0.5 * travel)
     for k, piece in enumerate(built.pieces):
-        if piece.length < tool_radius:
+        if piece.length < shortest:
             what = "segment" if not isinstance(contour, Contour) else "piece"
             raise ValueError(
-                f"contour: {what} {k} is {piece.length * 1e3:.2f} mm long, expected at least the tool radius "
-                f"({tool_radius * 1e3:.2f} mm); resample the polyline more coarsely, or build curves from arcs "
-                "with edgefollow.envs.contours.ChainBuilder"
+                f"contour: {what} {k} is {piece.length * 1e3:.2f} mm long, expected at least "
+                f"{shortest * 1e3:.2f} mm (the tool radius, {tool_radius * 1e3:.2f} mm, and half the travel in one "
+                f"period, {0.5 * travel * 1e3:.2f} mm); resample the polyline more coarsely, or build curves "
+                "from arcs with edgefollow.envs.contours.ChainBuilder"
             )
     return built
 

@@ -176,7 +176,12 @@ def test_custom_contour_kwarg():
         ({"max_force": 10.0}, ValueError, "bias_force"),
         ({"contour": [[0, 0]]}, ValueError, "at least two points"),
         ({"contour": [[0, 0], [0.05, 0], [0.052, 0.001], [0.1, 0]]}, ValueError, r"segment 1 is 2\.24 mm long"),
-        ({"contour": [[0, 0], [0.05, 0], [0.1, 0]], "tool_radius": 0.06}, ValueError, "at least the tool radius"),
+        ({"contour": [[0, 0], [0.05, 0], [0.1, 0]], "tool_radius": 0.06}, ValueError, r"at least 60\.00 mm"),
+        (
+            {"contour": [[0, 0], [0.05, 0], [0.054, 0], [0.1, 0]], "tool_radius": 0.001, "tangential_speed": 0.3},
+            ValueError,
+            r"half the travel in one period, 4\.20 mm",
+        ),
         ({"tangential_speed_range": (0.05, 0.01)}, ValueError, "low <= high"),
         ({"render_mode": "human"}, ValueError, "render_mode"),
     ],
