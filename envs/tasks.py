@@ -45,6 +45,18 @@ class RandomContourSpec:
     #: (None: anywhere); by default the PUMA 560's well-conditioned annulus.
     workspace: tuple[float, float, float, float] | None = WORKSPACE_ANNULUS
 
+    def __post_init__(self) -> None:
+        if self.workspace is None:
+            return
+        try:
+            cx, cy, r_min, r_max = (float(v) for v in self.workspace)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"workspace: expected None or (cx, cy, r_min, r_max) in m, got {self.workspace!r}"
+            ) from None
+        if not (math.isfinite(cx) and math.isfinite(cy) and 0.0 <= r_min < r_max < math.inf):
+            raise ValueError(f"workspace: expected finite cx, cy and 0 <= r_min < r_max (m), got {self.workspace!r}")
+
 
 def random_contour(rng: np.random.Generator, spec: RandomContourSpec | None = None) -> Contour:
     """A seeded smooth contour of straight runs, arcs and sharp corners, convex and concave.

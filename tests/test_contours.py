@@ -194,3 +194,9 @@ def test_random_contours_stay_inside_the_workspace_annulus():
         free = make_contour("random", np.random.default_rng(seed), {"workspace": None}).polyline(2e-3)
         left += tasks._leaves(free, tasks.WORKSPACE_ANNULUS)
     assert left > 0  # unbounded, some contours do leave it
+
+
+@pytest.mark.parametrize("workspace", [(0.0, 0.5), (0.0, 0.5, 0.8, 0.4), (0.0, float("nan"), 0.1, 0.2), "annulus"])
+def test_a_bad_workspace_annulus_is_a_clear_error(workspace):
+    with pytest.raises(ValueError, match="workspace: expected"):
+        make_contour("random", np.random.default_rng(0), {"workspace": workspace})
