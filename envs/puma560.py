@@ -361,6 +361,11 @@ def puma560_urdf(tool_radius: float = TOOL_RADIUS_M, tool_length: float = TOOL_L
     return "\n".join(parts)
 
 
+#: The URDF cache's folder in the system temp directory. Not an identifier: a folder named ``edgefollow`` there
+#: would be imported as a namespace package, instead of the installed one, by Python started in that directory.
+URDF_CACHE_DIR = "edgefollow-urdf"
+
+
 def write_puma560_urdf(
     directory: str | os.PathLike[str] | None = None,
     tool_radius: float = TOOL_RADIUS_M,
@@ -371,12 +376,12 @@ def write_puma560_urdf(
     The write is atomic (temporary file + rename), so concurrent processes can share the cache.
 
     Args:
-        directory: Cache directory; default ``<system temp>/edgefollow``.
+        directory: Cache directory; default ``<system temp>/edgefollow-urdf`` (:data:`URDF_CACHE_DIR`).
         tool_radius: Radius of the tip sphere, m.
         tool_length: Flange to tip-centre distance, m.
     """
     text = puma560_urdf(tool_radius, tool_length)
-    folder = pathlib.Path(directory) if directory is not None else pathlib.Path(tempfile.gettempdir()) / "edgefollow"
+    folder = pathlib.Path(directory) if directory is not None else pathlib.Path(tempfile.gettempdir()) / URDF_CACHE_DIR
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"puma560_{hashlib.sha256(text.encode()).hexdigest()[:16]}.urdf"
     if not path.exists():

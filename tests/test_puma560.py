@@ -1,3 +1,6 @@
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from edgefollow.envs import bullet, puma560
@@ -90,3 +93,19 @@ def test_urdf_cache_is_content_addressed(tmp_path) -> None:
     assert 'name="ft_sensor" type="fixed"' in first.read_text()
     with pytest.raises(ValueError, match="tool_radius"):
         puma560.puma560_urdf(tool_radius=0.2, tool_length=0.1)
+
+
+def test_the_default_urdf_cache_cannot_shadow_the_package(tmp_path, monkeypatch) -> None:
+    """Python started in the temp directory must still import the installed package, not the cache folder."""
+    monkeypatch.setattr(puma560.tempfile, "gettempdir", lambda: str(tmp_path))
+    path = puma560.write_puma560_urdf()
+    assert path.parent == tmp_path / puma560.URDF_CACHE_DIR
+    assert not puma560.URDF_CACHE_DIR.isidentifier()  # so `import` can never find it as a package
+    out = subprocess.run(
+        [sys.executable, "-c", "import edgefollow; print(edgefollow.__file__)"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert out.stdout.strip().endswith("__init__.py")
