@@ -129,9 +129,10 @@ class BatchedEdgeModel:
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Step every environment; returns obs, reward, terminated, truncated, info (before auto-reset)."""
         cfg, rows = self.cfg, slice(None)
-        a = np.asarray(actions, dtype=np.float64).reshape(self.n, -1)
-        if a.shape[1] != 1:
+        a = np.asarray(actions, dtype=np.float64)
+        if a.size != self.n:
             raise ValueError(f"actions: expected shape ({self.n}, 1), got {np.shape(actions)}")
+        a = a.reshape(self.n, 1)
         if not np.all(np.isfinite(a)):
             raise ValueError("actions: expected finite numbers, found NaN or infinity")
         a = np.clip(a[:, 0], -1.0, 1.0)

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 from edgefollow.envs.loop import PERIOD_S, STIFFNESS_N_M
+from edgefollow.envs.tasks import is_number as _is_number
 from edgefollow.envs.tasks import suggest
 
 #: Highest commanded tangential speed the benchmark accepts (m/s): the speed search goes to 300 mm/s.
@@ -146,10 +147,6 @@ class EnvConfig:
     def max_speed(self) -> float:
         """Largest tangential speed an episode can draw (m/s)."""
         return self.tangential_speed_range[1] if self.tangential_speed_range else self.tangential_speed
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def _positive(name: str, value: Any) -> None:

@@ -46,6 +46,37 @@ class RandomContourSpec:
     workspace: tuple[float, float, float, float] | None = WORKSPACE_ANNULUS
 
     def __post_init__(self) -> None:
+        for name in ("total_length", "lead_in", "exit_length"):
+            value = getattr(self, name)
+            if not (is_number(value) and 0.0 < value < math.inf):
+                raise ValueError(f"{name}: expected a positive length in m, got {value!r}")
+        for name, upper in (
+            ("straight_range", math.inf),
+            ("radius_range", math.inf),
+            ("arc_sweep_range", math.pi),
+            ("corner_range", math.pi),
+        ):
+            value = getattr(self, name)
+            if not (
+                isinstance(value, tuple | list)
+                and len(value) == 2
+                and all(is_number(v) for v in value)
+                and 0.0 < value[0] <= value[1] <= upper
+            ):
+                bound = "m" if upper == math.inf else f"rad, at most {upper:.4f}"
+                raise ValueError(f"{name}: expected (low, high) with 0 < low <= high ({bound}), got {value!r}")
+        p = self.piece_probabilities
+        if not (
+            isinstance(p, tuple | list)
+            and len(p) == 3
+            and all(is_number(v) and v >= 0.0 for v in p)
+            and abs(sum(p) - 1.0) < 1e-8
+        ):
+            raise ValueError(
+                f"piece_probabilities: expected 3 non-negative numbers (straight, arc, corner) summing to 1, got {p!r}"
+            )
+        if not (isinstance(self.max_attempts, int) and self.max_attempts >= 1):
+            raise ValueError(f"max_attempts: expected a positive integer, got {self.max_attempts!r}")
         if self.workspace is None:
             return
         try:
@@ -56,6 +87,11 @@ class RandomContourSpec:
             ) from None
         if not (math.isfinite(cx) and math.isfinite(cy) and 0.0 <= r_min < r_max < math.inf):
             raise ValueError(f"workspace: expected finite cx, cy and 0 <= r_min < r_max (m), got {self.workspace!r}")
+
+
+def is_number(value: Any) -> bool:
+    """A finite real number (int or float, not bool)."""
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def random_contour(rng: np.random.Generator, spec: RandomContourSpec | None = None) -> Contour:
@@ -228,6 +264,12 @@ def make_contour(task: str, rng: np.random.Generator | None = None, options: dic
     """Build the contour of ``task`` (one of :data:`TASK_NAMES`) with factory ``options``."""
     options = dict(options or {})
     if task == "random":
+        fields = list(RandomContourSpec.__dataclass_fields__)
+        for key in options:
+            if key not in fields:
+                raise TypeError(
+                    f"contour_options for task 'random': unknown option {key!r}.{suggest(str(key), fields)}"
+                )
         spec = RandomContourSpec(**options)
         return random_contour(rng if rng is not None else np.random.default_rng(0), spec)
     if task not in TASKS:

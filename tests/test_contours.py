@@ -200,3 +200,22 @@ def test_random_contours_stay_inside_the_workspace_annulus():
 def test_a_bad_workspace_annulus_is_a_clear_error(workspace):
     with pytest.raises(ValueError, match="workspace: expected"):
         make_contour("random", np.random.default_rng(0), {"workspace": workspace})
+
+
+@pytest.mark.parametrize(
+    ("options", "error", "match"),
+    [
+        ({"radius_range": (0.05, 0.01)}, ValueError, r"radius_range: expected \(low, high\)"),
+        ({"straight_range": (0.0, 0.01)}, ValueError, "straight_range"),
+        ({"arc_sweep_range": (0.1, 4.0)}, ValueError, "arc_sweep_range"),
+        ({"corner_range": "wide"}, ValueError, "corner_range"),
+        ({"total_length": -1.0}, ValueError, "total_length: expected a positive length"),
+        ({"lead_in": float("nan")}, ValueError, "lead_in"),
+        ({"piece_probabilities": (1, 1, 1)}, ValueError, "summing to 1"),
+        ({"max_attempts": 0}, ValueError, "max_attempts"),
+        ({"radius": 0.05}, TypeError, "Did you mean 'radius_range'"),
+    ],
+)
+def test_bad_random_contour_options_are_clear_errors(options, error, match):
+    with pytest.raises(error, match=match):
+        make_contour("random", np.random.default_rng(0), options)

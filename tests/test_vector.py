@@ -132,6 +132,9 @@ def test_vector_errors():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="finite"):
         env.step(np.array([[np.nan], [0.0]]))
+    for wrong in (np.zeros((3, 2)), np.zeros(3), np.zeros((2, 2))):
+        with pytest.raises(ValueError, match=r"actions: expected shape \(2, 1\)"):
+            env.step(wrong)
 
 
 def test_stiffness_randomization_is_log_uniform_and_hidden_from_the_preview():
