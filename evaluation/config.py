@@ -98,6 +98,10 @@ class EvaluateConfig:
         for name, values in (("controllers", self.controllers), ("seeds", self.seeds)):
             if not values or len(set(values)) != len(values):
                 raise ValueError(f"{name}: expected a non-empty list without duplicates, got {list(values)}")
+        from edgefollow.evaluation.controllers import check_controller_spec
+
+        for spec in (*self.controllers, *self.preview_study.controllers):
+            check_controller_spec(spec)
         if self.trace_seed not in self.seeds:
             raise ValueError(f"trace_seed: expected one of seeds {list(self.seeds)}, got {self.trace_seed}")
         env_kwargs = {"backend": self.backend, "preview_steps": self.preview_steps, **self.env_options}

@@ -86,6 +86,45 @@ def load_controller(spec: str, env: Any) -> Policy:
     return _registry_controller(spec, env)
 
 
+def check_controller_spec(spec: str) -> None:
+    """Raise ``ValueError`` (naming ``spec``) unless it can name a controller, before any env is built.
+
+    A saved model must exist, a ``module:factory`` must import and have that attribute, and a name must
+    be in the registry (learned agents included).
+    """
+    if not isinstance(spec, str) or not spec:
+        raise ValueError(f"controller: expected a registry name, a saved model path or 'module:factory', got {spec!r}")
+    if is_model_path(spec):
+        if not pathlib.Path(spec).exists():
+            raise ValueError(f"controller {spec!r}: no saved model at that path")
+        return
+    if ":" in spec:
+        module, _, attr = spec.partition(":")
+        try:
+            found = hasattr(importlib.import_module(module), attr)
+        except ImportError as exc:
+            raise ValueError(f"controller {spec!r}: cannot import module {module!r} ({exc})") from None
+        if not found:
+            raise ValueError(f"controller {spec!r}: module {module!r} has no attribute {attr!r}")
+        return
+    from edgefollow.baselines import controller_names
+    from edgefollow.envs.tasks import suggest
+
+    if spec not in controller_names():
+        try:
+            from edgefollow.agents.zoo import register_learned_controllers
+        except ImportError:
+            pass
+        else:
+            register_learned_controllers()
+    names = controller_names()
+    if spec not in names:
+        raise ValueError(
+            f"controller: expected one of {names}, a saved model path or 'module:factory', got {spec!r}."
+            f"{suggest(spec, names)}"
+        )
+
+
 def _registry_controller(name: str, env: Any) -> Policy:
     try:
         from edgefollow.baselines import controller_names, make_controller

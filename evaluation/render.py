@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import argparse
 import pathlib
+import sys
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from edgefollow.envs.config import BACKENDS
 from edgefollow.envs.tasks import TASK_NAMES
-from edgefollow.evaluation.controllers import load_controller
+from edgefollow.evaluation.commands import USAGE_ERROR
+from edgefollow.evaluation.controllers import check_controller_spec, load_controller
 from edgefollow.evaluation.runner import ENV_ID_OF_TASK
 
 #: One frame every this many control periods (35 Hz / 5 = 7 frames per second of robot time).
@@ -66,6 +68,11 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Roll out, save the GIF, print the episode's outcome."""
+    try:
+        check_controller_spec(args.controller)
+    except ValueError as exc:
+        print(f"edgefollow render: {exc}", file=sys.stderr)
+        return USAGE_ERROR
     frames, info = rollout_frames(args.controller, args.task, args.backend, args.speed, args.seed)
     save_gif(frames, args.out)
     print(

@@ -153,7 +153,17 @@ def test_cli_options_override_the_defaults():
     assert config.seeds == (3, 4, 5, 6, 7) and config.trace_seed == 3 and not config.preview_study.enabled
 
 
-@pytest.mark.parametrize("argv", [["--tasks", "stright"], ["--seeds", "a-b"], ["--seeds", "0,0"]])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--tasks", "stright"],
+        ["--seeds", "a-b"],
+        ["--seeds", "0,0"],
+        ["--controllers", "fepp"],  # checked before any job runs
+        ["--controllers", "./no_such_agent.zip"],
+        ["--controllers", "math:no_such_factory"],
+    ],
+)
 def test_cli_reports_bad_arguments(argv, capsys, tmp_path):
     assert main(["evaluate", "--out", str(tmp_path), *argv]) == commands.USAGE_ERROR
     assert "edgefollow evaluate:" in capsys.readouterr().err

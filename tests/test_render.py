@@ -26,6 +26,9 @@ def test_render_gif(tmp_path, backend, capsys):
         assert gif.n_frames > 3
 
 
-def test_render_unknown_controller(tmp_path):
-    with pytest.raises(ValueError, match="controller"):
-        main(["render", "--controller", "nonsense", "--backend", "model", "--out", str(tmp_path / "x.gif")])
+def test_render_unknown_controller(tmp_path, capsys):
+    out = tmp_path / "x.gif"
+    assert main(["render", "--controller", "fepp", "--backend", "model", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "controller: expected one of" in err and "Did you mean 'fep'" in err
+    assert not out.exists()
