@@ -225,6 +225,20 @@ def _check_values(config: TrainConfig) -> None:
         if getattr(config, name) <= 0:
             raise ValueError(f"{name}: expected a positive number, got {getattr(config, name)}")
     _check_hyperparams(config.algo, config.hyperparams)
+    _check_env_kwargs(config)
+
+
+def _check_env_kwargs(config: TrainConfig) -> None:
+    """The env arguments (and the evaluation's overrides) as the env itself checks them."""
+    from edgefollow.agents.policies import BATCHED_ONLY_KWARGS
+    from edgefollow.envs.config import EnvConfig
+
+    for name, kwargs in (("env_kwargs", config.env_kwargs), ("eval_env_kwargs", config.eval_env_kwargs)):
+        merged = {**config.env_kwargs, **kwargs}
+        try:
+            EnvConfig.from_kwargs({k: v for k, v in merged.items() if k not in BATCHED_ONLY_KWARGS})
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{name}: {exc}") from None
 
 
 def _check_hyperparams(algo: str, hyperparams: dict[str, Any]) -> None:

@@ -65,6 +65,8 @@ def test_committed_configs_load(path: pathlib.Path) -> None:
         ("n_timesteps: 2.0e6", r"n_timesteps: expected int, got str '2\.0e6'.*write 2\.0e\+6"),
         ("algo: ppx", r"algo: .*Did you mean 'ppo'\?"),
         ("[1, 2]", r"expected a mapping"),
+        ("env_kwargs: {frictoin: 0.1}", r"env_kwargs: .*Did you mean 'friction'\?"),
+        ("eval_env_kwargs: {tangential_speed: -1}", r"eval_env_kwargs: tangential_speed: expected"),
     ],
 )
 def test_invalid_configs_raise(tmp_path: pathlib.Path, text: str, match: str) -> None:
