@@ -118,11 +118,13 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         self.backend = make_backend(config.backend, config.period, config.tool_radius)
         self._arm = (ArmChannel(config.period), ArmChannel(config.period))
         self._path: list[tuple[float, float, float]] = []
+        self._reset_done = False
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         """Start an episode; the Random task draws a new contour from the seeded generator."""
         super().reset(seed=seed)
+        self._reset_done = False  # until this reset completes
         cfg = self.config
         self._noise: list[float] = []
         self._noise_at = 0
@@ -157,6 +159,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         self._errors = deque([self._error(force)] * (cfg.history + 1), maxlen=cfg.history + 1)
         self._commands = deque([0.0] * cfg.history, maxlen=cfg.history)
         self._path = [(*self.tool, force)]
+        self._reset_done = True
         return self._observation(force), self._info(force, 0.0, "", False)
 
     def _approach(self) -> float:
@@ -174,6 +177,8 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
     # ------------------------------------------------------------------- step
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Apply the normal velocity command of this period; return the reading at its end."""
+        if not self._reset_done:
+            raise RuntimeError("step: call reset() before the first step()")
         cfg = self.config
         a = self._action(action)
         v_n = a * cfg.max_normal_speed

@@ -191,6 +191,12 @@ def test_bad_arguments_raise_clear_errors(kwargs, error, match):
         EdgeFollowEnv(**{"backend": "model", **kwargs})
 
 
+def test_step_before_reset_is_a_clear_error():
+    env = EdgeFollowEnv(backend="model")
+    with pytest.raises(RuntimeError, match=r"call reset\(\) before"):
+        env.step(np.zeros(1, dtype=np.float32))
+
+
 @pytest.mark.parametrize("action", [[np.nan], [np.inf], [0.1, 0.2]])
 def test_bad_actions_raise(action):
     env = EdgeFollowEnv(backend="model")
