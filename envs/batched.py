@@ -48,7 +48,10 @@ class BatchedEdgeModel:
         if not (isinstance(num_envs, int) and num_envs >= 1):
             raise ValueError(f"num_envs: expected a positive integer, got {num_envs!r}")
         if config.backend != "model":
-            raise ValueError(f"backend: the batched simulator runs the 'model' backend only, got {config.backend!r}")
+            raise ValueError(
+                f"backend: the batched simulator runs the 'model' backend only, got {config.backend!r}; for "
+                "PyBullet envs use gym.make_vec(..., vectorization_mode='sync') or 'async'"
+            )
         self.n, self.task, self.cfg = num_envs, task, config
         self.layout = ObservationLayout(config.preview_steps, config.history)
         # Unit stiffness: forces are scaled per env by its (possibly drawn) stiffness self.k.

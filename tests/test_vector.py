@@ -96,6 +96,8 @@ def test_make_vec_uses_the_batched_backend():
     obs, reward, term, trunc, info = env.step(np.zeros((8, 1), dtype=np.float32))
     assert reward.shape == (8,) and term.dtype == bool
     assert np.all((0 <= reward) & (reward <= 1))
+    with pytest.raises(ValueError, match="vectorization_mode='sync'"):  # PyBullet envs: Gymnasium's vector envs
+        gym.make_vec("EdgeFollow/Curved-v0", num_envs=2, backend="pybullet")
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
