@@ -107,17 +107,9 @@ def check_controller_spec(spec: str) -> None:
         if not found:
             raise ValueError(f"controller {spec!r}: module {module!r} has no attribute {attr!r}")
         return
-    from edgefollow.baselines import controller_names
     from edgefollow.envs.tasks import suggest
 
-    if spec not in controller_names():
-        try:
-            from edgefollow.agents.zoo import register_learned_controllers
-        except ImportError:
-            pass
-        else:
-            register_learned_controllers()
-    names = controller_names()
+    names = _registered(spec)
     if spec not in names:
         raise ValueError(
             f"controller: expected one of {names}, a saved model path or 'module:factory', got {spec!r}."
@@ -127,12 +119,20 @@ def check_controller_spec(spec: str) -> None:
 
 def _registry_controller(name: str, env: Any) -> Policy:
     try:
-        from edgefollow.baselines import controller_names, make_controller
+        from edgefollow.baselines import make_controller
     except ImportError as exc:
         raise ImportError(
             f"controller {name!r}: edgefollow.baselines.make_controller is not available ({exc}); "
             "pass a saved model (.zip) or a 'module:factory' spec instead"
         ) from exc
+    _registered(name)
+    return make_controller(name, env)
+
+
+def _registered(name: str) -> tuple[str, ...]:
+    """The registry's names, after registering the saved learned agents if ``name`` is not among them yet."""
+    from edgefollow.baselines import controller_names
+
     if name not in controller_names():
         try:  # learned controllers ("ppo", ...) join the registry when the agents package registers them
             from edgefollow.agents.zoo import register_learned_controllers
@@ -140,7 +140,7 @@ def _registry_controller(name: str, env: Any) -> Policy:
             pass
         else:
             register_learned_controllers()
-    return make_controller(name, env)
+    return controller_names()
 
 
 def training_budget(policy: Any) -> str:
