@@ -230,13 +230,11 @@ def _check_values(config: TrainConfig) -> None:
 
 def _check_env_kwargs(config: TrainConfig) -> None:
     """The env arguments (and the evaluation's overrides) as the env itself checks them."""
-    from edgefollow.agents.policies import BATCHED_ONLY_KWARGS
-    from edgefollow.envs.config import EnvConfig
+    from edgefollow.agents.policies import env_config
 
     for name, kwargs in (("env_kwargs", config.env_kwargs), ("eval_env_kwargs", config.eval_env_kwargs)):
-        merged = {**config.env_kwargs, **kwargs}
         try:
-            EnvConfig.from_kwargs({k: v for k, v in merged.items() if k not in BATCHED_ONLY_KWARGS})
+            env_config({**config.env_kwargs, **kwargs})
         except (TypeError, ValueError) as exc:
             raise ValueError(f"{name}: {exc}") from None
 

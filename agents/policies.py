@@ -64,9 +64,14 @@ def observation_layout(config: TrainConfig) -> tuple[int, int]:
 
 def inference_env_config(config: TrainConfig) -> Any:
     """The training env's :class:`EnvConfig` (its static parameters; for the base controller)."""
+    return env_config(config.env_kwargs)
+
+
+def env_config(env_kwargs: dict[str, Any]) -> Any:
+    """:class:`EnvConfig` of a training config's env arguments (without the batched-only ones)."""
     from edgefollow.envs.config import EnvConfig
 
-    return EnvConfig.from_kwargs({k: v for k, v in config.env_kwargs.items() if k not in BATCHED_ONLY_KWARGS})
+    return EnvConfig.from_kwargs({k: v for k, v in env_kwargs.items() if k not in BATCHED_ONLY_KWARGS})
 
 
 def load_normalizer(path: pathlib.Path) -> Any:

@@ -235,7 +235,7 @@ class ContourBank:
         u, dist, nx, ny, *points = self._foot(table, x, y, with_points)
         vrows = self.vertex_table[self._win_vrows[key]]
         d, vnx, vny = _radial(x - vrows[..., 0], y - vrows[..., 1])
-        inner = slice(1, -1)  # the face window inside the foot window
+        inner, missing = slice(1, -1), ~valid  # the face window inside the foot window; no piece there
         out = {
             "x": x,
             "y": y,
@@ -249,8 +249,8 @@ class ContourBank:
             "rows": rows[:, inner],
             "params": [q[:, inner] for q in params],
             "interior": valid & (u > 0.0) & (u < params[7]),
-            "past": ~valid | (u >= params[7]),  # beyond the piece's end (or no piece)
-            "short": ~valid | (u <= 0.0),  # before the piece's start (or no piece)
+            "past": missing | (u >= params[7]),  # beyond the piece's end (or no piece)
+            "short": missing | (u <= 0.0),  # before the piece's start (or no piece)
             "vvalid": self._win_vvalid[key],
             "vrows": vrows,
             "d": d,
@@ -320,7 +320,8 @@ class ContourBank:
         within reach: the signed distance and a line's foot coordinate change by at most the
         displacement, an arc's foot angle by at most ``asin(reach / h)`` (h: distance from its centre).
         A vertex can count only within the tool radius; a convex vertex only while neither face at it
-        has the foot inside (the vertex rule of :meth:`ContactLaw.contacts`). Rows qualify when at most
+        has the foot inside (necessary under the vertex rule of :meth:`ContactLaw.contacts`, which also
+        asks the foot to be past the face before and short of the face after). Rows qualify when at most
         two faces can touch and every vertex that can come within the radius is a convex end of one of
         them, or the concave vertex joining them (``corner``: its column, which :meth:`probe_engagement`
         evaluates). ``need_first``/``need_second`` mark rows with a convex vertex at that face only,

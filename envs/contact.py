@@ -15,8 +15,8 @@ Speed. :meth:`ContactLaw.contacts` is the reference formulation. The hot paths c
 numbers (the same operations in the same order; ``tests/test_contact_fast.py`` compares with ``==``):
 :meth:`~ContactLaw.force` and :meth:`~ContactLaw.engagement` read plain piece records
 (``Line.record``/``Arc.record``) instead of calling methods, and skip the vertex rule when no vertex of the
-window is within the tool radius (otherwise they compute only the interior flags of the pieces next to the
-vertices that are); :meth:`~ContactLaw.local_force` finds once per control period the few features that can
+window is within the tool radius (otherwise they compute only the foot coordinates of the pieces next to
+the vertices that are); :meth:`~ContactLaw.local_force` finds once per control period the few features that can
 touch the tool within the period's reach, for the PyBullet backend's per-substep evaluations.
 """
 
@@ -146,7 +146,7 @@ class ContactLaw:
         contact band ``r - MAX_PENETRATION_M < dist < r`` is within reach (the signed distance and, for
         lines, the foot coordinate change by at most the displacement), in window order. ``corners`` are
         ``(px, py, concave, before, after)`` for the window's vertices within ``tool_radius + reach``, with
-        the indices of the pieces before and after the vertex (-1: no piece), whose interior flags decide
+        the indices of the pieces before and after the vertex (-1: no piece), whose foot coordinates decide
         the vertex rule. :meth:`_local_features` on them equals :meth:`contacts` everywhere within reach.
         """
         if not 0 <= hint < len(contour.pieces):

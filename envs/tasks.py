@@ -57,41 +57,29 @@ class RandomContourSpec:
             ("corner_range", math.pi),
         ):
             value = getattr(self, name)
-            if not (
-                isinstance(value, tuple | list)
-                and len(value) == 2
-                and all(is_number(v) for v in value)
-                and 0.0 < value[0] <= value[1] <= upper
-            ):
+            if not (_numbers(value, 2) and 0.0 < value[0] <= value[1] <= upper):
                 bound = "m" if upper == math.inf else f"rad, at most {upper:.4f}"
                 raise ValueError(f"{name}: expected (low, high) with 0 < low <= high ({bound}), got {value!r}")
         p = self.piece_probabilities
-        if not (
-            isinstance(p, tuple | list)
-            and len(p) == 3
-            and all(is_number(v) and v >= 0.0 for v in p)
-            and abs(sum(p) - 1.0) < 1e-8
-        ):
+        if not (_numbers(p, 3) and min(p) >= 0.0 and abs(sum(p) - 1.0) < 1e-8):
             raise ValueError(
                 f"piece_probabilities: expected 3 non-negative numbers (straight, arc, corner) summing to 1, got {p!r}"
             )
         if not (isinstance(self.max_attempts, int) and self.max_attempts >= 1):
             raise ValueError(f"max_attempts: expected a positive integer, got {self.max_attempts!r}")
-        if self.workspace is None:
-            return
-        try:
-            cx, cy, r_min, r_max = (float(v) for v in self.workspace)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"workspace: expected None or (cx, cy, r_min, r_max) in m, got {self.workspace!r}"
-            ) from None
-        if not (math.isfinite(cx) and math.isfinite(cy) and 0.0 <= r_min < r_max < math.inf):
-            raise ValueError(f"workspace: expected finite cx, cy and 0 <= r_min < r_max (m), got {self.workspace!r}")
+        w = self.workspace
+        if w is not None and not (_numbers(w, 4) and 0.0 <= w[2] < w[3]):
+            raise ValueError(f"workspace: expected None or (cx, cy, r_min, r_max) in m, 0 <= r_min < r_max, got {w!r}")
 
 
 def is_number(value: Any) -> bool:
     """A finite real number (int or float, not bool)."""
     return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _numbers(value: Any, count: int) -> bool:
+    """A tuple or list of ``count`` finite real numbers."""
+    return isinstance(value, tuple | list) and len(value) == count and all(is_number(v) for v in value)
 
 
 def random_contour(rng: np.random.Generator, spec: RandomContourSpec | None = None) -> Contour:
