@@ -1,20 +1,27 @@
 """Benchmark of the PyBullet backend: the bare PyBullet cost of one control period vs a full env step.
 
-Measured side by side in one process, runs interleaved (issue 4 asks for the ratio in the same run):
+Measured side by side in one process, interleaved period by period (issue 4 asks for the ratio in the
+same run):
 
 (a) ``PyBulletBackend.bare_period``: exactly the PyBullet calls one period needs (joint-state query,
     Jacobian for the IK Newton step, motor command, per substep an external force, a physics step and a
-    tip-state query, then the F/T sensor read), without the Python logic. It runs on the env's own
-    backend in the middle of an episode, so the arm is moving (the solver costs more in motion).
-(b) ``PyBulletBackend.step`` alone, with a trivial contact callback (a linear spring on y = 0).
+    tip-state query, then the F/T sensor read), without the Python logic. It runs on a twin backend put
+    in the joint state the env step just reached (``PyBulletBackend.mirror``; the arm is moving, and the
+    solver costs more in motion), so the episode itself goes on undisturbed. (Saving and restoring the
+    env's own state instead, with ``saveState``, would evict the caches and inflate (a) by ~20 %.)
+(b) ``PyBulletBackend.step`` alone, on a second backend, with a trivial contact callback (a linear spring
+    on y = 0).
 (c) ``EdgeFollowEnv.step`` on the PyBullet backend: the whole env step (G(z), the analytic contact law at
     every substep, the sensor, the frame, the preview, observation, reward, termination), driven by the
     lead compensator of Yong eq. (17) along each paper task at 20 mm/s; resets are not timed.
 
-The split of (c) is reported as: PyBullet calls (a), the backend's Python (b - a), the env's Python
-(c - b). Run: ``python benchmarks/bench_bullet.py [--periods N] [--runs R] [--clock process|wall]``.
-Medians over the runs (the ratio: the median of the runs' own c/a); the default clock is this process's CPU
-time (robust on a shared machine).
+Each period of a run times (c), then (a) in the state (c) left, then (b): the three of one period are
+measured within about a millisecond of each other, so a change of the shared machine's speed (which
+shifts the costs by up to 1.5x within seconds) cancels in the period's own ratio c/a. A run's figures are
+the medians over its periods; the reported ones the medians over the runs. The split of (c) is: PyBullet
+calls (a), the backend's Python (b - a), the env's Python (c - b). Run:
+``python benchmarks/bench_bullet.py [--periods N] [--runs R] [--clock process|wall]``; the default clock is
+this process's CPU time.
 """
 
 from __future__ import annotations
@@ -39,6 +46,7 @@ WARM_UP_PERIODS = 20
 LEAD = (plants.LEAD_GAIN_M_PER_S_PER_N, plants.LEAD_ZERO, plants.LEAD_POLE)
 MAX_NORMAL_SPEED_M_S = EnvConfig().max_normal_speed  # the action is v_n scaled to this limit
 TASKS = ("straight", "step", "curved")
+LINE = np.array([[0.0, 0.0], [0.3, 0.0]])  # the workpiece edge of run (b), m
 CLOCKS = {"process": time.process_time, "wall": time.perf_counter}
 
 
@@ -71,11 +79,26 @@ class LeadRun:
             raise RuntimeError("the lead compensator ended the episode early; shorten --periods")
 
 
-def timed(fn: Callable[[], None], periods: int, clock: Callable[[], float]) -> float:
-    start = clock()
-    for _ in range(periods):
-        fn()
-    return (clock() - start) / periods
+def interleaved(
+    run: LeadRun, twin: PyBulletBackend, spring: PyBulletBackend, periods: int, clock: Callable[[], float]
+) -> tuple[list[float], list[float], list[float]]:
+    """Per-period times (s) of (a), (b), (c) over ``periods`` periods of one run, interleaved (module doc)."""
+    spring.reset(LINE, (0.0, 0.0))
+    advance = SPEED_M_S * spring.period
+    bare, back, full = [], [], []
+    for k in range(periods):
+        start = clock()
+        run.step()
+        full.append(clock() - start)
+        twin.mirror(run.env.backend)
+        start = clock()
+        twin.bare_period()
+        bare.append(clock() - start)
+        target = (k * advance, 0.0008)
+        start = clock()
+        spring.step(target, spring_contact)
+        back.append(clock() - start)
+    return bare, back, full
 
 
 def main() -> None:
@@ -85,34 +108,31 @@ def main() -> None:
     parser.add_argument("--clock", choices=sorted(CLOCKS), default="process", help="timer")
     args = parser.parse_args()
     clock = CLOCKS[args.clock]
-    backend = PyBulletBackend()
-    line = np.array([[0.0, 0.0], [0.3, 0.0]])
-    advance = SPEED_M_S * backend.period
-    print(f"substeps/period: {backend.n_substeps}; {args.runs} runs x {args.periods} periods; {args.clock} clock")
+    spring, twin = PyBulletBackend(), PyBulletBackend()
+    twin.reset(LINE, (0.0, 0.0))
+    print(f"substeps/period: {spring.n_substeps}; {args.runs} runs x {args.periods} periods; {args.clock} clock")
     print(f"{'task':9s} {'(a) bare us':>11s} {'(b) backend us':>14s} {'(c) env us':>10s} {'steps/s':>8s} {'c/a':>6s}")
     worst_rate, worst_ratio = float("inf"), 0.0
     for task in TASKS:
         run = LeadRun(task)
-        bare, back, full = [], [], []
+        bare, back, full, ratios = [], [], [], []
         for _ in range(args.runs):
             run.restart()
-            full.append(timed(run.step, args.periods, clock))
-            bare.append(timed(run.env.backend.bare_period, args.periods, clock))
-            backend.reset(line, (0.0, 0.0))
-            targets = iter([(k * advance, 0.0008) for k in range(args.periods)])
-            back.append(timed(lambda: backend.step(next(targets), spring_contact), args.periods, clock))  # noqa: B023
+            a_k, b_k, c_k = interleaved(run, twin, spring, args.periods, clock)
+            bare.append(statistics.median(a_k))
+            back.append(statistics.median(b_k))
+            full.append(statistics.median(c_k))
+            ratios.append(statistics.median(c / a for c, a in zip(c_k, a_k, strict=True)))
         run.env.close()
         a, b, c = statistics.median(bare), statistics.median(back), statistics.median(full)
-        # The ratio is the median of the runs' own ratios: (c) and (a) of one run are measured back to back,
-        # so a change of the shared machine's speed between runs cancels.
-        ratios = sorted(ci / ai for ci, ai in zip(full, bare, strict=True))
         ratio = statistics.median(ratios)
         worst_rate, worst_ratio = min(worst_rate, 1 / c), max(worst_ratio, ratio)
-        spread = f"runs {ratios[0]:.3f}-{ratios[-1]:.3f}"
+        spread = f"runs {min(ratios):.3f}-{max(ratios):.3f}"
         print(f"{task:9s} {a * 1e6:11.1f} {b * 1e6:14.1f} {c * 1e6:10.1f} {1 / c:8.0f} {ratio:6.3f}  ({spread})")
         split = f"PyBullet {a / c:.0%}, backend Python {(b - a) / c:.0%}, env Python {(c - b) / c:.0%}"
         print(f"{'':9s} split of (c): {split}")
-    backend.close()
+    spring.close()
+    twin.close()
     rate = "met" if worst_rate >= TARGET_STEPS_PER_S else "NOT met"
     ratio = "met" if worst_ratio <= TARGET_RATIO else "NOT met"
     print(f"slowest env: {worst_rate:.0f} steps/s (target >= {TARGET_STEPS_PER_S:.0f}: {rate}); ")

@@ -283,6 +283,18 @@ class PyBulletBackend:
         self._matrix(self._state[1])
         p.enableJointForceTorqueSensor(robot, self._ft, 0, cid)
 
+    def mirror(self, other: PyBulletBackend) -> None:
+        """Benchmark reference: put this arm in the joint state (positions and velocities) of ``other``'s.
+
+        In free space that is the whole state of the multibody, so :meth:`bare_period` here does the same
+        PyBullet work as on ``other`` while ``other``'s own simulation is left untouched.
+        """
+        states = other._joint_states(other._robot, other._joints)
+        self._c.resetJointStatesMultiDof(
+            self._robot, self._joints, [[s[0]] for s in states], targetVelocities=[[s[1]] for s in states]
+        )
+        self._state = other._state
+
     def _bind_hot_calls(self) -> None:
         """The PyBullet functions of a period, bound to this client at the least cost per call.
 

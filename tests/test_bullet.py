@@ -101,6 +101,26 @@ def test_backends_stepped_interleaved_do_not_disturb_each_other() -> None:
     assert together[0] != together[1]  # and the two runs really differ (different contact forces)
 
 
+def test_mirror_copies_the_whole_free_space_state() -> None:
+    # bench_bullet.py times bare_period on a twin mirrored from the env's backend: the joint positions
+    # and velocities must be the whole state, so that the twin then steps bit for bit like the original.
+    a, b = PyBulletBackend(), PyBulletBackend()
+    try:
+        a.reset(STRAIGHT, START)
+        b.reset(STRAIGHT, START)  # the same sensor tare
+        b.step((0.01, -0.01), NO_CONTACT)  # elsewhere
+        for k in range(1, 6):  # moving, in contact
+            a.step((START[0] + 0.0006 * k, START[1]), lambda x, y, vx, vy: (0.0, -3.0))
+        b.mirror(a)
+        assert b.tool_position() == a.tool_position()
+        target = (START[0] + 0.004, START[1] + 0.001)
+        push = lambda x, y, vx, vy: (1.0, -4.0)  # noqa: E731
+        assert b.step(target, push) == a.step(target, push)
+    finally:
+        a.close()
+        b.close()
+
+
 def test_sensor_enabled_only_for_the_last_substep_reads_as_if_enabled_throughout(monkeypatch) -> None:
     # bullet.py enables the F/T sensor for the reported substep only (it costs ~5 us per substep).
     def spring(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
