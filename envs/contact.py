@@ -35,6 +35,8 @@ FRICTION_REGULARIZATION_M_S = 1e-4
 MAX_PENETRATION_M = 0.03
 #: Relative widening of the squared-distance vertex test of the fast paths (rounding-safe against hypot).
 VERTEX_GUARD = 1.0 + 1e-9
+#: Absolute widening (m) of the foot-coordinate test of :meth:`ContactLaw.local` on arcs (rounding-safe).
+ARC_REACH_GUARD_M = 1e-12
 
 
 @dataclass(frozen=True)
@@ -143,8 +145,9 @@ class ContactLaw:
         """The features that can touch a tool centred within ``reach`` (m) of (x, y) (None: bad ``hint``).
 
         Returns ``(records, corners)``: ``records`` are the piece records of the window's faces whose
-        contact band ``r - MAX_PENETRATION_M < dist < r`` is within reach (the signed distance and, for
-        lines, the foot coordinate change by at most the displacement), in window order. ``corners`` are
+        contact band ``r - MAX_PENETRATION_M < dist < r`` is within reach and whose foot can come inside
+        the piece (the signed distance and, for lines, the foot coordinate change by at most the
+        displacement; for arcs see :func:`_arc_within_reach`), in window order. ``corners`` are
         ``(px, py, concave, before, after)`` for the window's vertices within ``tool_radius + reach``, with
         the indices of the pieces before and after the vertex (-1: no piece), whose foot coordinates decide
         the vertex rule. :meth:`_local_features` on them equals :meth:`contacts` everywhere within reach.
@@ -159,7 +162,8 @@ class ContactLaw:
         for rec in records:  # the arithmetic of Line/Arc.foot, inlined
             if rec[0]:
                 _, cx, cy, radius, _, turn, _, _, _ = rec
-                if band_lo < turn * (math.hypot(x - cx, y - cy) - radius) < band_hi:
+                rho = math.hypot(x - cx, y - cy)
+                if band_lo < turn * (rho - radius) < band_hi and _arc_within_reach(rec, x, y, rho, reach):
                     kept.append(rec)
             else:  # lines: the foot coordinate must also come within reach of the piece
                 _, ax, ay, tx, ty, length, _ = rec
@@ -327,6 +331,25 @@ class ContactLaw:
         normal = self.stiffness * delta
         slide = math.tanh((vx * tx + vy * ty) / FRICTION_REGULARIZATION_M_S)
         return normal * (nx - self.friction * slide * tx), normal * (ny - self.friction * slide * ty)
+
+
+def _arc_within_reach(rec: tuple, x: float, y: float, rho: float, reach: float) -> bool:
+    """Whether a point within ``reach`` (m) of (x, y) can have its foot inside the arc (False only if not).
+
+    ``rho`` is the distance (m) of (x, y) from the arc's centre. Along a path of length ``reach`` that stays
+    at least ``rho - reach`` from the centre, the angle about the centre changes by at most
+    ``reach / (rho - reach)``; the foot coordinate u (the angle times the radius, measured from the arc's
+    nearer end by the split rule of ``Arc.foot``) therefore changes by at most that times the radius, as
+    long as the angle stays within half the arc's gap of its range.
+    """
+    radius, length, sweep = rec[3], rec[6], rec[7]
+    if rho <= 2.0 * reach:
+        return True
+    angle = reach / (rho - reach) * VERTEX_GUARD
+    if angle >= 0.5 * (TWO_PI - sweep):  # the path could pass the split of the foot coordinate
+        return True
+    margin = angle * radius + ARC_REACH_GUARD_M
+    return -margin < _foot_u(rec, x, y) < length + margin
 
 
 def _foot_u(rec: tuple, x: float, y: float) -> float:

@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 import pytest
-from edgefollow.envs.contact import ContactLaw, _interior
-from edgefollow.envs.contours import Contour
+from edgefollow.envs.contact import ContactLaw, _arc_within_reach, _interior
+from edgefollow.envs.contours import Arc, Contour
 from edgefollow.envs.tasks import TASK_NAMES, make_contour, polyline_contour
 
 LAW = ContactLaw(stiffness=13850.0, friction=0.07, tool_radius=0.005)
@@ -85,6 +85,43 @@ def test_local_force_equals_force_within_and_beyond_its_reach(contour: Contour) 
             vx, vy = float(rng.normal(0.0, 0.02)), float(rng.normal(0.0, 0.02))
             assert field(x, y, vx, vy) == LAW.force(contour, x, y, vx, vy, hint)[:2]
     assert kinds == {False, True}  # both the faces-only and the corner forms were exercised
+
+
+@pytest.mark.parametrize("sweep", [0.3, 2.0, 5.9, 6.2])
+def test_arc_within_reach_is_false_only_where_no_foot_within_reach_is_inside(sweep: float) -> None:
+    """The arc filter of ``ContactLaw.local``: no point within reach of a rejected point has its foot inside."""
+    rng = np.random.default_rng(int(sweep * 10))
+    rejected = 0
+    for _ in range(300):
+        radius, turn = float(rng.uniform(0.005, 0.08)), int(rng.choice([-1, 1]))
+        arc = Arc((0.01, -0.02), radius, float(rng.uniform(-math.pi, math.pi)), turn, sweep * radius)
+        rec = arc.record(0)
+        rho, phi = radius * float(rng.uniform(0.0, 2.5)), float(rng.uniform(0.0, 2.0 * math.pi))
+        x, y = 0.01 + rho * math.cos(phi), -0.02 + rho * math.sin(phi)
+        reach = float(rng.uniform(0.0005, 0.01))
+        if _arc_within_reach(rec, x, y, math.hypot(x - 0.01, y + 0.02), reach):
+            continue
+        rejected += 1
+        for dist, angle in rng.uniform(0.0, 1.0, (200, 2)):
+            px = x + reach * math.sqrt(dist) * math.cos(2.0 * math.pi * angle)
+            py = y + reach * math.sqrt(dist) * math.sin(2.0 * math.pi * angle)
+            assert not 0.0 < arc.foot(px, py)[0] < arc.length
+    assert rejected >= (5 if sweep < 6.0 else 0)  # the filter does reject (hardly for near-full circles)
+
+
+def test_local_drops_an_arc_whose_foot_stays_outside() -> None:
+    """Next to a line tangent to an arc, the arc's circle is within the band but its foot is not inside."""
+    contour = make_contour("curved", None, {})
+    line, arc = contour.pieces[0], contour.pieces[1]
+    assert isinstance(arc, Arc)
+    x, y = line.point(line.length - 0.012)
+    x, y = x + 0.004 * line.tangent[1], y - 0.004 * line.tangent[0]  # 4 mm off the edge: in contact
+    records, corners = LAW.local(contour, x, y, 0, 0.002) or ((), ())
+    assert [rec[0] for rec in records] == [False] and corners == ()
+    field = LAW.local_force(contour, x, y, 0, 0.002)
+    assert field.__name__ == "one_line"
+    for dx, dy in np.random.default_rng(4).uniform(-0.0014, 0.0014, (200, 2)):
+        assert field(x + dx, y + dy, 0.02, 0.0) == LAW.force(contour, x + dx, y + dy, 0.02, 0.0, 0)[:2]
 
 
 def test_local_lists_the_corner_only_next_to_it() -> None:
