@@ -18,7 +18,9 @@ same run):
 Each period of a run times (c), then (a) in the state (c) left, then (b): the three of one period are
 measured within about a millisecond of each other, so a change of the shared machine's speed (which
 shifts the costs by up to 1.5x within seconds) cancels in the period's own ratio c/a. A run's figures are
-the medians over its periods; the reported ones the medians over the runs. The split of (c) is: PyBullet
+the medians over its periods; the reported ones the medians over the runs. Interleaving makes each call
+~3 % dearer (the three simulations share the caches), so the env's rate (steps/s) is measured apart:
+each run first steps the env alone for the same number of periods. The split of (c) is: PyBullet
 calls (a), the backend's Python (b - a), the env's Python (c - b). Run:
 ``python benchmarks/bench_bullet.py [--periods N] [--runs R] [--clock process|wall]``; the default clock is
 this process's CPU time.
@@ -79,6 +81,14 @@ class LeadRun:
             raise RuntimeError("the lead compensator ended the episode early; shorten --periods")
 
 
+def timed(fn: Callable[[], None], periods: int, clock: Callable[[], float]) -> float:
+    """Mean time (s) of ``fn`` over ``periods`` calls in a row."""
+    start = clock()
+    for _ in range(periods):
+        fn()
+    return (clock() - start) / periods
+
+
 def interleaved(
     run: LeadRun, twin: PyBulletBackend, spring: PyBulletBackend, periods: int, clock: Callable[[], float]
 ) -> tuple[list[float], list[float], list[float]]:
@@ -112,11 +122,14 @@ def main() -> None:
     twin.reset(LINE, (0.0, 0.0))
     print(f"substeps/period: {spring.n_substeps}; {args.runs} runs x {args.periods} periods; {args.clock} clock")
     print(f"{'task':9s} {'(a) bare us':>11s} {'(b) backend us':>14s} {'(c) env us':>10s} {'steps/s':>8s} {'c/a':>6s}")
+    print(f"{'':9s} (a)-(c) and c/a interleaved; steps/s: the env stepped alone")
     worst_rate, worst_ratio = float("inf"), 0.0
     for task in TASKS:
         run = LeadRun(task)
-        bare, back, full, ratios = [], [], [], []
+        alone, bare, back, full, ratios = [], [], [], [], []
         for _ in range(args.runs):
+            run.restart()
+            alone.append(timed(run.step, args.periods, clock))
             run.restart()
             a_k, b_k, c_k = interleaved(run, twin, spring, args.periods, clock)
             bare.append(statistics.median(a_k))
@@ -125,18 +138,18 @@ def main() -> None:
             ratios.append(statistics.median(c / a for c, a in zip(c_k, a_k, strict=True)))
         run.env.close()
         a, b, c = statistics.median(bare), statistics.median(back), statistics.median(full)
-        ratio = statistics.median(ratios)
-        worst_rate, worst_ratio = min(worst_rate, 1 / c), max(worst_ratio, ratio)
+        ratio, rate = statistics.median(ratios), 1 / statistics.median(alone)
+        worst_rate, worst_ratio = min(worst_rate, rate), max(worst_ratio, ratio)
         spread = f"runs {min(ratios):.3f}-{max(ratios):.3f}"
-        print(f"{task:9s} {a * 1e6:11.1f} {b * 1e6:14.1f} {c * 1e6:10.1f} {1 / c:8.0f} {ratio:6.3f}  ({spread})")
+        print(f"{task:9s} {a * 1e6:11.1f} {b * 1e6:14.1f} {c * 1e6:10.1f} {rate:8.0f} {ratio:6.3f}  ({spread})")
         split = f"PyBullet {a / c:.0%}, backend Python {(b - a) / c:.0%}, env Python {(c - b) / c:.0%}"
         print(f"{'':9s} split of (c): {split}")
     spring.close()
     twin.close()
-    rate = "met" if worst_rate >= TARGET_STEPS_PER_S else "NOT met"
-    ratio = "met" if worst_ratio <= TARGET_RATIO else "NOT met"
-    print(f"slowest env: {worst_rate:.0f} steps/s (target >= {TARGET_STEPS_PER_S:.0f}: {rate}); ")
-    print(f"largest ratio env / bare: {worst_ratio:.3f} (target <= {TARGET_RATIO}: {ratio})")
+    rate_met = "met" if worst_rate >= TARGET_STEPS_PER_S else "NOT met"
+    ratio_met = "met" if worst_ratio <= TARGET_RATIO else "NOT met"
+    print(f"slowest env (stepped alone): {worst_rate:.0f} steps/s (target >= {TARGET_STEPS_PER_S:.0f}: {rate_met})")
+    print(f"largest ratio env / bare (interleaved): {worst_ratio:.3f} (target <= {TARGET_RATIO}: {ratio_met})")
 
 
 if __name__ == "__main__":
