@@ -17,6 +17,8 @@ import pathlib
 import sys
 from typing import Any
 
+from edgefollow.cli import output_dir
+
 #: Exit code after Ctrl-C (128 + SIGINT), as shells report it.
 EXIT_INTERRUPTED = 130
 #: Exit code for an invalid config or override.
@@ -36,7 +38,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--config", required=True, type=pathlib.Path, help="YAML config (configs/agents/*.yaml)")
     parser.add_argument("overrides", nargs="*", metavar="key=value", help="config overrides (YAML values)")
     parser.add_argument("--resume", type=pathlib.Path, help="checkpoint .zip or run directory to continue from")
-    parser.add_argument("--out", type=pathlib.Path, help="run directory (default: runs/<config>_seed<seed>)")
+    parser.add_argument("--out", type=output_dir, help="run directory (default: runs/<config>_seed<seed>)")
     parser.set_defaults(func=run)
 
 
@@ -47,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     try:
         config = load_config(args.config, args.overrides)
+        if args.resume is not None:  # checked before training starts
+            _check_resume(args.resume)
     except (ValueError, FileNotFoundError) as exc:
         print(f"edgefollow train: {exc}", file=sys.stderr)
         return EXIT_CONFIG_ERROR
@@ -60,3 +64,12 @@ def run(args: argparse.Namespace) -> int:
     print(json.dumps(result.summary, indent=2))
     print(f"saved agent to {out}")
     return 0
+
+
+def _check_resume(path: pathlib.Path) -> None:
+    """Raise ``FileNotFoundError`` unless ``--resume`` names a checkpoint whose model file exists."""
+    from edgefollow.agents.artifacts import checkpoint_files
+
+    model = checkpoint_files(path).model
+    if not model.is_file():
+        raise FileNotFoundError(f"resume: no model {str(model)!r} in the run directory {str(path)!r}")

@@ -13,6 +13,8 @@ import argparse
 import pathlib
 from typing import Any
 
+from edgefollow.cli import output_dir
+
 DESIGN_CONTROLLERS: tuple[str, ...] = ("standard", "fep", "fdp")
 """Controllers ``design`` reports on (the ones of :data:`edgefollow.baselines.report.CONTROLLERS`)."""
 
@@ -56,7 +58,7 @@ def register(subparsers: Any) -> None:
     )
     design.add_argument(
         "--out",
-        type=pathlib.Path,
+        type=output_dir,
         default=pathlib.Path(DEFAULT_DESIGN_DIR),
         metavar="DIR",
         help=f"output directory for the figure (default {DEFAULT_DESIGN_DIR}/)",

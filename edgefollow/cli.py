@@ -3,6 +3,9 @@
 Each subcommand lives beside the code it drives, in a module with a ``register(subparsers)`` function
 that adds its parser and sets ``func`` (the function run with the parsed arguments, returning an
 exit code). Modules are imported only when their command is listed, so ``edgefollow --help`` stays fast.
+The argument types shared by the subcommands (:func:`int_at_least`, :func:`output_dir`,
+:func:`output_file`) reject bad values while parsing, with argparse's usage error (exit code 2), so that
+no command starts a run it cannot finish or save.
 """
 
 from __future__ import annotations
@@ -10,8 +13,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
+import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
 
 #: Subcommand modules, in the order shown by ``--help``.
 COMMAND_MODULES = (
@@ -22,6 +27,59 @@ COMMAND_MODULES = (
     "edgefollow.evaluation.render",  # render
     "edgefollow.agents.commands",  # train
 )
+
+
+def int_at_least(minimum: int, what: str) -> Callable[[str], int]:
+    """An argparse type: an integer ``>= minimum``; ``what`` names it in the error (e.g. "seed")."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer {what} >= {minimum}, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected an integer {what} >= {minimum}, got {value}")
+        return value
+
+    return parse
+
+
+def _unwritable(path: Path, folder: bool) -> str | None:
+    """Why ``path`` cannot be written as a folder (``folder``) or a file, or None if it can."""
+    if path.exists() and path.is_dir() != folder:
+        return "it is a file" if folder else "it is a folder"
+    ancestor = path if folder else path.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        return f"{str(ancestor)!r} is not a folder"
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        return f"{str(ancestor)!r} is not writable"
+    return None
+
+
+def output_dir(text: str) -> Path:
+    """An argparse type: a folder that exists or can be created, and can be written."""
+    path = Path(text)
+    problem = _unwritable(path, folder=True)
+    if problem:
+        raise argparse.ArgumentTypeError(f"expected a folder that can be written, got {text!r} ({problem})")
+    return path
+
+
+def output_file(*suffixes: str) -> Callable[[str], Path]:
+    """An argparse type: a file path ending in one of ``suffixes`` whose folder can be written."""
+
+    def parse(text: str) -> Path:
+        path = Path(text)
+        if path.suffix.lower() not in suffixes:
+            raise argparse.ArgumentTypeError(f"expected a {' or '.join(suffixes)} file, got {text!r}")
+        problem = _unwritable(path, folder=False)
+        if problem:
+            raise argparse.ArgumentTypeError(f"expected a file that can be written, got {text!r} ({problem})")
+        return path
+
+    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:

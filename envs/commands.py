@@ -8,7 +8,9 @@ from pathlib import Path
 from edgefollow.envs.backends import make_backend
 from edgefollow.envs.config import BACKENDS
 from edgefollow.envs.loop import PERIOD_S
-from edgefollow.envs.sysid import bode_figure, eq15, identify
+from edgefollow.envs.sysid import MIN_SAMPLES, bode_figure, eq15, identify
+
+from edgefollow.cli import int_at_least, output_dir, output_file
 
 #: Tool radius (m) used for the identification scene (no contact occurs).
 SYSID_TOOL_RADIUS_M = 0.005
@@ -18,10 +20,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``sysid`` subcommand."""
     parser = subparsers.add_parser("sysid", help="identify the arm dynamics G(z) (PRBS in free space)")
     parser.add_argument("--backend", choices=BACKENDS, default="pybullet")
-    parser.add_argument("--samples", type=int, default=3000, help="number of control periods (default 3000)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("results/sysid"), help="folder for the Bode plot")
+    parser.add_argument(
+        "--samples",
+        type=int_at_least(MIN_SAMPLES, "number of control periods"),
+        default=3000,
+        help="number of control periods (default 3000)",
+    )
+    parser.add_argument("--seed", type=int_at_least(0, "seed"), default=0)
+    parser.add_argument(
+        "--out",
+        type=_bode_out,
+        default=Path("results/sysid"),
+        help="folder for the Bode plot (bode_<backend>.png), or the plot's own .png path",
+    )
     parser.set_defaults(func=run_sysid)
+
+
+def _bode_out(text: str) -> Path:
+    """``--out``: a .png path is the plot itself; anything else is the folder it goes in."""
+    return output_file(".png")(text) if Path(text).suffix.lower() == ".png" else output_dir(text)
 
 
 def run_sysid(args: argparse.Namespace) -> int:
@@ -46,8 +63,8 @@ def run_sysid(args: argparse.Namespace) -> int:
         f"  frequency-response error up to 10 Hz: {identified.max_gain_error_db:.3f} dB, "
         f"{identified.max_phase_error_deg:.3f} deg"
     )
-    args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / f"bode_{args.backend}.png"
+    path = args.out if args.out.suffix.lower() == ".png" else args.out / f"bode_{args.backend}.png"
+    path.parent.mkdir(parents=True, exist_ok=True)
     bode_figure(identified, str(path))
     print(f"  Bode plot: {path}")
     return 0

@@ -26,6 +26,8 @@ PRBS_HOLD_RANGE = (1, 4)
 FREE_SPACE_STANDOFF_M = 0.05
 #: Frequencies (Hz) at which the fitted model is compared with eq. (15): up to 10 Hz (Nyquist 17.9 Hz).
 COMPARE_MAX_HZ = 10.0
+#: Fewest control periods of an identification (the fit has 6 parameters per axis).
+MIN_SAMPLES = 100
 ORDER = 3
 
 
@@ -126,8 +128,8 @@ def compare_with_eq15(num: np.ndarray, den: np.ndarray) -> tuple[float, float]:
 
 def identify(backend: Backend, samples: int = 3000, seed: int = 0) -> IdentifiedArm:
     """Excite ``backend`` in free space and fit eq. (15)'s structure (x and y pooled)."""
-    if not (isinstance(samples, int) and samples >= 100):
-        raise ValueError(f"samples: expected an integer >= 100, got {samples!r}")
+    if not (isinstance(samples, int) and samples >= MIN_SAMPLES):
+        raise ValueError(f"samples: expected an integer >= {MIN_SAMPLES}, got {samples!r}")
     commands, positions = excite(backend, samples, np.random.default_rng(seed))
     per_axis = tuple(fit_arx(commands[:, i], positions[:, i]) for i in range(2))
     num = np.mean([p[0] for p in per_axis], axis=0)

@@ -27,6 +27,8 @@ from edgefollow.evaluation.config import (
     quick_config,
 )
 
+from edgefollow.cli import int_at_least, output_dir
+
 DEFAULT_OUT = pathlib.Path("results")
 QUICK_OUT = DEFAULT_OUT / "quick"
 #: Exit code for invalid arguments (argparse's convention).
@@ -61,8 +63,12 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--executor", choices=EXECUTORS, default="local", help="local processes or Ray")
     p.add_argument("--ray-address", help="address of a running Ray cluster (default: start one locally)")
-    p.add_argument("--workers", type=int, help="local worker processes (default: os.cpu_count())")
-    p.add_argument("--out", type=pathlib.Path, help="output directory (default results/)")
+    p.add_argument(
+        "--workers",
+        type=int_at_least(1, "number of worker processes"),
+        help="local worker processes (default: os.cpu_count())",
+    )
+    p.add_argument("--out", type=output_dir, help="output directory (default results/)")
     p.add_argument("--skip-figures", action="store_true", help="write the tables only")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -71,12 +77,16 @@ def register(subparsers: Any) -> None:
 def parse_seeds(text: str) -> tuple[int, ...]:
     """``"0-4"`` -> (0, 1, 2, 3, 4); ``"0,2,5"`` -> (0, 2, 5); ranges and lists combine."""
     seeds: list[int] = []
-    try:
-        for part in filter(None, text.replace(" ", "").split(",")):
-            lo, _, hi = part.partition("-")
-            seeds.extend(range(int(lo), int(hi or lo) + 1))
-    except ValueError:
-        raise ValueError(f"--seeds: expected e.g. 0-4 or 0,1,2, got {text!r}") from None
+    for part in filter(None, text.replace(" ", "").split(",")):
+        lo, dash, hi = part.partition("-")
+        if not (lo.isdecimal() and (hi.isdecimal() if dash else True)):
+            raise ValueError(f"--seeds: expected non-negative seeds or ranges, e.g. 0-4 or 0,1,2, got {text!r}")
+        first, last = int(lo), int(hi or lo)
+        if last < first:
+            raise ValueError(f"--seeds: expected ranges low-high with low <= high, got {part!r} in {text!r}")
+        seeds.extend(range(first, last + 1))
+    if not seeds:
+        raise ValueError(f"--seeds: expected at least one seed, e.g. 0-4 or 0,1,2, got {text!r}")
     return tuple(seeds)
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import numbers
 import pathlib
 from dataclasses import dataclass, field
 from typing import Any
@@ -98,6 +99,9 @@ class EvaluateConfig:
         for name, values in (("controllers", self.controllers), ("seeds", self.seeds)):
             if not values or len(set(values)) != len(values):
                 raise ValueError(f"{name}: expected a non-empty list without duplicates, got {list(values)}")
+        for name, seeds in (("seeds", self.seeds), ("preview_study.seeds", self.preview_study.seeds)):
+            if not all(isinstance(s, numbers.Integral) and not isinstance(s, bool) and s >= 0 for s in seeds):
+                raise ValueError(f"{name}: expected non-negative integers, got {list(seeds)}")
         from edgefollow.evaluation.controllers import check_controller_spec
 
         for spec in (*self.controllers, *self.preview_study.controllers):

@@ -107,14 +107,20 @@ def check_controller_spec(spec: str) -> None:
         if not found:
             raise ValueError(f"controller {spec!r}: module {module!r} has no attribute {attr!r}")
         return
+    check_registered_name(spec, "a saved model path or 'module:factory'")
+
+
+def check_registered_name(name: str, alternatives: str = "") -> None:
+    """Raise ``ValueError`` (with a "did you mean") unless ``name`` is in the registry (learned agents included).
+
+    ``alternatives``: the other accepted forms, named in the message (e.g. "a saved model path").
+    """
     from edgefollow.envs.tasks import suggest
 
-    names = _registered(spec)
-    if spec not in names:
-        raise ValueError(
-            f"controller: expected one of {names}, a saved model path or 'module:factory', got {spec!r}."
-            f"{suggest(spec, names)}"
-        )
+    names = _registered(name)
+    if name not in names:
+        other = f", {alternatives}" if alternatives else ""
+        raise ValueError(f"controller: expected one of {names}{other}, got {name!r}.{suggest(name, names)}")
 
 
 def _registry_controller(name: str, env: Any) -> Policy:

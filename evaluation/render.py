@@ -9,11 +9,13 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from edgefollow.envs.config import BACKENDS
+from edgefollow.envs.config import BACKENDS, EnvConfig
 from edgefollow.envs.tasks import TASK_NAMES
 from edgefollow.evaluation.commands import USAGE_ERROR
 from edgefollow.evaluation.controllers import check_controller_spec, load_controller
 from edgefollow.evaluation.runner import ENV_ID_OF_TASK
+
+from edgefollow.cli import int_at_least, output_file
 
 #: One frame every this many control periods (35 Hz / 5 = 7 frames per second of robot time).
 FRAME_EVERY = 5
@@ -61,8 +63,8 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--task", choices=TASK_NAMES, default="curved")
     parser.add_argument("--backend", choices=BACKENDS, default="pybullet")
     parser.add_argument("--speed", type=float, default=0.020, help="tangential speed in m/s (default 0.020)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("run.gif"))
+    parser.add_argument("--seed", type=int_at_least(0, "seed"), default=0)
+    parser.add_argument("--out", type=output_file(".gif"), default=pathlib.Path("run.gif"), help="GIF path")
     parser.set_defaults(func=run)
 
 
@@ -70,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
     """Roll out, save the GIF, print the episode's outcome."""
     try:
         check_controller_spec(args.controller)
+        EnvConfig.from_kwargs({"backend": args.backend, "tangential_speed": args.speed})
     except ValueError as exc:
         print(f"edgefollow render: {exc}", file=sys.stderr)
         return USAGE_ERROR

@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import argparse
 import pathlib
+import sys
 from typing import Any
 
 import numpy as np
 from edgefollow.envs.loop import PERIOD_S, STIFFNESS_N_M
+from edgefollow.evaluation.commands import USAGE_ERROR
+from edgefollow.evaluation.controllers import check_registered_name
 from edgefollow.evaluation.leaderboard import Schema, fmt, upsert
 from edgefollow.evaluation.stiffness import (
     GAIN_SCALES,
@@ -20,6 +23,8 @@ from edgefollow.evaluation.stiffness import (
     predict,
     top_speed,
 )
+
+from edgefollow.cli import output_dir
 
 STUDY_COLUMNS = (
     "controller",
@@ -188,7 +193,7 @@ def figure_speed(rows: list[dict[str, Any]], path: pathlib.Path) -> None:
 def register(subparsers: Any) -> None:
     """Add the ``stiffness-study`` subcommand."""
     parser = subparsers.add_parser("stiffness-study", help="environment-stiffness robustness study (Kazerooni)")
-    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("results"))
+    parser.add_argument("--out", type=output_dir, default=pathlib.Path("results"), help="output directory")
     parser.add_argument("--controllers", nargs="+", default=list(STUDY_CONTROLLERS))
     parser.add_argument("--quick", action="store_true", help=f"only E = {QUICK_GRID_N_M} N/m, one seed, no map")
     parser.set_defaults(func=run)
@@ -196,6 +201,12 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the study and write results/stiffness_study.csv, results/stability_map.csv and three figures."""
+    try:
+        for name in args.controllers:
+            check_registered_name(name)
+    except ValueError as exc:
+        print(f"edgefollow stiffness-study: {exc}", file=sys.stderr)
+        return USAGE_ERROR
     grid, seeds = (QUICK_GRID_N_M, (0,)) if args.quick else (STIFFNESS_GRID_N_M, STUDY_SEEDS)
     figures = args.out / "figures"
     figures.mkdir(parents=True, exist_ok=True)

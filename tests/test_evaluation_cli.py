@@ -114,6 +114,9 @@ def test_experiment_yaml_matches_the_defaults(name, expected):
         ({"controlers": ["fdp"]}, "Did you mean 'controllers'"),
         ({"tasks": ["stright"]}, "Did you mean 'straight'"),
         ({"seeds": [0, 0]}, "duplicates"),
+        ({"seeds": [-1, 0], "trace_seed": 0}, "seeds: expected non-negative integers"),
+        ({"seeds": [0, 1.5], "trace_seed": 0}, "seeds: expected non-negative integers"),
+        ({"preview_study": {"seeds": [-3]}}, "preview_study.seeds: expected non-negative integers"),
         ({"trace_seed": 9}, "trace_seed"),
         ({"search": {"start_m_s": 0.0105}}, "multiple of resolution"),
         ({"search": {"maximum_m_s": 0.5}}, "tangential speed"),
@@ -130,6 +133,15 @@ def test_bad_configs_raise(data, match):
 @pytest.mark.parametrize(("text", "seeds"), [("0-4", (0, 1, 2, 3, 4)), ("0,2,5", (0, 2, 5)), ("1-2,7", (1, 2, 7))])
 def test_parse_seeds(text, seeds):
     assert commands.parse_seeds(text) == seeds
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [("3-1", "low <= high"), ("3-", "non-negative seeds"), ("-1", "non-negative seeds"), (",", "at least one")],
+)
+def test_parse_seeds_rejects(text, match):
+    with pytest.raises(ValueError, match=match):
+        commands.parse_seeds(text)
 
 
 def test_cli_options_override_the_defaults():

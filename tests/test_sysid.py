@@ -50,6 +50,12 @@ def test_sysid_cli(tmp_path, capsys):
     assert (tmp_path / "bode_model.png").stat().st_size > 1000
 
 
+def test_sysid_cli_writes_a_png_path_as_the_plot(tmp_path, capsys):
+    out = tmp_path / "plots" / "arm.png"
+    assert main(["sysid", "--backend", "model", "--samples", "300", "--out", str(out)]) == 0
+    assert out.is_file() and out.stat().st_size > 1000
+
+
 def test_bad_samples():
     with pytest.raises(ValueError, match="samples"):
         identify(ModelBackend(PERIOD_S), samples=5)
