@@ -24,6 +24,10 @@ from edgefollow.envs.tasks import suggest
 ALGORITHMS = {"ppo": "PPO", "sac": "SAC"}
 #: Vector-env kinds: "auto" = the batched NumPy backend for backend "model", else subprocesses.
 VEC_ENV_KINDS = ("auto", "batched", "subproc", "dummy")
+#: The eval env's seed is the training seed plus this (a stream disjoint from training).
+EVAL_SEED_OFFSET = 1000
+#: Largest seed NumPy's legacy generators (used by SB3 and gymnasium's spaces) accept.
+MAX_SEED = 2**32 - 1
 #: Algorithm arguments a config may not set through ``hyperparams`` (they have their own keys).
 RESERVED_HYPERPARAMS = ("policy", "env", "seed", "verbose", "tensorboard_log", "policy_kwargs", "device")
 #: Prefix of a linear learning-rate / clip-range schedule string, as in rl-baselines3-zoo ("lin_3.0e-4").
@@ -219,6 +223,10 @@ def _check_values(config: TrainConfig) -> None:
     for name in ("eval_freq", "checkpoint_freq"):
         if getattr(config, name) < 0:
             raise ValueError(f"{name}: expected an integer >= 0 (0 disables), got {getattr(config, name)}")
+    # SB3 seeds env k with seed + k and the eval env with seed + EVAL_SEED_OFFSET; NumPy takes 32-bit seeds.
+    highest = MAX_SEED - EVAL_SEED_OFFSET - config.n_envs
+    if not 0 <= config.seed <= highest:
+        raise ValueError(f"seed: expected an integer in [0, {highest}], got {config.seed}")
     if config.action_rate_penalty < 0:
         raise ValueError(f"action_rate_penalty: expected a number >= 0, got {config.action_rate_penalty}")
     for name in ("clip_obs", "residual_scale"):

@@ -11,7 +11,7 @@ import functools
 from typing import Any
 
 import gymnasium as gym
-from edgefollow.agents.config import TrainConfig
+from edgefollow.agents.config import EVAL_SEED_OFFSET, TrainConfig
 from edgefollow.agents.policies import BATCHED_ONLY_KWARGS
 from edgefollow.agents.wrappers import ActionRatePenalty, ResidualVecEnv
 from stable_baselines3.common.env_util import make_vec_env
@@ -21,8 +21,6 @@ import edgefollow  # noqa: F401  (registers the env ids)
 
 #: Training-only env arguments not carried over to evaluation on a fixed-speed paper task.
 TRAINING_ONLY_KWARGS = ("tangential_speed_range", "contour_options", *BATCHED_ONLY_KWARGS)
-#: The eval env's seed is the training seed plus this (a stream disjoint from training).
-EVAL_SEED_OFFSET = 1000
 
 
 def single_env_kwargs(env_kwargs: dict[str, Any]) -> dict[str, Any]:

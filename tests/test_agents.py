@@ -67,6 +67,8 @@ def test_committed_configs_load(path: pathlib.Path) -> None:
         ("[1, 2]", r"expected a mapping"),
         ("env_kwargs: {frictoin: 0.1}", r"env_kwargs: .*Did you mean 'friction'\?"),
         ("eval_env_kwargs: {tangential_speed: -1}", r"eval_env_kwargs: tangential_speed: expected"),
+        ("seed: -1", r"seed: expected an integer in \[0, \d+\], got -1"),
+        ("seed: 4294967295", r"seed: expected an integer in \[0, \d+\], got 4294967295"),
     ],
 )
 def test_invalid_configs_raise(tmp_path: pathlib.Path, text: str, match: str) -> None:
