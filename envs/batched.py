@@ -9,6 +9,7 @@ step by step), vectorized across environments. Finished environments are reset i
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 import numpy as np
@@ -84,8 +85,13 @@ class BatchedEdgeModel:
 
     # ---------------------------------------------------------------- reset
     def reset(self, rows: np.ndarray | slice, seed: int | None = None) -> None:
-        """Reset the environments ``rows`` (index array or ``slice(None)``)."""
+        """Reset the environments ``rows`` (index array or ``slice(None)``); ``seed``: an integer >= 0."""
         if seed is not None:
+            if not (isinstance(seed, numbers.Integral) and not isinstance(seed, bool) and seed >= 0):
+                raise ValueError(
+                    f"seed: expected None or an integer >= 0 (the batch draws from one generator, so there are "
+                    f"no per-env seeds), got {seed!r}"
+                )
             self.rng = np.random.default_rng(seed)
         cfg, m = self.cfg, len(self.cid[rows])
         if m == 0:

@@ -178,3 +178,11 @@ def _pair(name: str, value: Any, unit: str) -> tuple[float, float]:
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name}: expected a (low, high) pair in {unit}, got {value!r}") from exc
     return lo, hi
+
+
+def check_no_reset_options(options: dict[str, Any] | None) -> None:
+    """Raise ``ValueError`` for reset options: the envs take none (their arguments set the episode)."""
+    if options:
+        raise ValueError(
+            f"options: expected none (the episode is set by the env's arguments at gym.make), got {options!r}"
+        )

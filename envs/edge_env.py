@@ -10,7 +10,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from edgefollow.envs.backends import make_backend
-from edgefollow.envs.config import EnvConfig
+from edgefollow.envs.config import EnvConfig, check_no_reset_options
 from edgefollow.envs.contact import ContactLaw
 from edgefollow.envs.contours import Contour
 from edgefollow.envs.loop import ArmChannel, constraint_frame
@@ -122,7 +122,12 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
-        """Start an episode; the Random task draws a new contour from the seeded generator."""
+        """Start an episode; the Random task draws a new contour from the seeded generator.
+
+        ``options``: none are taken (the episode is set by the env's arguments); a non-empty dict is an
+        error rather than silently ignored.
+        """
+        check_no_reset_options(options)
         super().reset(seed=seed)
         self._reset_done = False  # until this reset completes
         cfg = self.config

@@ -14,7 +14,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from edgefollow.envs.batched import BatchedEdgeModel
-from edgefollow.envs.config import EnvConfig
+from edgefollow.envs.config import EnvConfig, check_no_reset_options
 from edgefollow.envs.tasks import TASK_NAMES, suggest
 from gymnasium import spaces
 from gymnasium.vector import VectorEnv
@@ -63,7 +63,8 @@ class EdgeFollowVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
-        """Reset every environment."""
+        """Reset every environment; ``seed`` (an integer >= 0) seeds the one generator of the batch."""
+        check_no_reset_options(options)
         self.model.reset(slice(None), seed=seed)
         obs, _ = self.model.observe()
         return obs, {}

@@ -197,6 +197,15 @@ def test_step_before_reset_is_a_clear_error():
         env.step(np.zeros(1, dtype=np.float32))
 
 
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_reset_options_are_an_error_not_ignored(env_id):
+    env = gym.make(env_id, backend="model")
+    env.reset(seed=0, options={})  # empty options (as gymnasium's checker and SB3 pass) are fine
+    with pytest.raises(ValueError, match=r"options: expected none .* got \{'contour': 'step'\}"):
+        env.reset(seed=0, options={"contour": "step"})
+    env.close()
+
+
 @pytest.mark.parametrize("action", [[np.nan], [np.inf], [0.1, 0.2]])
 def test_bad_actions_raise(action):
     env = EdgeFollowEnv(backend="model")
