@@ -175,6 +175,30 @@ def test_render_rgb(backend: PyBulletBackend) -> None:
     assert image.std() > 0.0  # not a blank frame
 
 
+def test_scene_is_built_when_first_rendered_and_does_not_change_the_motion() -> None:
+    # The table and workpiece are visual only, built at the first render_rgb (they cost physics time).
+    a, b = PyBulletBackend(), PyBulletBackend()
+    try:
+        traces: list[list[tuple]] = [[], []]
+        for backend, trace in zip((a, b), traces, strict=True):
+            backend.reset(STRAIGHT, START)
+            for k in range(1, 6):
+                if backend is a and k == 3:
+                    assert a._c.getNumBodies() == 1  # the robot alone
+                    a.render_rgb(32, 24)
+                    assert a._c.getNumBodies() == 3  # + table and workpiece
+                trace.append(backend.step((START[0] + 0.0005 * k, START[1]), lambda x, y, vx, vy: (0.0, -4.0)))
+        assert traces[0] == traces[1]  # bit for bit
+        a.reset(STRAIGHT, START)
+        first = a.render_rgb(160, 120)
+        a.reset(np.array([[0.0, 0.0], [0.1, 0.0], [0.2, 0.08]]), START)  # the same start, the edge bends
+        assert a._c.getNumBodies() == 3  # the workpiece was rebuilt, not added
+        assert not np.array_equal(a.render_rgb(160, 120), first)  # the arm is where it was: the edge moved
+    finally:
+        a.close()
+        b.close()
+
+
 def test_make_reset_close_cycles_leave_no_clients() -> None:
     before = bullet.connected_clients()
     for _ in range(50):
