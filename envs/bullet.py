@@ -4,7 +4,8 @@ Scene. The PUMA 560 of :mod:`edgefollow.envs.puma560` stands on the floor (base 
 A table and the workpiece are visual only: the contact is the project's analytic contact law, applied as an
 external force at the tool tip, so PyBullet never computes a contact. They are built when the scene is first
 rendered (at once with the GUI): bodies without collision shapes still cost ~5 % of each physics step and
-~1 ms per reset (measured), and do not change the motion (bit for bit). The workpiece plane (x, y) maps to
+~1 ms per reset (measured), and do not change the motion (bit for bit). For the same reason the arm's
+collision shapes are filtered out of collision detection (nothing could touch them). The workpiece plane (x, y) maps to
 the world by the fixed offset :data:`PLANE_ORIGIN_WORLD_M` at height :data:`TIP_HEIGHT_M`; its axes are the
 world axes. The tool points straight down with a constant orientation (Yong §2.1).
 
@@ -192,6 +193,10 @@ class PyBulletBackend:
         # creep of ~1e-3 rad/s at joint 5 with the default residual threshold (measured).
         self._c.setPhysicsEngineParameter(constraintSolverType=p.CONSTRAINT_SOLVER_LCP_DANTZIG)
         self._robot = load_puma560(self._c, tool_radius)
+        # Nothing in the scene collides (the contact is analytic, self-collision is off): the arm's collision
+        # shapes stay loaded but are filtered out of collision detection, ~4 % off each physics step.
+        for link in range(-1, self._c.getNumJoints(self._robot)):
+            self._c.setCollisionFilterGroupMask(self._robot, link, 0, 0)
         self._joints = list(range(puma560.N_JOINTS))
         names = [self._c.getJointInfo(self._robot, j)[1].decode() for j in range(self._c.getNumJoints(self._robot))]
         self._ft = names.index(puma560.FT_SENSOR_JOINT)

@@ -199,6 +199,24 @@ def test_scene_is_built_when_first_rendered_and_does_not_change_the_motion() -> 
         b.close()
 
 
+def test_arm_collision_shapes_are_loaded_and_filtering_them_does_not_change_the_motion() -> None:
+    a, b = PyBulletBackend(), PyBulletBackend()
+    try:
+        links = range(-1, b._c.getNumJoints(b._robot))
+        assert sum(len(b._c.getCollisionShapeData(b._robot, link)) for link in links) >= 6  # primitives in the URDF
+        for link in links:  # b: collision detection back on for the arm
+            b._c.setCollisionFilterGroupMask(b._robot, link, 1, -1)
+        traces: list[list[tuple]] = [[], []]
+        for backend, trace in zip((a, b), traces, strict=True):
+            backend.reset(STRAIGHT, START)
+            for k in range(1, 8):
+                trace.append(backend.step((START[0] + 0.0008 * k, START[1]), lambda x, y, vx, vy: (0.5, -6.0)))
+        assert traces[0] == traces[1]  # bit for bit
+    finally:
+        a.close()
+        b.close()
+
+
 def test_make_reset_close_cycles_leave_no_clients() -> None:
     before = bullet.connected_clients()
     for _ in range(50):
