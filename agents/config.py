@@ -208,7 +208,7 @@ def _check_types(config: TrainConfig) -> None:
             object.__setattr__(config, name, value)
         bool_mismatch = isinstance(value, bool) and bool not in types
         if bool_mismatch or not isinstance(value, types):
-            raise ValueError(f"{name}: expected {_type_names(types)}, got {_describe(value)}")
+            raise ValueError(f"{name}: expected {_type_names(types)}, got {describe_value(value)}")
 
 
 def _check_values(config: TrainConfig) -> None:
@@ -262,7 +262,7 @@ def _check_hyperparams(algo: str, hyperparams: dict[str, Any]) -> None:
         if isinstance(default, int) and not isinstance(default, bool) and _is_integral_float(value):
             hyperparams[key] = value = int(value)
         if _is_number(default) and not _is_number(value) and not _is_schedule(key, value):
-            raise ValueError(f"hyperparams.{key}: expected a number, got {_describe(value)}")
+            raise ValueError(f"hyperparams.{key}: expected a number, got {describe_value(value)}")
 
 
 def _is_schedule(key: str, value: Any) -> bool:
@@ -287,7 +287,7 @@ def _type_names(types: tuple[type, ...]) -> str:
     return "a number" if types == _NUMBER else " or ".join(t.__name__ for t in types)
 
 
-def _describe(value: Any) -> str:
+def describe_value(value: Any) -> str:
     """The value and its type, with the PyYAML float trap spelled out."""
     text = f"{type(value).__name__} {value!r}"
     if isinstance(value, str) and "e" in value.lower():

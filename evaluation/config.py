@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import yaml
+from edgefollow.agents.config import describe_value
 from edgefollow.envs.config import EnvConfig
 from edgefollow.envs.tasks import TASK_NAMES, suggest
 
@@ -188,8 +189,43 @@ def _checked(kind: type, data: Any, where: str) -> dict[str, Any]:
     for key in data:
         if key not in names:
             raise ValueError(f"{where}: unknown key {key!r}.{suggest(str(key), names)} Valid keys: {', '.join(names)}")
-    types = {f.name: f.type for f in dataclasses.fields(kind)}
-    return {k: tuple(v) if isinstance(v, list) and "tuple" in str(types[k]) else v for k, v in data.items()}
+    types = {f.name: str(f.type) for f in dataclasses.fields(kind)}
+    prefix = "" if kind is EvaluateConfig else f"{where}."
+    for key, value in data.items():
+        _check_type(prefix + key, value, types[key])
+    return {k: tuple(v) if isinstance(v, list) and "tuple" in types[k] else v for k, v in data.items()}
+
+
+#: What a YAML value of each field type must be: (test, description for the message).
+_TYPE_CHECKS: dict[str, tuple[Any, str]] = {
+    "float": (lambda v: _is_number(v), "a number"),
+    "int": (lambda v: isinstance(v, int) and not isinstance(v, bool), "an integer"),
+    "bool": (lambda v: isinstance(v, bool), "true or false"),
+    "str": (lambda v: isinstance(v, str), "a string"),
+    "tuple[str, ...]": (lambda v: _is_list(v) and all(isinstance(x, str) for x in v), "a list of strings"),
+    "tuple[int, ...]": (
+        lambda v: _is_list(v) and all(isinstance(x, int) and not isinstance(x, bool) for x in v),
+        "a list of integers",
+    ),
+    "tuple[float, ...]": (lambda v: _is_list(v) and all(_is_number(x) for x in v), "a list of numbers"),
+    "dict[str, Any]": (lambda v: isinstance(v, dict), "a mapping"),
+}
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _is_list(value: Any) -> bool:
+    return isinstance(value, list | tuple)
+
+
+def _check_type(name: str, value: Any, declared: str) -> None:
+    """Raise ``ValueError`` if a config value is not of its field's declared type (nested configs pass)."""
+    if declared in _TYPE_CHECKS:
+        test, description = _TYPE_CHECKS[declared]
+        if not test(value):
+            raise ValueError(f"{name}: expected {description}, got {describe_value(value)}")
 
 
 def _check_grid(grid: SearchGrid) -> None:

@@ -95,8 +95,14 @@ def check_controller_spec(spec: str) -> None:
     if not isinstance(spec, str) or not spec:
         raise ValueError(f"controller: expected a registry name, a saved model path or 'module:factory', got {spec!r}")
     if is_model_path(spec):
-        if not pathlib.Path(spec).exists():
+        path = pathlib.Path(spec)
+        if not path.exists():
             raise ValueError(f"controller {spec!r}: no saved model at that path")
+        if path.is_dir() and not (path / AGENT_CONFIG_FILE).is_file():
+            raise ValueError(
+                f"controller {spec!r}: a folder without {AGENT_CONFIG_FILE}; expected a run folder of "
+                "'edgefollow train' or a saved SB3 .zip"
+            )
         return
     if ":" in spec:
         module, _, attr = spec.partition(":")

@@ -115,7 +115,13 @@ def test_experiment_yaml_matches_the_defaults(name, expected):
         ({"tasks": ["stright"]}, "Did you mean 'straight'"),
         ({"seeds": [0, 0]}, "duplicates"),
         ({"seeds": [-1, 0], "trace_seed": 0}, "seeds: expected non-negative integers"),
-        ({"seeds": [0, 1.5], "trace_seed": 0}, "seeds: expected non-negative integers"),
+        ({"seeds": [0, 1.5], "trace_seed": 0}, "seeds: expected a list of integers, got list"),
+        ({"seeds": "0-4"}, "seeds: expected a list of integers, got str '0-4'"),
+        ({"trace_speed_m_s": "2e-2"}, r"trace_speed_m_s: expected a number.*write 2\.0e-2"),
+        ({"search": {"maximum_m_s": "abc"}}, "search.maximum_m_s: expected a number, got str 'abc'"),
+        ({"preview_study": {"enabled": "yes"}}, "preview_study.enabled: expected true or false"),
+        ({"controllers": "fdp"}, "controllers: expected a list of strings, got str 'fdp'"),
+        ({"env_options": [1]}, "env_options: expected a mapping"),
         ({"preview_study": {"seeds": [-3]}}, "preview_study.seeds: expected non-negative integers"),
         ({"trace_seed": 9}, "trace_seed"),
         ({"search": {"start_m_s": 0.0105}}, "multiple of resolution"),
@@ -173,6 +179,7 @@ def test_cli_options_override_the_defaults():
         ["--seeds", "0,0"],
         ["--controllers", "fepp"],  # checked before any job runs
         ["--controllers", "./no_such_agent.zip"],
+        ["--controllers", "./tests"],  # a folder that is not an agent's
         ["--controllers", "math:no_such_factory"],
     ],
 )
