@@ -5,9 +5,9 @@ A table and the workpiece are visual only: the contact is the project's analytic
 external force at the tool tip, so PyBullet never computes a contact. They are built when the scene is first
 rendered (at once with the GUI): bodies without collision shapes still cost ~5 % of each physics step and
 ~1 ms per reset (measured), and do not change the motion (bit for bit). For the same reason the arm's
-collision shapes are filtered out of collision detection (nothing could touch them). The workpiece plane (x, y) maps to
-the world by the fixed offset :data:`PLANE_ORIGIN_WORLD_M` at height :data:`TIP_HEIGHT_M`; its axes are the
-world axes. The tool points straight down with a constant orientation (Yong §2.1).
+collision shapes are filtered out of collision detection (nothing could touch them). The workpiece plane
+(x, y) maps to the world by the fixed offset :data:`PLANE_ORIGIN_WORLD_M` at height :data:`TIP_HEIGHT_M`;
+its axes are the world axes. The tool points straight down with a constant orientation (Yong §2.1).
 
 Servo. Each control period the joint increment that moves the tip from its *measured* pose to the target
 pose is computed by one damped-least-squares Newton step with PyBullet's Jacobian; the joints are then driven
