@@ -18,7 +18,7 @@ from typing import Any
 import yaml
 from edgefollow.agents.config import describe_value
 from edgefollow.envs.config import EnvConfig
-from edgefollow.envs.tasks import TASK_NAMES, suggest
+from edgefollow.envs.tasks import TASK_NAMES, is_number, suggest
 
 #: Classical controllers of the baselines registry: the paper's, then Kazerooni's compliance controller.
 CLASSICAL_CONTROLLERS = ("standard", "fep", "fdp", "fep_nopreview", "fdp_nopreview", "compliance")
@@ -198,7 +198,7 @@ def _checked(kind: type, data: Any, where: str) -> dict[str, Any]:
 
 #: What a YAML value of each field type must be: (test, description for the message).
 _TYPE_CHECKS: dict[str, tuple[Any, str]] = {
-    "float": (lambda v: _is_number(v), "a number"),
+    "float": (is_number, "a finite number"),
     "int": (lambda v: isinstance(v, int) and not isinstance(v, bool), "an integer"),
     "bool": (lambda v: isinstance(v, bool), "true or false"),
     "str": (lambda v: isinstance(v, str), "a string"),
@@ -207,13 +207,9 @@ _TYPE_CHECKS: dict[str, tuple[Any, str]] = {
         lambda v: _is_list(v) and all(isinstance(x, int) and not isinstance(x, bool) for x in v),
         "a list of integers",
     ),
-    "tuple[float, ...]": (lambda v: _is_list(v) and all(_is_number(x) for x in v), "a list of numbers"),
+    "tuple[float, ...]": (lambda v: _is_list(v) and all(is_number(x) for x in v), "a list of finite numbers"),
     "dict[str, Any]": (lambda v: isinstance(v, dict), "a mapping"),
 }
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 def _is_list(value: Any) -> bool:
