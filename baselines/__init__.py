@@ -11,6 +11,7 @@ from edgefollow.baselines.registry import (
     CONTROLLER_NAMES,
     CONTROLLERS,
     controller_names,
+    discover_learned_controllers,
     make_controller,
     register_controller,
 )
@@ -31,6 +32,7 @@ __all__ = [
     "StandardController",
     "closed_loop_poles",
     "controller_names",
+    "discover_learned_controllers",
     "design_fdp",
     "design_fep",
     "limiting_force",

@@ -13,7 +13,7 @@ import argparse
 import pathlib
 from typing import Any
 
-from edgefollow.cli import output_dir
+from edgefollow.cli import int_at_least, output_dir
 
 DESIGN_CONTROLLERS: tuple[str, ...] = ("standard", "fep", "fdp")
 """Controllers ``design`` reports on (the ones of :data:`edgefollow.baselines.report.CONTROLLERS`)."""
@@ -51,7 +51,7 @@ def register(subparsers: Any) -> None:
     design.add_argument("--controller", required=True, choices=DESIGN_CONTROLLERS)
     design.add_argument(
         "--preview-steps",
-        type=_non_negative_int,
+        type=int_at_least(0, "N_p"),
         default=DEFAULT_PREVIEW_STEPS,
         metavar="N",
         help=f"preview length N_p for fep/fdp (default {DEFAULT_PREVIEW_STEPS}, Appendix A)",
@@ -242,16 +242,6 @@ def _plant(name: str) -> Any:
     from edgefollow.baselines import plants
 
     return plants.fep_plant() if name == "fep" else plants.fdp_plant()
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer N_p >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer N_p >= 0, got {value}")
-    return value
 
 
 def _positive_float(text: str) -> float:

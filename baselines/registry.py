@@ -145,14 +145,14 @@ def make_controller(name: str, env: Any, **kwargs: Any) -> Policy:
         ValueError: If ``name`` is unknown (with a "did you mean").
     """
     if name not in CONTROLLERS:
-        _discover_learned()
+        discover_learned_controllers()
     if name not in CONTROLLERS:
         names = controller_names()
         raise ValueError(f"controller: expected one of {names}, got {name!r}.{suggest(str(name), names)}")
     return CONTROLLERS[name](env, **kwargs)
 
 
-def _discover_learned() -> None:
+def discover_learned_controllers() -> None:
     """Register the saved learned agents (``edgefollow.agents``, which builds on this module) on demand.
 
     The dependency stays one-way at import time: the agents package is only imported when a name is not

@@ -137,21 +137,18 @@ def _registry_controller(name: str, env: Any) -> Policy:
             f"controller {name!r}: edgefollow.baselines.make_controller is not available ({exc}); "
             "pass a saved model (.zip) or a 'module:factory' spec instead"
         ) from exc
-    _registered(name)
-    return make_controller(name, env)
+    return make_controller(name, env)  # it registers the saved learned agents when ``name`` needs them
 
 
 def _registered(name: str) -> tuple[str, ...]:
     """The registry's names, after registering the saved learned agents if ``name`` is not among them yet."""
-    from edgefollow.baselines import controller_names
+    from edgefollow.baselines import controller_names, discover_learned_controllers
 
     if name not in controller_names():
         try:  # learned controllers ("ppo", ...) join the registry when the agents package registers them
-            from edgefollow.agents.zoo import register_learned_controllers
+            discover_learned_controllers()
         except ImportError:
             pass
-        else:
-            register_learned_controllers()
     return controller_names()
 
 
