@@ -13,6 +13,7 @@ import argparse
 import pathlib
 from typing import Any
 
+from edgefollow.atomic import atomic_path
 from edgefollow.cli import int_at_least, output_dir
 
 DESIGN_CONTROLLERS: tuple[str, ...] = ("standard", "fep", "fdp")
@@ -234,8 +235,8 @@ def _plot_lq_locus(name: str, preview_steps: int, png: pathlib.Path) -> None:
     ax.set(xlabel="Re z", ylabel="Im z", title=f"{name.upper()}: LQ root locus, rho_c swept")
     ax.set_aspect("equal")
     ax.legend(loc="lower left", fontsize=7)
-    png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(png, dpi=FIGURE_DPI)
+    with atomic_path(png) as temp:
+        fig.savefig(temp, dpi=FIGURE_DPI)
 
 
 def _plant(name: str) -> Any:

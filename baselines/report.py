@@ -14,6 +14,8 @@ from edgefollow.baselines import design, plants
 from edgefollow.envs.tasks import suggest
 from matplotlib.figure import Figure  # pyplot-free: renders with Agg, no global backend switch
 
+from edgefollow.atomic import atomic_path
+
 APPENDIX_A: dict[str, dict[str, list[float]]] = {
     "fep": {  # Yong (A.1)-(A.2)
         "Phi[:, 0]": [0.12699, 0.55246, 0.23776, 0.08278],
@@ -151,7 +153,8 @@ def _plot_root_locus(png: pathlib.Path) -> None:
     ax.set_xlim(-PLOT_LIMIT, PLOT_LIMIT)
     ax.set_ylim(-PLOT_LIMIT, PLOT_LIMIT)
     ax.legend(loc="lower left", fontsize=7)
-    fig.savefig(png, dpi=FIGURE_DPI)
+    with atomic_path(png) as temp:
+        fig.savefig(temp, dpi=FIGURE_DPI)
 
 
 def _preview_report(controller: str, preview_steps: int) -> str:

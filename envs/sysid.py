@@ -19,6 +19,8 @@ from edgefollow.envs.backends import Backend
 from edgefollow.envs.contours import straight_contour
 from edgefollow.envs.loop import G_DEN, G_GAIN, G_NUM, PERIOD_S, ArmChannel
 
+from edgefollow.atomic import atomic_path
+
 #: PRBS amplitude (m) and the number of samples a level is held at least / at most.
 PRBS_AMPLITUDE_M = 0.002
 PRBS_HOLD_RANGE = (1, 4)
@@ -167,5 +169,6 @@ def bode_figure(identified: IdentifiedArm, path: str) -> None:
         fontsize=9,
     )
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    with atomic_path(path) as temp:
+        fig.savefig(temp, dpi=120)
     plt.close(fig)

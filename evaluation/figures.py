@@ -21,6 +21,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from edgefollow.evaluation.leaderboard import PAPER_TOP_SPEEDS_MM_S, Row  # noqa: E402
 
+from edgefollow.atomic import atomic_path  # noqa: E402
+
 #: Paper figures reproduced by each task's traces and rms curves.
 TRACE_FIGURES = {"straight": "Figs. 5-7", "step": "Figs. 10-12", "curved": "Figs. 14-16"}
 RMS_FIGURES = {"straight": "Fig. 8", "curved": "Fig. 17"}
@@ -33,8 +35,8 @@ PNG_METADATA = {"Software": None}
 
 def save_figure(fig: plt.Figure, path: pathlib.Path) -> pathlib.Path:
     """Write ``fig`` as a PNG (DPI, no version metadata: re-runs give identical files) and close it."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI, metadata=PNG_METADATA)
+    with atomic_path(path) as temp:
+        fig.savefig(temp, dpi=DPI, metadata=PNG_METADATA)
     plt.close(fig)
     return path
 

@@ -11,15 +11,15 @@ from __future__ import annotations
 
 import csv
 import io
-import os
 import pathlib
-import tempfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 from edgefollow.envs.tasks import TASK_NAMES
 from edgefollow.evaluation.config import CLASSICAL_CONTROLLERS
 from edgefollow.evaluation.provenance import PROVENANCE_COLUMNS
+
+from edgefollow import atomic
 
 Row = dict[str, str]
 
@@ -115,8 +115,6 @@ PAPER_TOP_SPEEDS_MM_S = {
     ("standard", "step"): 23.0, ("fep", "step"): 28.0, ("fdp", "step"): 32.0,
     ("standard", "curved"): 24.0, ("fep", "curved"): 29.0, ("fdp", "curved"): 32.0,
 }  # fmt: skip
-#: Permissions of written files before the umask (rw for everyone, as ``open`` would create them).
-FILE_MODE = 0o666
 #: Decimal places of floats in the CSVs (fixed so that re-runs are bit-identical).
 FLOAT_DECIMALS = 4
 
@@ -167,24 +165,7 @@ def render_csv(schema: Schema, rows: Iterable[Row]) -> str:
 
 def write_atomic(path: pathlib.Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file in the same directory and ``os.replace``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, temp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.chmod(temp, FILE_MODE & ~_umask())  # mkstemp creates 0600; give the file the usual mode
-        with os.fdopen(fd, "w", newline="") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temp, path)
-    except BaseException:
-        pathlib.Path(temp).unlink(missing_ok=True)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+    atomic.write_text(path, text)
 
 
 def upsert(path: pathlib.Path, schema: Schema, rows: Sequence[Row]) -> list[Row]:

@@ -19,6 +19,8 @@ from edgefollow.evaluation.provenance import provenance
 from edgefollow.evaluation.sweep import EvaluationResults
 from edgefollow.evaluation.tables import leaderboard_rows, mm_s, preview_rows, sweep_rows, traces
 
+from edgefollow import atomic
+
 CONFIG_FILE = "evaluate_config.yaml"
 MARKDOWN_FILE = "leaderboard.md"
 FIGURES_DIR = "figures"
@@ -31,7 +33,7 @@ def write_results(
     config = results.config
     config_text = config_yaml(config, execution)
     written = {CONFIG_FILE: out / CONFIG_FILE}
-    leaderboard.write_atomic(written[CONFIG_FILE], config_text)
+    atomic.write_text(written[CONFIG_FILE], config_text)
     stamp = provenance(config_sha256(config))
     tables = {
         LEADERBOARD.name: leaderboard.upsert(out / LEADERBOARD.name, LEADERBOARD, leaderboard_rows(results, stamp)),
@@ -42,8 +44,8 @@ def write_results(
             out / PREVIEW_STUDY.name, PREVIEW_STUDY, preview_rows(results, stamp)
         )
     comparison = leaderboard.paper_comparison(tables[LEADERBOARD.name])
-    leaderboard.write_atomic(out / COMPARISON.name, leaderboard.render_csv(COMPARISON, comparison))
-    leaderboard.write_atomic(out / MARKDOWN_FILE, leaderboard.markdown_table(tables[LEADERBOARD.name]))
+    atomic.write_text(out / COMPARISON.name, leaderboard.render_csv(COMPARISON, comparison))
+    atomic.write_text(out / MARKDOWN_FILE, leaderboard.markdown_table(tables[LEADERBOARD.name]))
     written.update({name: out / name for name in (*tables, COMPARISON.name, MARKDOWN_FILE)})
     if draw_figures:
         written.update(draw(results, tables, out / FIGURES_DIR))

@@ -15,6 +15,7 @@ from edgefollow.evaluation.commands import USAGE_ERROR
 from edgefollow.evaluation.controllers import check_controller_spec, load_controller
 from edgefollow.evaluation.runner import ENV_ID_OF_TASK
 
+from edgefollow.atomic import atomic_path
 from edgefollow.cli import int_at_least, output_file
 
 #: One frame every this many control periods (35 Hz / 5 = 7 frames per second of robot time).
@@ -51,9 +52,9 @@ def save_gif(frames: list[np.ndarray], path: pathlib.Path, duration_ms: int = FR
 
     if not frames:
         raise ValueError("frames: expected at least one frame, got none")
-    path.parent.mkdir(parents=True, exist_ok=True)
     images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
-    images[0].save(path, save_all=True, append_images=images[1:], duration=duration_ms, loop=0)
+    with atomic_path(path) as temp:
+        images[0].save(temp, format="GIF", save_all=True, append_images=images[1:], duration=duration_ms, loop=0)
 
 
 def register(subparsers: Any) -> None:

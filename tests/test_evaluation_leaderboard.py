@@ -7,6 +7,8 @@ from edgefollow.evaluation import leaderboard as lb
 from edgefollow.evaluation.leaderboard import COMPARISON, LEADERBOARD, PREVIEW_STUDY, SWEEP
 from edgefollow.evaluation.provenance import PROVENANCE_COLUMNS, package_versions, provenance
 
+from edgefollow import atomic
+
 REQUIRED_LEADERBOARD = (
     "controller", "task", "backend", "preview_steps", "top_speed_mm_s", "rms_force_error_n",
     "rms_force_error_std_n", "peak_force_error_n", "n_seeds", "seeds", "training_budget",
@@ -74,7 +76,7 @@ def test_crash_mid_write_leaves_the_old_file_intact(tmp_path, monkeypatch):
     def crash(fd):
         raise OSError("disk full (simulated)")
 
-    monkeypatch.setattr(lb.os, "fsync", crash)
+    monkeypatch.setattr(atomic.os, "fsync", crash)
     with pytest.raises(OSError, match="simulated"):
         lb.upsert(path, LEADERBOARD, [row(speed="99")])
     assert path.read_bytes() == before
@@ -84,7 +86,7 @@ def test_crash_mid_write_leaves_the_old_file_intact(tmp_path, monkeypatch):
 def test_crash_before_replace_leaves_the_old_file_intact(tmp_path, monkeypatch):
     path = tmp_path / "table.csv"
     lb.write_atomic(path, "old\n")
-    monkeypatch.setattr(lb.os, "replace", lambda *a: (_ for _ in ()).throw(KeyboardInterrupt()))
+    monkeypatch.setattr(atomic.os, "replace", lambda *a: (_ for _ in ()).throw(KeyboardInterrupt()))
     with pytest.raises(KeyboardInterrupt):
         lb.write_atomic(path, "new\n")
     assert path.read_text() == "old\n" and len(list(tmp_path.iterdir())) == 1
