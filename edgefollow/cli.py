@@ -55,6 +55,14 @@ def _unwritable(path: Path, folder: bool) -> str | None:
         return f"{str(ancestor)!r} is not a folder"
     if not os.access(ancestor, os.W_OK | os.X_OK):
         return f"{str(ancestor)!r} is not writable"
+    import tempfile  # only when an output path is checked
+
+    try:  # os.access is not enough: /proc, read-only mounts and full disks pass it (for root, always)
+        fd, probe = tempfile.mkstemp(prefix=".edgefollow-write-check-", dir=ancestor)
+    except OSError as exc:
+        return f"cannot create a file in {str(ancestor)!r}: {exc.strerror or exc}"
+    os.close(fd)
+    os.unlink(probe)
     return None
 
 

@@ -108,3 +108,36 @@ def test_every_writer_call_site_goes_through_the_atomic_helper():
         if (hits := _writer_lines(path))
     }
     assert offenders == {}
+
+
+# --------------------------------------------------------------------------- item 9: --out is really writable
+
+
+@pytest.mark.skipif(not pathlib.Path("/proc/self").exists(), reason="needs Linux /proc")
+@pytest.mark.parametrize("text", ["/proc/nope", "/proc/nope/deeper"])
+def test_output_dir_rejects_a_folder_where_no_file_can_be_created(text):
+    import argparse
+
+    from edgefollow.cli import output_dir, output_file
+
+    with pytest.raises(argparse.ArgumentTypeError, match="cannot create a file in '/proc'"):
+        output_dir(text)
+    with pytest.raises(argparse.ArgumentTypeError, match="cannot create a file in '/proc'"):
+        output_file(".gif")(text + ".gif")
+
+
+def test_output_dir_leaves_nothing_behind(tmp_path):
+    from edgefollow.cli import output_dir
+
+    assert output_dir(str(tmp_path / "new" / "folder")) == tmp_path / "new" / "folder"
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(not pathlib.Path("/proc/self").exists(), reason="needs Linux /proc")
+def test_evaluate_out_proc_is_a_usage_error_before_any_job(capsys):
+    from edgefollow.cli import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["evaluate", "--quick", "--out", "/proc/nope"])
+    assert exit_info.value.code == 2
+    assert "--out" in capsys.readouterr().err
