@@ -240,9 +240,11 @@ class BatchedEdgeModel:
         cid, s, tool, speed = self.cid[sel], self.s[sel], self.tool[sel], self.speed[sel]
         ahead = speed[:, None] * (np.arange(cfg.preview_steps + 1) * cfg.period)  # (N, N_p + 1), m
         hints = bank.locate(cid, s[:, None] + ahead, self.hint[sel, None])  # ahead[:, 0] = 0: the contact point
-        px, py, _, _ = bank.point(cid, s[:, None], hints[:, :1].copy())
+        px, py, tx, ty = bank.point(cid, s[:, None], hints[:, :1].copy())
         hints[:, 0] = self.hint[sel]
-        n = self.frame[sel]  # probes along t = rot90(n): c + i v_d T t
+        n = self.frame[sel]  # probes along t = rot90(n): c + i v_d T t (see EdgeFollowEnv.preview)
+        if cfg.preview_model != "path":
+            n = edge_normals(tool, px[:, 0], py[:, 0], tx[:, 0], ty[:, 0], n)
         x, y = tool[:, :1] - ahead * n[:, 1:], tool[:, 1:] + ahead * n[:, :1]
         if rows is None and self._fresh.any():  # the one or two faces of each tool that the probes can touch
             faces = bank.near_faces(self.law, self._window, ahead[:, -1])
@@ -267,3 +269,18 @@ class BatchedEdgeModel:
             "is_success": code == 1,
             "termination_reason": REASONS[code],
         }
+
+
+def edge_normals(
+    tool: np.ndarray, px: np.ndarray, py: np.ndarray, tx: np.ndarray, ty: np.ndarray, frame: np.ndarray
+) -> np.ndarray:
+    """:meth:`EdgeFollowEnv.edge_normal` per row: (N, 2) unit normals from the contact points (px, py) to the tools.
+
+    Rows whose centre is on the edge or past it (opposite the force frame) take the contour normal
+    (ty, -tx) at the contact point.
+    """
+    dx, dy = tool[:, 0] - px, tool[:, 1] - py
+    d = np.hypot(dx, dy)
+    ok = (d > 0.0) & (dx * frame[:, 0] + dy * frame[:, 1] > 0.0)
+    safe = np.where(ok, d, 1.0)
+    return np.stack([np.where(ok, dx / safe, ty), np.where(ok, dy / safe, -tx)], axis=1)

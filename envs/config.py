@@ -16,6 +16,9 @@ from edgefollow.envs.tasks import suggest
 MAX_TANGENTIAL_SPEED_M_S = 0.3
 BACKENDS = ("model", "pybullet")
 STARTS = ("contact", "approach")
+#: What fills the preview window (design.md §2): "geometry" (the paper's: the contour ahead along the true
+#: edge tangent at the contact) or "path" (along the force-estimated tangent: the tool's own commanded path).
+PREVIEW_MODELS = ("geometry", "path")
 
 
 @dataclass(frozen=True)
@@ -26,6 +29,7 @@ class EnvConfig:
     tangential_speed: float = 0.020  # m/s, v_d (Yong §5: 15-93 mm/s)
     tangential_speed_range: tuple[float, float] | None = None  # m/s, per-episode uniform draw of v_d
     preview_steps: int = 5  # N_p, Yong §3 (5 was best on the robot); 0 = no preview
+    preview_model: str = "geometry"  # "geometry" (Yong eq. 2, the default) or "path" (see PREVIEW_MODELS)
     bias_force: float = 12.0  # N, f_d (Yong §5.1: 9.5-14 N)
     stiffness: float = STIFFNESS_N_M  # N/m, K_t (Yong §4.1)
     stiffness_range: tuple[float, float] | None = None  # N/m, per-episode log-uniform draw of the true K_t
@@ -71,6 +75,11 @@ class EnvConfig:
             )
         if self.start not in STARTS:
             raise ValueError(f"start: expected one of {STARTS}, got {self.start!r}.{suggest(str(self.start), STARTS)}")
+        if self.preview_model not in PREVIEW_MODELS:
+            raise ValueError(
+                f"preview_model: expected one of {PREVIEW_MODELS}, got {self.preview_model!r}."
+                f"{suggest(str(self.preview_model), PREVIEW_MODELS)}"
+            )
         _speed("tangential_speed", self.tangential_speed)
         if self.tangential_speed_range is not None:
             lo, hi = _pair("tangential_speed_range", self.tangential_speed_range, "m/s")

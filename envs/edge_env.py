@@ -60,7 +60,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
     | Num | Observation | Type (Unit) |
     |-----|-------------|-------------|
     | 0 | force error e(k) = f(k) - f_d | force (N) |
-    | 1 .. N_p | preview x_p(k+1..k+N_p), Yong eq. (2) | force (N) |
+    | 1 .. N_p | preview x_p(k+1..k+N_p), Yong eq. (2), filled by ``preview_model`` (see :meth:`preview`) | force (N) |
     | N_p+1 .. N_p+h | past force errors e(k-1..k-h) | force (N) |
     | N_p+h+1 .. N_p+2h | past normal velocity commands v_n(k-1..k-h) | velocity (m/s) |
     | N_p+2h+1 | tangential speed v_d | velocity (m/s) |
@@ -86,12 +86,14 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
     ``task`` (``"straight"``, ``"step"``, ``"curved"``, ``"random"``), ``contour`` (a
     :class:`~edgefollow.envs.contours.Contour` or an (M, 2) polyline in m), and every field of
     :class:`~edgefollow.envs.config.EnvConfig` (``backend``, ``tangential_speed`` m/s, ``preview_steps``,
+    ``preview_model`` (``"geometry"``, the default, or ``"path"``; design.md §2),
     ``bias_force`` N, ``stiffness`` N/m, ``friction``, ``force_noise_std`` N, ``history``, ``start``,
     the termination thresholds, ``contour_options`` for the task's contour factory, e.g.
     ``{"corner": "convex"}``). Unknown arguments raise ``TypeError`` with a suggestion.
 
     ## Version History
-    * v0: initial release.
+    * v0: initial release. ``preview_model`` added with the geometry window as the default (the path window,
+      formerly the only one, is ``preview_model="path"``, bit for bit).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 35}
@@ -289,16 +291,22 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         """x_p(k+i), i = 1..N_p (N): the anticipated force error due to the workpiece position (Yong eq. 2).
 
         x_p(k+i) = K_t (p(c) - p(c + i v_d T t)): how much less the workpiece would press on the tool
-        after i periods of travel along the current frame's tangent t (the tool's own path under the
-        command ``v = -v_n n + v_d t``) without normal correction, p being the static engagement of
-        :meth:`ContactLaw.engagement` (|F| / K_t in contact, minus the gap otherwise). With one contact
-        it is K_t times the inward normal coordinate of the edge ahead relative to the current contact,
-        in the current frame; as seen by the spherical tip it also anticipates the second face of a
-        concave corner or arc before the contact point reaches it (see README, "Preview").
+        after i periods of travel along the tangent t without normal correction, p being the static
+        engagement of :meth:`ContactLaw.engagement` (|F| / K_t in contact, minus the gap otherwise).
+        ``preview_model`` chooses t (design.md §2):
+
+        - ``"geometry"`` (the paper's reading of eq. 2, the default): t = t_e, the true edge tangent at
+          the current contact point (:meth:`edge_normal` rotated by 90°): the contour's own geometry
+          ahead, as the spherical tip would meet it. Exactly 0 on a straight edge, at any friction.
+        - ``"path"``: t = rot90(n) of the force-estimated frame, the tool's own path under the command
+          ``v = -v_n n + v_d t``; friction tilts it by atan μ, so on a straight edge it shows the drift.
+
+        Both anticipate the second face of a concave corner or arc before the contact point reaches it
+        (see README, "Preview").
         """
         cfg, contour, law = self.config, self.contour, self.law
-        nx, ny = self._frame
         x, y = self.tool
+        nx, ny = self._frame if cfg.preview_model == "path" else self.edge_normal()
         step, k = self.speed * cfg.period, cfg.preview_gain
         known = self._features_at  # the features of the last contact evaluation, if at the tool with this hint
         if known is not None and known[0] == x and known[1] == y and known[2] == self._hint:
@@ -311,6 +319,20 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         for i, hint in enumerate(hints, 1):
             out.append(k * (now - law.engagement(contour, x - i * step * ny, y + i * step * nx, hint)))
         return out
+
+    def edge_normal(self) -> tuple[float, float]:
+        """The true outward edge normal at the contact point (unit; workpiece -> tool centre).
+
+        The direction from the closest contour point to the tool centre: the face or arc normal there,
+        and at a convex vertex the direction the tip rolls about (continuous as it rolls). If the centre is
+        on the edge or past it (a degenerate or broken contact), the contour's normal at the contact.
+        """
+        (x, y), (px, py), (fx, fy) = self.tool, self._contact_point, self._frame
+        dx, dy = x - px, y - py
+        d = math.hypot(dx, dy)
+        if d > 0.0 and dx * fx + dy * fy > 0.0:
+            return dx / d, dy / d
+        return self.contour.normal(self.arc_length)
 
     def _observation(self, force: float) -> np.ndarray:
         values = [self._error(force), *self.preview(), *islice(self._errors, 1, None), *self._commands, self.speed]

@@ -10,9 +10,12 @@ One flat ``Box`` in physical units, for preview length N_p and history h::
     N_p+2h+1                   tangential_speed  m/s    v_d
 
 Sign convention: e > 0 means pressing too hard (the paper writes f_e = f_d - f = -e). The preview
-x_p(k+i) = K_t (p(s_k) - p(s_k + i v_d T)) . n(k) is the force error the workpiece alone would cause
-i steps ahead: K_t times the inward (into the workpiece) normal coordinate of the contour point ahead,
-relative to the current contact point, in the current force-estimated frame n(k) (design.md §2).
+x_p(k+i) = K_t (p(c) - p(c + i v_d T t)) is the force error the workpiece alone would cause i steps
+ahead, relative to the current contact (p: the static engagement, c: the tool centre). The env
+argument ``preview_model`` says which tangent t filled it (design.md §2): ``"geometry"`` (default, Yong
+eq. 2: the true edge tangent at the contact, so the contour's own geometry; 0 on a straight edge) or
+``"path"`` (the force-estimated frame's tangent, the tool's own commanded path; it also shows the
+friction drift). The layout is the same for both.
 """
 
 from __future__ import annotations
@@ -81,5 +84,9 @@ class ObservationLayout:
 
 
 def split_observation(observation: np.ndarray, preview_steps: int, history: int) -> dict[str, np.ndarray]:
-    """Split an observation into its named parts (see :class:`ObservationLayout`)."""
+    """Split an observation into its named parts (see :class:`ObservationLayout`).
+
+    The ``"preview"`` part is the window of the env's ``preview_model`` (``env.unwrapped.config``): the
+    geometry window by default, the path window with ``preview_model="path"``.
+    """
     return ObservationLayout(preview_steps, history).split(observation)

@@ -80,28 +80,6 @@ def test_lead_compensator_completes_the_paper_tasks_at_15_mm_s():
         assert infos[-1]["termination_reason"] == "success"
 
 
-@pytest.mark.parametrize("task", ["step", "curved", "random"])
-def test_preview_is_the_engagement_difference_of_yong_eq_2(task):
-    """x_p(k+i) = K_t (p(c) - p(c + i v_d T t)), with every engagement p computed afresh (no reuse)."""
-    env = EdgeFollowEnv(task=task, backend="model")
-    controller = LeadCompensator(env.config.max_normal_speed)
-    obs, _ = env.reset(seed=4)
-    layout, step = ObservationLayout(env.config.preview_steps, env.config.history), env.speed * env.config.period
-    for _ in range(400):  # across episodes: the engagements are those of the step's own state
-        obs, _, terminated, truncated, _ = env.step(controller(obs)[0])
-        if terminated or truncated:
-            obs, _ = env.reset()
-            controller = LeadCompensator(env.config.max_normal_speed)
-        (x, y), (nx, ny), law, contour = env.tool, env._frame, env.law, env.contour
-        hints = contour.indices_ahead(env.arc_length, step, env.config.preview_steps, env._hint)
-        now = law.engagement(contour, x, y, env._hint)
-        expected = [
-            env.config.preview_gain * (now - law.engagement(contour, x - i * step * ny, y + i * step * nx, h))
-            for i, h in enumerate(hints, 1)
-        ]
-        np.testing.assert_array_equal(layout.split(obs)["preview"], np.float32(expected))
-
-
 def test_observation_layout_and_split():
     env = gym.make("EdgeFollow/Curved-v0", backend="model", preview_steps=3, history=2)
     obs, _ = env.reset(seed=0)

@@ -9,6 +9,7 @@ from edgefollow.baselines import CONTROLLER_NAMES, PreviewController, make_contr
 from edgefollow.baselines.policies import integrator_direction
 from edgefollow.baselines.registry import CONTROLLERS
 from edgefollow.envs import ENV_IDS, PAPER_TASKS, TASK_IDS
+from edgefollow.envs.config import PREVIEW_MODELS
 
 TASK_ENV_IDS = {task: env_id for env_id, task in TASK_IDS.items()}
 PAPER_ENV_IDS = [TASK_ENV_IDS[task] for task in PAPER_TASKS]
@@ -84,9 +85,10 @@ def test_preview_reduces_rms_force_error_on_curved_at_20_mm_s(name: str) -> None
 PAPER_CONTROLLERS = tuple(name for name in CONTROLLER_NAMES if name != "compliance")
 
 
+@pytest.mark.parametrize("model", PREVIEW_MODELS)
 @pytest.mark.parametrize("rebase", [True, False])
 @pytest.mark.parametrize("name", PAPER_CONTROLLERS)
-def test_frictionless_straight_edge_holds_the_bias_force(name: str, rebase: bool) -> None:
+def test_frictionless_straight_edge_holds_the_bias_force(name: str, rebase: bool, model: str) -> None:
     # Start from the approach (f = 2 N, e = -10 N): a wrong sign anywhere would diverge.
     kwargs = {"rebase": rebase} if name in PREVIEW_NAMES else None
     info, errors, _ = rollout(
@@ -96,10 +98,49 @@ def test_frictionless_straight_edge_holds_the_bias_force(name: str, rebase: bool
         friction=0.0,
         force_noise_std=0.0,
         start="approach",
+        preview_model=model,
     )
     assert info["is_success"]
     assert abs(errors[0]) > 1.0  # the transient is really there
     assert np.max(np.abs(errors[TRANSIENT_STEPS:])) < HOLD_TOL_N
+
+
+def _mean_rms(controller: str, task: str, **env_kwargs) -> float:
+    runs = [rollout(controller, TASK_ENV_IDS[task], s, tangential_speed=CURVED_SPEED_M_S, **env_kwargs) for s in SEEDS]
+    return float(np.mean([np.sqrt(np.mean(errors**2)) for _, errors, _ in runs]))
+
+
+@pytest.mark.parametrize("name", PREVIEW_NAMES)
+def test_geometry_preview_is_yong_fig_8_on_straight_and_helps_on_curved(name: str) -> None:
+    """Yong §5.2 / Fig. 8: on a straight edge preview "does not really reduce the force error" (the
+    geometry window is 0 there); on the arc it does (§5.4)."""
+    straight = _mean_rms(name, "straight"), _mean_rms(f"{name}_nopreview", "straight")
+    assert straight[0] == pytest.approx(straight[1], rel=0.15)
+    assert _mean_rms(name, "curved") < _mean_rms(f"{name}_nopreview", "curved")
+
+
+@pytest.mark.parametrize("name", PREVIEW_NAMES)
+def test_path_preview_cancels_the_friction_drift_on_straight(name: str) -> None:
+    assert _mean_rms(name, "straight", preview_model="path") < 0.2 * _mean_rms(f"{name}_nopreview", "straight")
+
+
+def test_the_two_windows_coincide_where_the_force_is_the_edge_normal() -> None:
+    """Frictionless, noiseless, one contact (Curved): the force frame is the true edge normal, so the path
+    and geometry windows (and so the rebased estimators) are the same."""
+    kwargs = {"friction": 0.0, "force_noise_std": 0.0}
+    geometry = record_observations(TASK_ENV_IDS["curved"], 0, 200, preview_model="geometry", **kwargs)
+    path = record_observations(TASK_ENV_IDS["curved"], 0, 200, preview_model="path", **kwargs)
+    np.testing.assert_allclose(geometry, path, rtol=0.0, atol=1e-4)
+    assert np.max(geometry[:, 5]) > 1.0  # the window really saw the arc (x_p(k+5) ~ 1.2 N at 20 mm/s)
+
+
+@pytest.mark.parametrize("model", PREVIEW_MODELS)
+def test_rebase_lowers_the_corner_peak_of_fep(model: str) -> None:
+    """design.md §2: the estimator's origin moves with the window's; without the shift FEP's corner peak grows."""
+    kwargs = {"friction": 0.0, "force_noise_std": 0.0, "tangential_speed": CURVED_SPEED_M_S, "preview_model": model}
+    runs = [rollout("fep", TASK_ENV_IDS["step"], controller_kwargs={"rebase": r}, **kwargs) for r in (True, False)]
+    peaks = [np.max(np.abs(errors[TRANSIENT_STEPS:])) for _, errors, _ in runs]
+    assert peaks[0] < peaks[1]
 
 
 @pytest.mark.parametrize("name", CONTROLLER_NAMES)
