@@ -2,7 +2,9 @@
 
 Each subcommand lives beside the code it drives, in a module with a ``register(subparsers)`` function
 that adds its parser and sets ``func`` (the function run with the parsed arguments, returning an
-exit code). Modules are imported only when their command is listed, so ``edgefollow --help`` stays fast.
+exit code). :data:`COMMANDS` lists every subcommand with its one-line help, so that ``edgefollow --help``
+imports none of them, and a run imports only the module of the command it names: ``--help`` and usage
+errors stay fast (torch, stable-baselines3, PyBullet and matplotlib are imported by the commands that use them).
 The argument types shared by the subcommands (:func:`int_at_least`, :func:`output_dir`,
 :func:`output_file`) reject bad values while parsing, with argparse's usage error (exit code 2), so that
 no command starts a run it cannot finish or save.
@@ -15,18 +17,28 @@ import importlib
 import importlib.util
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
+#: Subcommand -> (module whose ``register`` adds it, the one-line help shown by ``edgefollow --help``), in
+#: the order of ``--help``. The help must equal the module's own (a test checks it).
+COMMANDS: dict[str, tuple[str, str]] = {
+    "sysid": ("edgefollow.envs.commands", "identify the arm dynamics G(z) (PRBS in free space)"),
+    "design": (
+        "edgefollow.baselines.commands",
+        "print a controller's design (gains vs Yong's Appendix A) and save its root locus",
+    ),
+    "stability": (
+        "edgefollow.baselines.commands",
+        "stability margins and Kazerooni bounds of a controller's loop at a stiffness",
+    ),
+    "evaluate": ("edgefollow.evaluation.commands", "evaluate controllers: leaderboard, sweeps, figures"),
+    "stiffness-study": ("edgefollow.evaluation.stiffness_report", "environment-stiffness robustness study (Kazerooni)"),
+    "render": ("edgefollow.evaluation.render", "render an episode of a controller to a GIF"),
+    "train": ("edgefollow.agents.commands", "train a PPO/SAC agent from a YAML config"),
+}
 #: Subcommand modules, in the order shown by ``--help``.
-COMMAND_MODULES = (
-    "edgefollow.envs.commands",  # sysid
-    "edgefollow.baselines.commands",  # design, stability
-    "edgefollow.evaluation.commands",  # evaluate
-    "edgefollow.evaluation.stiffness_report",  # stiffness-study
-    "edgefollow.evaluation.render",  # render
-    "edgefollow.agents.commands",  # train
-)
+COMMAND_MODULES = tuple(dict.fromkeys(module for module, _ in COMMANDS.values()))
 
 
 def int_at_least(minimum: int, what: str) -> Callable[[str], int]:
@@ -90,8 +102,12 @@ def output_file(*suffixes: str) -> Callable[[str], Path]:
     return parse
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The top-level parser with every available subcommand."""
+def build_parser(commands: Iterable[str] | None = None) -> argparse.ArgumentParser:
+    """The top-level parser; the full parsers of ``commands`` (default: all), placeholders for the others.
+
+    A placeholder shows its command in ``--help`` without importing the command's module; only
+    :func:`main` builds parsers with placeholders, for the one command it runs.
+    """
     parser = argparse.ArgumentParser(
         prog="edgefollow",
         description="Force-controlled edge-following benchmark (Yong; Kazerooni): envs, baselines, agents, evaluation.",
@@ -100,16 +116,30 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser.add_argument("--version", action="version", version=f"edgefollow {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        if importlib.util.find_spec(name) is not None:
-            importlib.import_module(name).register(subparsers)
+    wanted = set(COMMANDS if commands is None else commands)
+    for name, (module, help_text) in COMMANDS.items():
+        if name in subparsers.choices:  # registered with another command of its module
+            continue
+        if name in wanted and importlib.util.find_spec(module) is not None:
+            importlib.import_module(module).register(subparsers)
+        else:
+            subparsers.add_parser(name, help=help_text)
     return parser
+
+
+def requested_command(argv: Sequence[str]) -> str | None:
+    """The subcommand named in ``argv`` (the first argument that is not an option), or None."""
+    # The top-level options (--help, --version) take no value, so the first other argument is the command.
+    name = next((arg for arg in argv if not arg.startswith("-")), None)
+    return name if name in COMMANDS else None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    arguments = list(sys.argv[1:] if argv is None else argv)
+    command = requested_command(arguments)
+    parser = build_parser(() if command is None else (command,))
+    args = parser.parse_args(arguments)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
