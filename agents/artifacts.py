@@ -8,6 +8,7 @@ Layout of a run directory ``OUT``::
     OUT/summary.json                         final evaluation (training budget and metrics)
     OUT/checkpoints/<prefix>_<N>_steps.zip   periodic / Ctrl-C checkpoints with their
     OUT/checkpoints/<prefix>_vecnormalize_<N>_steps.pkl and (SAC) <prefix>_replay_buffer_<N>_steps.pkl
+                                             (prefix "rl_model" every checkpoint_freq steps, "interrupted" on Ctrl-C)
     OUT/eval/evaluations.npz                 EvalCallback history
     OUT/tb/                                  TensorBoard logs (if tensorboard is installed)
 """
@@ -22,6 +23,7 @@ import pathlib
 import platform
 import re
 import subprocess
+import zipfile
 from dataclasses import dataclass
 from typing import Any
 
@@ -49,10 +51,14 @@ class CheckpointFiles:
 
 
 def checkpoint_files(path: str | pathlib.Path) -> CheckpointFiles:
-    """Resolve ``--resume PATH``: a checkpoint ``.zip`` (SB3 CheckpointCallback names) or a run directory."""
+    """Resolve ``--resume PATH``: a checkpoint ``.zip`` (SB3 CheckpointCallback names) or a run directory.
+
+    A run directory (or its ``checkpoints`` folder) resolves to its newest checkpoint, see
+    :func:`latest_checkpoint`.
+    """
     path = pathlib.Path(path)
     if path.is_dir():
-        return CheckpointFiles(path / MODEL_FILE, path / VECNORMALIZE_FILE, path / REPLAY_BUFFER_FILE)
+        return latest_checkpoint(path)
     match = _CHECKPOINT_RE.match(path.name)
     if not path.is_file():
         raise FileNotFoundError(f"resume: no checkpoint at {str(path)!r}; expected a .zip or a run directory")
@@ -64,6 +70,39 @@ def checkpoint_files(path: str | pathlib.Path) -> CheckpointFiles:
         path.parent / f"{prefix}_vecnormalize_{steps}_steps.pkl",
         path.parent / f"{prefix}_replay_buffer_{steps}_steps.pkl",
     )
+
+
+def latest_checkpoint(run_dir: pathlib.Path) -> CheckpointFiles:
+    """The newest checkpoint of a run directory: the most env steps trained.
+
+    The candidates are ``<prefix>_<N>_steps.zip`` in ``run_dir/checkpoints`` and in ``run_dir`` itself
+    (periodic and Ctrl-C checkpoints), and the final ``run_dir/model.zip`` (its steps read from the
+    file). A checkpoint wins a tie with model.zip (it also holds the replay buffer), the later file a
+    tie between checkpoints. With no candidate, the (missing) ``run_dir/model.zip``.
+    """
+    final = CheckpointFiles(run_dir / MODEL_FILE, run_dir / VECNORMALIZE_FILE, run_dir / REPLAY_BUFFER_FILE)
+    candidates: list[tuple[int, bool, float, CheckpointFiles]] = []
+    for folder in (run_dir / CHECKPOINT_DIR, run_dir):
+        for zip_path in folder.glob("*_steps.zip"):
+            match = _CHECKPOINT_RE.match(zip_path.name)
+            if match is not None and zip_path.is_file():
+                files = checkpoint_files(zip_path)
+                candidates.append((int(match["steps"]), True, zip_path.stat().st_mtime, files))
+    if final.model.is_file():
+        candidates.append((saved_timesteps(final.model), False, final.model.stat().st_mtime, final))
+    if not candidates:
+        return final
+    return max(candidates, key=lambda candidate: candidate[:3])[3]
+
+
+def saved_timesteps(model_zip: pathlib.Path) -> int:
+    """``num_timesteps`` stored in an SB3 model file, or -1 if it cannot be read."""
+    try:
+        with zipfile.ZipFile(model_zip) as archive:
+            data = json.loads(archive.read("data"))
+        return int(data["num_timesteps"])
+    except (OSError, KeyError, ValueError, TypeError, zipfile.BadZipFile):
+        return -1
 
 
 def save_checkpoint(model: Any, directory: pathlib.Path, prefix: str) -> CheckpointFiles:

@@ -6,6 +6,8 @@ Usage::
 
 Overrides are ``key=value`` with dotted keys into mappings (``hyperparams.learning_rate=1.0e-4``,
 ``env_kwargs.preview_steps=10``, ``policy_kwargs.net_arch=[64,64]``), values parsed as YAML.
+``--resume`` takes a checkpoint ``.zip`` or a run directory, which continues from its newest
+checkpoint (periodic, Ctrl-C or the final model.zip, whichever has trained the most steps).
 """
 
 from __future__ import annotations
@@ -37,7 +39,9 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument("--config", required=True, type=pathlib.Path, help="YAML config (configs/agents/*.yaml)")
     parser.add_argument("overrides", nargs="*", metavar="key=value", help="config overrides (YAML values)")
-    parser.add_argument("--resume", type=pathlib.Path, help="checkpoint .zip or run directory to continue from")
+    parser.add_argument(
+        "--resume", type=pathlib.Path, help="checkpoint .zip or run directory (its newest checkpoint) to continue from"
+    )
     parser.add_argument("--out", type=output_dir, help="run directory (default: runs/<config>_seed<seed>)")
     parser.set_defaults(func=run)
 
@@ -59,7 +63,11 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or RUNS_DIR / f"{pathlib.Path(args.config).stem}_seed{config.seed}"
     result = train(config, out, resume=args.resume)
     if result.interrupted:
-        print(f"interrupted after {result.timesteps} steps; checkpoint in {out}/checkpoints", file=sys.stderr)
+        print(
+            f"interrupted after {result.timesteps} steps; checkpoint in {out}/checkpoints "
+            f"(continue with --resume {out})",
+            file=sys.stderr,
+        )
         return EXIT_INTERRUPTED
     print(json.dumps(result.summary, indent=2))
     print(f"saved agent to {out}")
@@ -68,8 +76,11 @@ def run(args: argparse.Namespace) -> int:
 
 def _check_resume(path: pathlib.Path) -> None:
     """Raise ``FileNotFoundError`` unless ``--resume`` names a checkpoint whose model file exists."""
-    from edgefollow.agents.artifacts import checkpoint_files
+    from edgefollow.agents.artifacts import CHECKPOINT_DIR, checkpoint_files
 
     model = checkpoint_files(path).model
     if not model.is_file():
-        raise FileNotFoundError(f"resume: no model {str(model)!r} in the run directory {str(path)!r}")
+        raise FileNotFoundError(
+            f"resume: no model {str(model)!r} and no checkpoint (*_<N>_steps.zip) in {str(path / CHECKPOINT_DIR)!r}; "
+            "expected a run directory of edgefollow train or a checkpoint .zip"
+        )

@@ -3,7 +3,13 @@
 ``train(config, out_dir, resume=None)``: build the vector envs, build (or resume) the algorithm,
 learn with checkpoint and evaluation callbacks and a progress bar, save the agent with its
 normalization statistics, resolved config and provenance, then evaluate it on the held-out task
-(summary.json). Ctrl-C saves a checkpoint (``checkpoints/interrupted_<N>_steps.zip``) and returns.
+(summary.json). Ctrl-C saves a checkpoint (``checkpoints/interrupted_<N>_steps.zip``) and returns;
+``resume`` may name that checkpoint or the run directory (its newest checkpoint).
+
+The progress bar is a tqdm bar driven by :class:`TqdmProgressBar` (SB3's own needs ``rich``, which is
+not a dependency). SB3's logger writes to stdout (``verbose >= 1``) and to ``OUT/tb`` (TensorBoard)
+only: without a TensorBoard folder SB3 would make an empty ``SB3-<date>`` folder in the system temp
+folder on every ``learn``.
 """
 
 from __future__ import annotations
@@ -11,6 +17,7 @@ from __future__ import annotations
 import importlib.util
 import logging
 import pathlib
+import sys
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -20,9 +27,11 @@ from edgefollow.agents import artifacts, envs
 from edgefollow.agents.config import LINEAR_SCHEDULE_PREFIX, SCHEDULABLE, TrainConfig
 from edgefollow.agents.policies import MODEL_FILE, SUMMARY_FILE, VECNORMALIZE_FILE
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
+from stable_baselines3.common.logger import HumanOutputFormat, KVWriter, Logger
 from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+from tqdm import tqdm
 
 LOG = logging.getLogger(__name__)
 #: ``policy_kwargs.activation_fn`` names -> torch modules.
@@ -87,9 +96,21 @@ def tensorboard_dir(config: TrainConfig, out_dir: pathlib.Path) -> str | None:
     return str(out_dir / "tb")
 
 
+def use_run_logger(model: BaseAlgorithm, config: TrainConfig) -> BaseAlgorithm:
+    """Without TensorBoard, give ``model`` a logger that writes only to stdout (``verbose >= 1``) or nowhere.
+
+    SB3's default logger (set up in ``learn``) makes a ``SB3-<date>`` folder in the system temp folder
+    whenever it has no TensorBoard folder to write to; with one, SB3's own logger is kept.
+    """
+    if model.tensorboard_log is None:
+        formats: list[KVWriter] = [HumanOutputFormat(sys.stdout)] if config.verbose >= 1 else []
+        model.set_logger(Logger(folder=None, output_formats=formats))
+    return model
+
+
 def build_model(config: TrainConfig, venv: VecEnv, out_dir: pathlib.Path) -> BaseAlgorithm:
     """A fresh algorithm on ``venv`` (CPU, seeded)."""
-    return algorithm_class(config)(
+    model = algorithm_class(config)(
         config.policy,
         venv,
         policy_kwargs=resolved_policy_kwargs(config),
@@ -99,11 +120,24 @@ def build_model(config: TrainConfig, venv: VecEnv, out_dir: pathlib.Path) -> Bas
         tensorboard_log=tensorboard_dir(config, out_dir),
         **resolved_hyperparams(config),
     )
+    return use_run_logger(model, config)
 
 
-def resume_model(config: TrainConfig, path: str | pathlib.Path, out_dir: pathlib.Path) -> BaseAlgorithm:
-    """Load a checkpoint: timesteps, policy, optimizer, normalization statistics, replay buffer."""
-    files = artifacts.checkpoint_files(path)
+def resume_model(
+    config: TrainConfig, path: str | pathlib.Path | artifacts.CheckpointFiles, out_dir: pathlib.Path
+) -> BaseAlgorithm:
+    """Load a checkpoint: timesteps, policy, optimizer, normalization statistics, replay buffer.
+
+    Args:
+        config: The training config (the env and the algorithm).
+        path: A checkpoint ``.zip``, a run directory (its newest checkpoint, see
+            :func:`~edgefollow.agents.artifacts.checkpoint_files`) or the resolved files.
+        out_dir: The run directory of the continued run (TensorBoard logs).
+
+    Returns:
+        The algorithm, ready to ``learn`` on the rebuilt training env.
+    """
+    files = path if isinstance(path, artifacts.CheckpointFiles) else artifacts.checkpoint_files(path)
     raw = envs.raw_vec_env(config, config.env_id, config.env_kwargs, config.n_envs, config.seed)
     venv = envs.wrap(config, raw, config.env_kwargs, training=True)
     if config.normalize:
@@ -116,12 +150,42 @@ def resume_model(config: TrainConfig, path: str | pathlib.Path, out_dir: pathlib
     )
     if files.replay_buffer.is_file() and hasattr(model, "load_replay_buffer"):
         model.load_replay_buffer(str(files.replay_buffer))
-    return model
+    return use_run_logger(model, config)
+
+
+class TqdmProgressBar(BaseCallback):
+    """A tqdm progress bar over the env steps still to train (on stderr).
+
+    The same bar as SB3's ``ProgressBarCallback``, without its ``rich`` dependency.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.bar: tqdm | None = None
+
+    def _on_training_start(self) -> None:
+        # ``learn`` adds the steps already trained to ``total_timesteps`` when it resumes.
+        remaining = int(self.locals["total_timesteps"]) - int(self.model.num_timesteps)
+        self.bar = tqdm(total=remaining, unit="step", unit_scale=True, desc=type(self.model).__name__)
+
+    def _on_step(self) -> bool:
+        if self.bar is not None:
+            self.bar.update(self.training_env.num_envs)
+        return True
+
+    def _on_training_end(self) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the bar (also after Ctrl-C, when ``learn`` ends without ``_on_training_end``)."""
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
 
 
 def callbacks(config: TrainConfig, out_dir: pathlib.Path) -> CallbackList:
-    """Checkpoints (with VecNormalize and replay buffer) and evaluation on the held-out task."""
-    items: list[Any] = []
+    """Progress bar (if ``progress_bar``), checkpoints (with VecNormalize, replay buffer), held-out evaluation."""
+    items: list[Any] = [TqdmProgressBar()] if config.progress_bar else []
     if config.checkpoint_freq:
         items.append(
             CheckpointCallback(
@@ -172,28 +236,37 @@ def train(config: TrainConfig, out_dir: str | pathlib.Path, resume: str | pathli
     """Train, save and evaluate; see the module docstring."""
     out = pathlib.Path(out_dir)
     torch.set_num_threads(config.torch_threads)
-    artifacts.write_config(out, config, resumed_from=str(resume) if resume else None)
-    if resume is not None:
-        model = resume_model(config, resume, out)
+    # Resolved before config.yaml/meta.json are rewritten: ``resume`` may be ``out`` itself.
+    checkpoint = artifacts.checkpoint_files(resume) if resume is not None else None
+    resumed_from = str(checkpoint.model) if checkpoint is not None else None
+    artifacts.write_config(out, config, resumed_from=resumed_from)
+    if checkpoint is not None:
+        LOG.info("resuming from %s", checkpoint.model)
+        model = resume_model(config, checkpoint, out)
     else:
         model = build_model(config, envs.train_env(config), out)
     remaining = max(config.n_timesteps - model.num_timesteps, 0)
     start, interrupted = time.perf_counter(), False
+    run_callbacks = callbacks(config, out)
     try:
         model.learn(
             remaining,
-            callback=callbacks(config, out),
-            progress_bar=config.progress_bar,
-            reset_num_timesteps=resume is None,
+            callback=run_callbacks,
+            progress_bar=False,  # the bar is TqdmProgressBar, in run_callbacks
+            reset_num_timesteps=checkpoint is None,
             tb_log_name=config.algo,
         )
     except KeyboardInterrupt:
         interrupted = True
         files = artifacts.save_checkpoint(model, out / artifacts.CHECKPOINT_DIR, artifacts.INTERRUPT_PREFIX)
-        LOG.warning("interrupted: checkpoint saved to %s (resume with --resume %s)", files.model, files.model)
+        LOG.warning("interrupted: checkpoint saved to %s (resume with --resume %s)", files.model, out)
+    finally:
+        for item in getattr(run_callbacks, "callbacks", [run_callbacks]):
+            if isinstance(item, TqdmProgressBar):
+                item.close()
     wall = time.perf_counter() - start
     timesteps = int(model.num_timesteps)
-    artifacts.write_config(out, config, resumed_from=str(resume) if resume else None, timesteps=timesteps,
+    artifacts.write_config(out, config, resumed_from=resumed_from, timesteps=timesteps,
                            wall_time_s=round(wall, 1), interrupted=interrupted)  # fmt: skip
     model.get_env().close()  # type: ignore[union-attr]
     if interrupted:

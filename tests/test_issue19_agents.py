@@ -1,0 +1,243 @@
+"""Issue 19: progress bar without rich, resume from a run folder, zoo overwrite, SB3 temp folders,
+a fast command line, and the installed package winning over a clone folder named ``edgefollow``."""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+import zipfile
+
+import pytest
+import yaml
+from edgefollow.agents import artifacts, zoo
+from edgefollow.agents import train as train_module
+from edgefollow.agents.config import load_config
+from edgefollow.agents.train import build_model, train
+from stable_baselines3.common.callbacks import BaseCallback
+
+from edgefollow import cli
+from edgefollow.cli import build_parser, main
+from tests.test_agents import TINY, TINY_HYPERPARAMS, tiny
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+CONFIGS = sorted((REPO / "configs" / "agents").glob("*.yaml"))
+#: Overrides that shrink a shipped config to a few seconds; its callbacks and progress bar stay as configured.
+SHRINK = {
+    "n_envs": 2,
+    "vec_env": "dummy",
+    "n_timesteps": 64,
+    "policy_kwargs.net_arch": [8],
+    "env_kwargs.backend": "model",
+    "n_eval_episodes": 1,
+    "eval_env_kwargs.tangential_speed": 0.1,
+    "eval_env_kwargs.backend": "model",
+}
+SHRINK_HYPERPARAMS = {
+    "ppo": {"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+    "sac": {"learning_starts": 16, "batch_size": 16, "buffer_size": 1000, "gradient_steps": 1},
+}
+#: Libraries that parsing the command line must not import (seconds of start-up).
+HEAVY = ("torch", "stable_baselines3", "matplotlib", "pybullet")
+
+
+def _without_rich(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make ``import rich`` fail, as in the default install (rich is not a dependency)."""
+    monkeypatch.setitem(sys.modules, "rich", None)
+    monkeypatch.setitem(sys.modules, "tqdm.rich", None)
+
+
+def _shrunk(path: pathlib.Path) -> list[str]:
+    algo = yaml.safe_load(path.read_text())["algo"]
+    items = {**SHRINK, **{f"hyperparams.{key}": value for key, value in SHRINK_HYPERPARAMS[algo].items()}}
+    return [f"{key}={json.dumps(value)}" for key, value in items.items()]
+
+
+# ------------------------------------------------------------ 1. progress bar
+def test_training_shows_a_progress_bar_without_rich(
+    tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _without_rich(monkeypatch)
+    result = train(tiny("ppo", progress_bar=True), tmp_path)
+    assert not result.interrupted and result.timesteps == 256
+    assert "256/256" in capsys.readouterr().err  # tqdm's "n/total" at the end
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+def test_shipped_configs_train_with_their_callbacks(
+    path: pathlib.Path, tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Each shipped config's callbacks, progress bar included, on a tiny budget and the model backend."""
+    _without_rich(monkeypatch)
+    config = load_config(path, _shrunk(path))
+    kinds = [type(item) for item in train_module.callbacks(config, tmp_path / "probe").callbacks]
+    assert (train_module.TqdmProgressBar in kinds) == config.progress_bar
+    result = train(config, tmp_path / "run")
+    assert not result.interrupted and result.timesteps >= config.n_timesteps
+    assert (tmp_path / "run" / "model.zip").is_file()
+    if config.progress_bar:
+        assert f"/{config.n_timesteps}" in capsys.readouterr().err
+
+
+# --------------------------------------------------- 8. resume from a run folder
+class _Interrupt(BaseCallback):
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= 128:
+            raise KeyboardInterrupt
+        return True
+
+
+def test_resume_a_run_folder_after_ctrl_c(
+    tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = tmp_path / "run"
+    with monkeypatch.context() as patch:
+        patch.setattr(train_module, "callbacks", lambda config, out: _Interrupt())
+        assert train(tiny("ppo"), run).interrupted
+    assert not (run / "model.zip").exists()
+    config_file = tmp_path / "tiny.yaml"
+    config_file.write_text(yaml.safe_dump({**TINY, "n_timesteps": 256, "hyperparams": TINY_HYPERPARAMS["ppo"]}))
+    assert main(["train", "--config", str(config_file), "--resume", str(run), "--out", str(run)]) == 0
+    meta = json.loads((run / "meta.json").read_text())
+    assert meta["resumed_from"] == str(run / "checkpoints" / "interrupted_128_steps.zip")
+    assert meta["timesteps"] == 256 and (run / "model.zip").is_file()
+    assert "saved agent to" in capsys.readouterr().out
+
+
+def _fake_model(path: pathlib.Path, timesteps: int) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("data", json.dumps({"num_timesteps": timesteps}))
+
+
+@pytest.mark.parametrize(
+    ("files", "final_steps", "expected"),
+    [
+        (["rl_model_128_steps.zip", "interrupted_192_steps.zip"], None, "checkpoints/interrupted_192_steps.zip"),
+        (["rl_model_256_steps.zip", "interrupted_192_steps.zip"], None, "checkpoints/rl_model_256_steps.zip"),
+        (["rl_model_128_steps.zip"], 256, "model.zip"),  # the finished run trained more
+        (["rl_model_256_steps.zip"], 256, "checkpoints/rl_model_256_steps.zip"),  # a tie: the checkpoint
+        ([], 256, "model.zip"),
+    ],
+)
+def test_a_run_folder_resumes_from_its_newest_checkpoint(
+    tmp_path: pathlib.Path, files: list[str], final_steps: int | None, expected: str
+) -> None:
+    for name in files:
+        _fake_model(tmp_path / "checkpoints" / name, int(name.split("_")[-2]))
+    if final_steps is not None:
+        _fake_model(tmp_path / "model.zip", final_steps)
+    resolved = artifacts.checkpoint_files(tmp_path)
+    assert resolved.model == tmp_path / expected
+    if expected.startswith("checkpoints/"):  # with the checkpoint's own statistics and replay buffer
+        assert resolved == artifacts.checkpoint_files(tmp_path / expected)
+        assert artifacts.checkpoint_files(tmp_path / "checkpoints") == resolved  # the folder the CLI prints
+
+
+def test_resume_of_an_empty_folder_names_what_it_looked_for(tmp_path: pathlib.Path, capsys) -> None:
+    assert main(["train", "--config", str(REPO / "configs/agents/ppo.yaml"), "--resume", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "resume: no model" in err and "no checkpoint" in err and str(tmp_path / "checkpoints") in err
+
+
+# ---------------------------------------------------------- 7. zoo overwrite
+def _run_dir(path: pathlib.Path, text: str) -> pathlib.Path:
+    path.mkdir(parents=True)
+    for name in ("model.zip", "config.yaml", "vecnormalize.pkl"):
+        (path / name).write_text(f"{text} {name}")
+    return path
+
+
+def test_export_to_zoo_refuses_to_overwrite_an_agent(tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(zoo, "ZOO_DIR", tmp_path / "zoo")
+    first = zoo.export_to_zoo(_run_dir(tmp_path / "first", "first"), "ppo", sweep=False)
+    assert first == tmp_path / "zoo" / "ppo" and (first / "model.zip").read_text() == "first model.zip"
+    second = _run_dir(tmp_path / "second", "second")
+    (second / "vecnormalize.pkl").unlink()
+    with pytest.raises(FileExistsError, match=r"export_to_zoo\(name='ppo'\).*pass overwrite=True"):
+        zoo.export_to_zoo(second, "ppo", sweep=False)
+    assert (first / "model.zip").read_text() == "first model.zip"  # untouched
+    zoo.export_to_zoo(second, "ppo", sweep=False, overwrite=True)
+    assert (first / "model.zip").read_text() == "second model.zip"
+    assert not (first / "vecnormalize.pkl").exists()  # nothing of the replaced agent stays
+
+
+def test_export_to_zoo_needs_a_trained_run(tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(zoo, "ZOO_DIR", tmp_path / "zoo")
+    with pytest.raises(FileNotFoundError, match=r"run_dir: expected a run directory .* with model\.zip"):
+        zoo.export_to_zoo(tmp_path, "new", sweep=False)
+    assert not (tmp_path / "zoo").exists()
+
+
+# ------------------------------------------------------ 16. no SB3-* temp folders
+def test_training_leaves_no_folder_in_the_system_temp_folder(
+    tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    monkeypatch.setenv("TMPDIR", str(temp))
+    monkeypatch.setattr(tempfile, "tempdir", None)  # tempfile.gettempdir() reads TMPDIR again
+    assert tempfile.gettempdir() == str(temp)
+    train(tiny("ppo"), tmp_path / "run")
+    train(tiny("ppo", n_timesteps=384), tmp_path / "run", resume=tmp_path / "run")
+    config = tiny("sac")
+    build_model(config, train_module.envs.train_env(config), tmp_path / "sac").learn(64)
+    assert not list(temp.glob("SB3-*"))
+
+
+# ------------------------------------------------------- 15. a fast command line
+def _imported_after(argv: list[str], cwd: pathlib.Path) -> list[str]:
+    code = (
+        "import sys\nfrom edgefollow.cli import main\n"
+        f"try:\n    main({argv!r})\nexcept SystemExit:\n    pass\n"
+        f"print('imported:', *(name for name in {HEAVY + ('control', 'scipy')!r} if name in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], cwd=cwd, capture_output=True, text=True, check=True)
+    return done.stdout.splitlines()[-1].split()[1:]
+
+
+@pytest.mark.parametrize(
+    ("argv", "allowed"),
+    [
+        (["--help"], ()),
+        (["--version"], ()),
+        ([], ()),
+        (["evalute"], ()),  # a usage error: unknown command
+        (["train", "--help"], ()),
+        (["train", "--config", "x.yaml", "--out", "{blocked}"], ()),  # a usage error
+        (["sysid", "--samples", "5"], ("scipy",)),
+    ],
+)
+def test_parsing_the_command_line_imports_no_heavy_library(
+    argv: list[str], allowed: tuple[str, ...], tmp_path: pathlib.Path
+) -> None:
+    (tmp_path / "file").write_text("x")
+    argv = [arg.format(blocked=tmp_path / "file" / "out") for arg in argv]
+    assert [name for name in _imported_after(argv, tmp_path) if name not in allowed] == []
+
+
+def test_the_help_lists_every_command_as_its_module_does() -> None:
+    assert build_parser(()).format_help() == build_parser().format_help()
+    assert cli.requested_command(["--help"]) is None and cli.requested_command(["train", "--help"]) == "train"
+    assert cli.requested_command(["evalute"]) is None and set(cli.COMMANDS) >= {"evaluate", "train", "design"}
+
+
+# ------------------------------------------ 2. a clone folder named edgefollow
+def test_the_installed_package_wins_over_a_clone_folder_named_edgefollow(tmp_path: pathlib.Path) -> None:
+    """Python started above a clone named ``edgefollow`` imports the package, not the folder."""
+    (tmp_path / "edgefollow").symlink_to(REPO, target_is_directory=True)
+    code = (
+        "import pathlib, edgefollow, gymnasium as gym\n"
+        "print(pathlib.Path(edgefollow.__file__).resolve())\n"
+        "gym.make('EdgeFollow/Curved-v0', backend='model').reset(seed=0)\n"
+    )
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
+    done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, env=env)
+    assert done.returncode == 0, (
+        f"{done.stderr[-600:]}\n(an editable install made before pyproject's editable mode 'strict' loses to the "
+        "folder: reinstall with pip install -e .)"
+    )
+    assert done.stdout.splitlines()[-1] == str(REPO / "edgefollow" / "__init__.py")
