@@ -113,16 +113,43 @@ SWEEP_SPEEDS_M_S = (0.020, 0.030, 0.050, 0.070, 0.100)
 SWEEP_EPISODES = 3
 
 
-def export_to_zoo(run_dir: str | pathlib.Path, name: str, sweep: bool = True) -> pathlib.Path:
-    """Copy a trained agent into ``agents/zoo/<name>/``; add the paper-task sweep to its summary.json."""
+def export_to_zoo(run_dir: str | pathlib.Path, name: str, sweep: bool = True, overwrite: bool = False) -> pathlib.Path:
+    """Copy a trained agent into ``agents/zoo/<name>/``; add the paper-task sweep to its summary.json.
+
+    Args:
+        run_dir: A run directory of ``edgefollow train`` (with model.zip and config.yaml).
+        name: The zoo name (a folder under :data:`ZOO_DIR`).
+        sweep: Evaluate the paper tasks at :data:`SWEEP_SPEEDS_M_S` into summary.json.
+        overwrite: Replace an agent already in the zoo under ``name`` (the committed agents are
+            what the leaderboard was made with; without it an existing agent raises).
+
+    Returns:
+        The zoo folder of the agent.
+
+    Raises:
+        FileNotFoundError: ``run_dir`` has no model.zip or config.yaml.
+        FileExistsError: ``name`` is already in the zoo and ``overwrite`` is False.
+    """
     import json
     import shutil
 
     from edgefollow.agents.rollouts import speed_sweep
 
     source, target = pathlib.Path(run_dir), ZOO_DIR / name
+    missing = [file for file in (MODEL_FILE, CONFIG_FILE) if not (source / file).is_file()]
+    if missing:
+        raise FileNotFoundError(
+            f"run_dir: expected a run directory of edgefollow train with {' and '.join(missing)}, got {str(source)!r}"
+        )
+    existing = [file for file in ZOO_FILES if (target / file).exists()]
+    if existing and not overwrite:
+        raise FileExistsError(
+            f"export_to_zoo(name={name!r}): expected a name not in the zoo, found the agent {str(target)!r} "
+            f"({', '.join(existing)}); pass overwrite=True to replace it, or choose another name"
+        )
     target.mkdir(parents=True, exist_ok=True)
     for file in ZOO_FILES:
+        (target / file).unlink(missing_ok=True)  # no stale file of the replaced agent stays behind
         if (source / file).is_file():
             shutil.copy2(source / file, target / file)
     if sweep:
