@@ -19,8 +19,8 @@ from edgefollow.cli import int_at_least, output_dir
 DESIGN_CONTROLLERS: tuple[str, ...] = ("standard", "fep", "fdp")
 """Controllers ``design`` reports on (the ones of :data:`edgefollow.baselines.report.CONTROLLERS`)."""
 
-STABILITY_CONTROLLERS: tuple[str, ...] = ("standard", "fep", "fdp", "fep_nopreview", "fdp_nopreview")
-"""Controllers ``stability`` analyses (the built-in classical ones)."""
+STABILITY_CONTROLLERS: tuple[str, ...] = ("standard", "fep", "fdp", "fep_nopreview", "fdp_nopreview", "compliance")
+"""Controllers ``stability`` analyses (the built-in classical ones, Kazerooni's compliance controller included)."""
 
 DEFAULT_DESIGN_DIR: str = "results/design"
 """Default output directory of ``design``."""
@@ -135,29 +135,85 @@ def stability_report(name: str, stiffness: float) -> str:
 
     The env's plant from v_n (m/s) to e (N) is P(z) = E (T/2)(z+1)/(z-1) G(z) (design.md §1), E the
     total stiffness in N/m; the loop gain is -C(z) P(z) with C of :func:`feedback_controller`. Since
-    P ∝ E, the gain margin is the factor by which the stiffness may grow before instability.
-    Kazerooni's bounds are stated for his architecture with the arm G(z) of eq. (15) as positioning
-    system, S = 0 (K_t already includes the arm's compliance) and a constant compensator h in m/N:
-    (27) small-gain bound and the root-locus limit. Yong's accommodation law is an integrating
-    compensator, H = (T/2)(z+1)/(z-1) H(z), which (27) can never certify (|H| -> inf as ω -> 0;
-    the bound is only sufficient); its exact poles come from Kazerooni's eq. (13).
+    P ∝ E, the gain margin at E is E_max / E, E_max the stiffness at which the closed-loop poles leave
+    the unit circle (:func:`~edgefollow.baselines.stability.stiffness_limit`, from the stable design
+    stiffness): above 1 the loop is stable and E may grow by that factor, below 1 it is unstable and E
+    lies that factor beyond the limit. Kazerooni's bounds are stated for his architecture with the arm
+    G(z) of eq. (15) as positioning system, S = 0 (K_t already includes the arm's compliance) and a
+    constant compensator h in m/N: (27) small-gain bound and the root-locus limit. Yong's accommodation
+    law is an integrating compensator, H = (T/2)(z+1)/(z-1) H(z), which (27) can never certify
+    (|H| -> inf as ω -> 0; the bound is only sufficient); its exact poles come from Kazerooni's eq. (13).
+    The compliance controller is Kazerooni's own loop (:func:`_compliance_report`).
     """
+    if name == "compliance":
+        return _compliance_report(stiffness)
     import control
     import numpy as np
-    from edgefollow.baselines import plants
+    from edgefollow.baselines import plants, stability
 
+    unit = -feedback_controller(name) * integrator_tf() * arm_tf()  # the loop gain at E = 1 N/m
+
+    def loop(e: float) -> Any:
+        return unit * e
+
+    def radius(e: float) -> float:
+        return float(np.max(np.abs(control.feedback(loop(e), 1).poles())))
+
+    limit = stability.stiffness_limit(radius, plants.TOTAL_STIFFNESS_N_PER_M)
     period = plants.CONTROL_PERIOD_S
-    loop = -feedback_controller(name) * integrator_tf() * arm_tf() * stiffness
-    poles = control.feedback(loop, 1).poles()
-    gm, pm, _, _ = control.margin(loop)
-    radius = float(np.max(np.abs(poles)))
+    header = f"{name}: loop -C(z) E (T/2)(z+1)/(z-1) G(z) at E = {stiffness:.6g} N/m (T = {period} s)"
+    margins = _margin_lines(radius(stiffness), stiffness, limit, float(control.margin(loop(stiffness))[1]))
+    return "\n".join([header, *margins, *_kazerooni_lines(name, stiffness)])
+
+
+def _margin_lines(radius: float, stiffness: float, limit: float, phase_margin: float | None) -> list[str]:
+    """Pole radius, gain margin E_max / E and phase margin, worded the same on both sides of the limit."""
+    stable = radius < 1.0
+    gm = limit / stiffness
+    if stable:
+        verdict = f"stable up to E = {limit:.6g} N/m: E may grow by {gm:.4g}x (stiffness scale {gm:.4g})"
+    else:
+        verdict = f"stable up to E = {limit:.6g} N/m only: E is {1.0 / gm:.4g}x beyond it (stiffness scale {gm:.4g})"
     lines = [
-        f"{name}: loop -C(z) E (T/2)(z+1)/(z-1) G(z) at E = {stiffness:.6g} N/m (T = {period} s)",
-        f"  closed-loop poles: max |p| = {radius:.4f} -> {'stable' if radius < 1.0 else 'UNSTABLE'}",
-        f"  gain margin {gm:.4g}: stable up to E = {gm * stiffness:.6g} N/m (stiffness scale {gm:.4g})",
-        f"  phase margin {pm:.2f} deg",
+        f"  closed-loop poles: max |p| = {radius:.4f} -> {'stable' if stable else 'UNSTABLE'}",
+        f"  gain margin {gm:.4g} {'>' if stable else '<'} 1: {verdict}",
     ]
-    lines += _kazerooni_lines(name, stiffness)
+    if stable and phase_margin is not None:
+        lines.append(f"  phase margin {phase_margin:.2f} deg")
+    else:
+        lines.append("  phase margin: none (the closed loop is unstable; margins of an unstable loop mean nothing)")
+    return lines
+
+
+def _compliance_report(stiffness: float) -> str:
+    """Kazerooni's loop 1 + E G'(z) H(z) = 0 of the compliance controller at ``stiffness``, and bound (27)."""
+    import control
+    import numpy as np
+    from edgefollow.baselines import compliance, plants, stability
+
+    h = compliance.BOUND_FRACTION * compliance.compliance_bounds(plants.TOTAL_STIFFNESS_N_PER_M)[0]
+    g, zero = compliance.positioning_system(), control.tf([0.0], [1.0], plants.CONTROL_PERIOD_S)
+    compensator = compliance.compliance_compensator(h, compliance.INTEGRAL_TIME_S)
+
+    def radius(e: float) -> float:
+        return float(np.max(np.abs(stability.closed_loop_poles(g, zero, e, compensator))))
+
+    limit = stability.stiffness_limit(radius, plants.TOTAL_STIFFNESS_N_PER_M)
+    h27, h_max = compliance.compliance_bounds(stiffness)
+    # (27) for the constant part h: |h G'| < 1/E, so the bound on h is proportional to 1/E
+    limit27 = stiffness * h27 / h
+    pm = float(control.margin(g * compensator * stiffness)[1])
+    lines = [
+        f"compliance: Kazerooni's loop 1 + E G'(z) H(z) = 0 at E = {stiffness:.6g} N/m "
+        f"(T = {plants.CONTROL_PERIOD_S} s),",
+        f"  G' = T_in(z) G(z), H = h (1 + (T/T_i) z/(z-1)), h = {h:.4e} m/N "
+        f"({compliance.BOUND_FRACTION} x bound (27) at {plants.TOTAL_STIFFNESS_N_PER_M:.6g} N/m), "
+        f"T_i = {compliance.INTEGRAL_TIME_S} s",
+        *_margin_lines(radius(stiffness), stiffness, limit, pm),
+        f"  small-gain bound (27) at this E: h < {h27:.4e} m/N ({'met' if h < h27 else 'not met'}); "
+        f"root-locus limit: h < {h_max:.4e} m/N",
+        f"  (27) certifies the constant part h up to E = {limit27:.6g} N/m (sufficient; exact limit above)",
+    ]
     return "\n".join(lines)
 
 

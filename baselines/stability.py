@@ -37,6 +37,8 @@ GAIN_SCAN_DECADES = (-3.0, 9.0)  # root-locus scan of h, relative to 1 / peak σ
 GAIN_SCAN_POINTS_PER_DECADE = 20
 SINGULAR_TOL = 1.0e-12  # relative threshold below which a singular value counts as zero
 MARGINAL_TOL = 1.0e-9  # a pole within this of the stability boundary counts as marginal (e.g. an integrator)
+STIFFNESS_SCAN_FACTOR = 1.0e4  # stiffness_limit scans E from the stable point up to this factor above it
+STIFFNESS_SCAN_POINTS_PER_DECADE = 50
 
 
 def _timebase(**systems: object) -> float:
@@ -356,6 +358,39 @@ def max_stable_gain(G: System, S: System, E: Operator) -> float:
             return float(scipy.optimize.brentq(margin, previous, h, xtol=1e-14 * h, rtol=1e-14))
         stable_seen = stable_seen or margin(h) < 0
         previous = float(h)
+    return math.inf
+
+
+def stiffness_limit(radius: Callable[[float], float], stable_stiffness: float) -> float:
+    """The lowest stiffness E >= ``stable_stiffness`` (N/m) at which a discrete loop becomes unstable.
+
+    Unlike a gain margin read off the frequency response (which, for a loop that is already unstable,
+    may report another crossover), this follows the closed-loop poles themselves: E is scanned upward on
+    a log grid (``STIFFNESS_SCAN_POINTS_PER_DECADE``, up to ``STIFFNESS_SCAN_FACTOR`` times the start)
+    to the first grid point with a pole on or outside the unit circle, and Brent's method then locates
+    the crossing max |p| = 1. For a loop gain proportional to E, limit / E is the gain margin at E.
+
+    Args:
+        radius: E (N/m) -> largest closed-loop pole magnitude max |p| of the loop at stiffness E.
+        stable_stiffness: A stiffness (N/m) at which the loop is stable (the design stiffness).
+
+    Returns:
+        The limit in N/m, or ``inf`` if the scan finds no unstable stiffness.
+
+    Raises:
+        ValueError: the loop is not stable at ``stable_stiffness``.
+    """
+    if not radius(stable_stiffness) < 1.0:
+        raise ValueError(
+            f"stable_stiffness: expected a stiffness at which the loop is stable, got {stable_stiffness} N/m "
+            f"(max |p| = {radius(stable_stiffness):.4f})"
+        )
+    count = int(math.log10(STIFFNESS_SCAN_FACTOR) * STIFFNESS_SCAN_POINTS_PER_DECADE) + 1
+    grid = stable_stiffness * np.geomspace(1.0, STIFFNESS_SCAN_FACTOR, count)
+    for lo, hi in itertools.pairwise(grid):
+        if radius(float(hi)) >= 1.0:
+            crossing = scipy.optimize.brentq(lambda e: radius(e) - 1.0, float(lo), float(hi), rtol=1e-12)
+            return float(crossing)
     return math.inf
 
 
