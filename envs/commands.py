@@ -51,14 +51,9 @@ def run_sysid(args: argparse.Namespace) -> int:
     gain, b2, b3, a = identified.paper_form
     num, den = eq15()
     print(f"identified on backend {args.backend!r} ({args.samples} samples, seed {args.seed}):")
-    print(
-        f"  G(z) = {gain:.6f} (z^-1 + {b2:.4f} z^-2 + {b3:.4f} z^-3) / "
-        f"(1 - {a[0]:.4f} z^-1 - {a[1]:.4f} z^-2 - {a[2]:.4f} z^-3)"
-    )
-    print(
-        f"  eq. (15): {num[1]:.6f} (z^-1 + {num[2] / num[1]:.4f} z^-2 + {num[3] / num[1]:.4f} z^-3) / "
-        f"(1 - {-den[1]:.4f} z^-1 - {-den[2]:.4f} z^-2 - {-den[3]:.4f} z^-3)"
-    )
+    print(f"  G(z) = {gain:.6f} {_polynomial((1.0, b2, b3), 1)} / {_polynomial((1.0, -a[0], -a[1], -a[2]), 0)}")
+    paper_num, paper_den = [c / num[1] for c in num[1:4]], list(den[:4])
+    print(f"  eq. (15): {num[1]:.6f} {_polynomial(paper_num, 1)} / {_polynomial(paper_den, 0)}")
     print(
         f"  frequency-response error up to 10 Hz: {identified.max_gain_error_db:.3f} dB, "
         f"{identified.max_phase_error_deg:.3f} deg"
@@ -68,3 +63,18 @@ def run_sysid(args: argparse.Namespace) -> int:
     bode_figure(identified, str(path))
     print(f"  Bode plot: {path}")
     return 0
+
+
+def _polynomial(coefficients: tuple[float, ...] | list[float], first_power: int) -> str:
+    """``(c0 z^-p + c1 z^-(p+1) ...)`` with each sign written once: ``1 - 0.0058 z^-1``, never ``- -0.0058``.
+
+    A leading coefficient of 1 is written as ``z^-p`` (or ``1`` for p = 0), as Yong prints eq. (15).
+    """
+    lead, *rest = coefficients
+    if lead == 1.0:
+        terms = [f"z^-{first_power}" if first_power else "1"]
+    else:
+        terms = [f"{lead:.4f}" + (f" z^-{first_power}" if first_power else "")]
+    for power, value in enumerate(rest, start=first_power + 1):
+        terms.append(f"{'-' if value < 0 else '+'} {abs(value):.4f} z^-{power}")
+    return "(" + " ".join(terms) + ")"
