@@ -7,7 +7,8 @@ Usage::
 Overrides are ``key=value`` with dotted keys into mappings (``hyperparams.learning_rate=1.0e-4``,
 ``env_kwargs.preview_steps=10``, ``policy_kwargs.net_arch=[64,64]``), values parsed as YAML.
 ``--resume`` takes a checkpoint ``.zip`` or a run directory, which continues from its newest
-checkpoint (periodic, Ctrl-C or the final model.zip, whichever has trained the most steps).
+checkpoint (periodic, Ctrl-C or the final model.zip, whichever has trained the most steps); without
+``--out`` the resumed run goes on in that run directory.
 """
 
 from __future__ import annotations
@@ -42,7 +43,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument(
         "--resume", type=pathlib.Path, help="checkpoint .zip or run directory (its newest checkpoint) to continue from"
     )
-    parser.add_argument("--out", type=output_dir, help="run directory (default: runs/<config>_seed<seed>)")
+    parser.add_argument(
+        "--out", type=output_dir, help="run directory (default: that of --resume, else runs/<config>_seed<seed>)"
+    )
     parser.set_defaults(func=run)
 
 
@@ -60,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_CONFIG_ERROR
     from edgefollow.agents.train import train
 
-    out = args.out or RUNS_DIR / f"{pathlib.Path(args.config).stem}_seed{config.seed}"
+    out = args.out or _run_dir(args.resume) or RUNS_DIR / f"{pathlib.Path(args.config).stem}_seed{config.seed}"
     result = train(config, out, resume=args.resume)
     if result.interrupted:
         print(
@@ -72,6 +75,16 @@ def run(args: argparse.Namespace) -> int:
     print(json.dumps(result.summary, indent=2))
     print(f"saved agent to {out}")
     return 0
+
+
+def _run_dir(resume: pathlib.Path | None) -> pathlib.Path | None:
+    """The run directory that ``--resume`` points into (a run directory, its checkpoints folder or a file there)."""
+    from edgefollow.agents.artifacts import CHECKPOINT_DIR
+
+    if resume is None:
+        return None
+    folder = resume if resume.is_dir() else resume.parent
+    return folder.parent if folder.name == CHECKPOINT_DIR else folder
 
 
 def _check_resume(path: pathlib.Path) -> None:

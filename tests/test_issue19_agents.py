@@ -100,7 +100,7 @@ def test_resume_a_run_folder_after_ctrl_c(
     assert not (run / "model.zip").exists()
     config_file = tmp_path / "tiny.yaml"
     config_file.write_text(yaml.safe_dump({**TINY, "n_timesteps": 256, "hyperparams": TINY_HYPERPARAMS["ppo"]}))
-    assert main(["train", "--config", str(config_file), "--resume", str(run), "--out", str(run)]) == 0
+    assert main(["train", "--config", str(config_file), "--resume", str(run / "checkpoints")]) == 0  # no --out
     meta = json.loads((run / "meta.json").read_text())
     assert meta["resumed_from"] == str(run / "checkpoints" / "interrupted_128_steps.zip")
     assert meta["timesteps"] == 256 and (run / "model.zip").is_file()
