@@ -174,6 +174,9 @@ class TqdmProgressBar(BaseCallback):
         return True
 
     def _on_training_end(self) -> None:
+        if self.bar is not None and self.bar.n > (self.bar.total or 0):
+            self.bar.total = self.bar.n  # learn ends on a whole rollout: past the budget, shown as 100 %
+            self.bar.refresh()
         self.close()
 
     def close(self) -> None:
