@@ -116,11 +116,12 @@ def build_parser(commands: Iterable[str] | None = None) -> argparse.ArgumentPars
 
     parser.add_argument("--version", action="version", version=f"edgefollow {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    wanted = set(COMMANDS if commands is None else commands)
+    # A module registers all of its commands ("design" and "stability"), so it is imported for any of them.
+    wanted = {COMMANDS[name][0] for name in (COMMANDS if commands is None else commands) if name in COMMANDS}
     for name, (module, help_text) in COMMANDS.items():
         if name in subparsers.choices:  # registered with another command of its module
             continue
-        if name in wanted and importlib.util.find_spec(module) is not None:
+        if module in wanted and importlib.util.find_spec(module) is not None:
             importlib.import_module(module).register(subparsers)
         else:
             subparsers.add_parser(name, help=help_text)

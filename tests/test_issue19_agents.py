@@ -219,6 +219,13 @@ def test_parsing_the_command_line_imports_no_heavy_library(
     assert [name for name in _imported_after(argv, tmp_path) if name not in allowed] == []
 
 
+@pytest.mark.parametrize("name", list(cli.COMMANDS))
+def test_every_command_parses_its_own_arguments(name: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main([name, "--help"])
+    assert exit_info.value.code == 0 and capsys.readouterr().out.startswith(f"usage: edgefollow {name} ")
+
+
 def test_the_help_lists_every_command_as_its_module_does() -> None:
     assert build_parser(()).format_help() == build_parser().format_help()
     assert cli.requested_command(["--help"]) is None and cli.requested_command(["train", "--help"]) == "train"
