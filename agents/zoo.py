@@ -1,9 +1,10 @@
 """The committed agents (``agents/zoo/<name>/``) and their registration as benchmark controllers.
 
-``register_learned_controllers()`` adds "ppo", "ppo_np10", "ppo_nopreview", "ppo_residual" and
-"sac" to :func:`edgefollow.baselines.registry.make_controller`. A factory ``factory(env)`` returns a
+``register_learned_controllers()`` adds the agents of :data:`ZOO_NAMES` ("ppo", "ppo_np10", ...) to
+:func:`edgefollow.baselines.registry.make_controller`. A factory ``factory(env)`` returns a
 :class:`~edgefollow.agents.policies.LearnedController` after checking that the env produces the
-observation the agent was trained on: same preview length N_p and history h, same control period
+observation the agent was trained on: same preview length N_p, history h and (for N_p > 0) preview
+window ``preview_model`` ("ppo_path" is the PPO of the path window), same control period
 and actuator limit. A mismatch raises ``ValueError`` naming the agent, both layouts and the fix
 (an agent cannot use a window of another length; make the env with the agent's ``preview_steps``,
 or pick the agent trained for that N_p, e.g. "ppo_np10" for N_p = 10).
@@ -20,7 +21,7 @@ from edgefollow.envs.tasks import suggest
 #: Directory of the committed agents.
 ZOO_DIR = pathlib.Path(__file__).resolve().parent / "zoo"
 #: Agents registered as controllers (each a directory under :data:`ZOO_DIR`).
-ZOO_NAMES = ("ppo", "ppo_np10", "ppo_nopreview", "ppo_residual", "sac", "ppo_stiffness")
+ZOO_NAMES = ("ppo", "ppo_np10", "ppo_nopreview", "ppo_residual", "sac", "ppo_stiffness", "ppo_path")
 #: Relative tolerance when comparing the env's period and actuator limit with the agent's.
 MATCH_RTOL = 1e-9
 
@@ -73,6 +74,12 @@ def check_compatible(controller: LearnedController, config: Any, name: str) -> N
             f"history={controller.history} (or use the agent trained for N_p={config.preview_steps})"
         )
     trained = inference_env_config(controller.config)
+    if controller.preview_steps > 0 and config.preview_model != trained.preview_model:  # N_p = 0: no window
+        raise ValueError(
+            f"agent {name!r} was trained with preview_model={trained.preview_model!r}; the env has "
+            f"preview_model={config.preview_model!r}. Make the env with preview_model={trained.preview_model!r} "
+            f"(or use an agent trained on that window: 'ppo' for 'geometry', 'ppo_path' for 'path')"
+        )
     for key, unit in (("period", "s"), ("max_normal_speed", "m/s")):
         expected, found = getattr(trained, key), getattr(config, key)
         if abs(expected - found) > MATCH_RTOL * abs(expected):
@@ -154,7 +161,12 @@ def export_to_zoo(run_dir: str | pathlib.Path, name: str, sweep: bool = True, ov
             shutil.copy2(source / file, target / file)
     if sweep:
         controller = LearnedController(target)
-        kwargs = {"backend": "model", "preview_steps": controller.preview_steps, "history": controller.history}
+        kwargs = {
+            "backend": "model",
+            "preview_steps": controller.preview_steps,
+            "history": controller.history,
+            "preview_model": inference_env_config(controller.config).preview_model,
+        }
         summary = json.loads((target / "summary.json").read_text())
         summary["paper_tasks_model_backend"] = speed_sweep(
             controller, SWEEP_ENV_IDS, SWEEP_SPEEDS_M_S, kwargs, SWEEP_EPISODES

@@ -17,7 +17,7 @@ from typing import Any
 
 import yaml
 from edgefollow.agents.config import describe_value
-from edgefollow.envs.config import EnvConfig
+from edgefollow.envs.config import PREVIEW_MODELS, EnvConfig
 from edgefollow.envs.tasks import TASK_NAMES, is_number, suggest
 
 #: Classical controllers of the baselines registry: the paper's, then Kazerooni's compliance controller.
@@ -25,6 +25,9 @@ CLASSICAL_CONTROLLERS = ("standard", "fep", "fdp", "fep_nopreview", "fdp_noprevi
 #: Saved learned agents in the default grid (the others: ``--controllers ppo_np10 ppo_nopreview sac ...``;
 #: the default stays within the 15-minute budget on PyBullet).
 DEFAULT_LEARNED = ("ppo", "ppo_residual")
+#: Also evaluated with the path preview window (design.md §2), beside the default geometry window: the
+#: preview controllers and the PPO trained on that window.
+PATH_CONTROLLERS = ("fep", "fdp", "ppo_path")
 #: Yong §5 tests at 15, 20 and 23 mm/s and shows traces at 20 mm/s (Figs. 5-7, 10-12, 14-16).
 TRACE_SPEED_M_S = 0.020
 #: Fig. 8 / 17 sweep: 10 ... 100 mm/s in 10 mm/s steps.
@@ -72,6 +75,9 @@ class EvaluateConfig:
         tasks: Task names (``edgefollow.envs.TASK_NAMES``).
         backend: Env backend ("model" or "pybullet").
         preview_steps: N_p of the main (leaderboard) runs.
+        preview_model: The preview window of every controller's runs ("geometry", the paper's; or "path").
+        path_controllers: Controllers also run with the path window (leaderboard, sweeps, comparison),
+            reported beside the default rows with ``preview_model`` = path; () for none.
         seeds: Evaluation seeds; tolerable speed requires success on all of them.
         trace_speed_m_s: Speed (m/s) of the leaderboard rms and the force-error traces.
         trace_seed: Seed whose trace is drawn.
@@ -85,6 +91,8 @@ class EvaluateConfig:
     tasks: tuple[str, ...] = TASK_NAMES
     backend: str = "pybullet"
     preview_steps: int = 5
+    preview_model: str = "geometry"
+    path_controllers: tuple[str, ...] = PATH_CONTROLLERS
     seeds: tuple[int, ...] = DEFAULT_SEEDS
     trace_speed_m_s: float = TRACE_SPEED_M_S
     trace_seed: int = 0
@@ -105,14 +113,31 @@ class EvaluateConfig:
                 raise ValueError(f"{name}: expected non-negative integers, got {list(seeds)}")
         from edgefollow.evaluation.controllers import check_controller_spec
 
-        for spec in (*self.controllers, *self.preview_study.controllers):
+        if len(set(self.path_controllers)) != len(self.path_controllers):
+            raise ValueError(f"path_controllers: expected a list without duplicates, got {list(self.path_controllers)}")
+        if self.preview_model not in PREVIEW_MODELS:
+            raise ValueError(
+                f"preview_model: expected one of {PREVIEW_MODELS}, got {self.preview_model!r}."
+                f"{suggest(str(self.preview_model), PREVIEW_MODELS)}"
+            )
+        if self.preview_model == "path" and self.path_controllers:
+            raise ValueError(
+                "path_controllers: the main runs already use preview_model 'path'; expected [], "
+                f"got {list(self.path_controllers)}"
+            )
+        for spec in (*self.controllers, *self.path_controllers, *self.preview_study.controllers):
             check_controller_spec(spec)
         if self.trace_seed not in self.seeds:
             raise ValueError(f"trace_seed: expected one of seeds {list(self.seeds)}, got {self.trace_seed}")
-        env_kwargs = {"backend": self.backend, "preview_steps": self.preview_steps, **self.env_options}
-        for key in ("tangential_speed", "seed"):
+        env_kwargs = {
+            "backend": self.backend,
+            "preview_steps": self.preview_steps,
+            "preview_model": self.preview_model,
+            **self.env_options,
+        }
+        for key in ("tangential_speed", "seed", "preview_steps", "preview_model", "backend"):
             if key in self.env_options:
-                raise ValueError(f"env_options: {key!r} is set by the evaluation, remove it")
+                raise ValueError(f"env_options: {key!r} is set by the evaluation (its own field), remove it")
         for speed in (self.trace_speed_m_s, *self.sweep_speeds_m_s, self.search.maximum_m_s):
             EnvConfig.from_kwargs({**env_kwargs, "tangential_speed": speed})
         _check_grid(self.search)
@@ -139,6 +164,7 @@ def quick_config() -> EvaluateConfig:
     return EvaluateConfig(
         backend="model",
         controllers=("standard", "fdp"),
+        path_controllers=("fdp",),
         tasks=("straight", "step"),
         seeds=(0, 1),
         sweep_speeds_m_s=(0.020, 0.060),
@@ -154,7 +180,12 @@ def resolved_env(config: EvaluateConfig) -> dict[str, Any]:
     friction) changes ``config_sha256``. ``force_ceiling_n`` is the resolved excessive-force threshold.
     """
     env = EnvConfig.from_kwargs(
-        {"backend": config.backend, "preview_steps": config.preview_steps, **config.env_options}
+        {
+            "backend": config.backend,
+            "preview_steps": config.preview_steps,
+            "preview_model": config.preview_model,
+            **config.env_options,
+        }
     )
     data = _plain(dataclasses.asdict(env))
     del data["tangential_speed"]

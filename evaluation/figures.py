@@ -4,7 +4,8 @@
   (Figs. 5-7 straight, 10-12 step, 14-16 curved).
 * ``rms_vs_speed_<task>.png``: rms force error vs tangential speed, one line per controller
   (Figs. 8 and 17); hollow markers where not every seed completed the contour.
-* ``tolerable_speed.png``: grouped bars per task, one bar per controller, the paper's values as markers.
+* ``tolerable_speed.png``: grouped bars per task, one bar per controller (hatched: the path preview
+  window), the paper's values as markers.
 * ``preview_study.png``: tolerable speed and rms vs N_p of the preview controllers, with the
   effective preview lengths marked.
 """
@@ -20,6 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from edgefollow.evaluation.leaderboard import PAPER_TOP_SPEEDS_MM_S, Row  # noqa: E402
+from edgefollow.evaluation.tables import DEFAULT_PREVIEW_MODEL  # noqa: E402
 
 from edgefollow.atomic import atomic_path  # noqa: E402
 
@@ -66,15 +68,22 @@ def trace_figure(
     return save_figure(fig, out / f"traces_{task}.png")
 
 
+def row_label(row: Row) -> str:
+    """A row's controller, marked " (path)" for rows of the path preview window (design.md §2)."""
+    model = row.get("preview_model", DEFAULT_PREVIEW_MODEL) or DEFAULT_PREVIEW_MODEL
+    return row["controller"] if model == DEFAULT_PREVIEW_MODEL else f"{row['controller']} ({model})"
+
+
 def rms_figure(task: str, sweep: Sequence[Row], out: pathlib.Path) -> pathlib.Path:
-    """RMS force error vs tangential speed on ``task``, one line per controller."""
+    """RMS force error vs tangential speed on ``task``, one line per controller (and preview window)."""
     fig, ax = plt.subplots(figsize=(PANEL_WIDTH_IN, 4.0))
-    for controller in dict.fromkeys(r["controller"] for r in sweep if r["task"] == task):
-        rows = [r for r in sweep if r["task"] == task and r["controller"] == controller]
+    for label in dict.fromkeys(row_label(r) for r in sweep if r["task"] == task):
+        rows = [r for r in sweep if r["task"] == task and row_label(r) == label]
         speed = np.array([float(r["tangential_speed_mm_s"]) for r in rows])
         rms = np.array([float(r["rms_force_error_n"]) for r in rows])
         ok = np.array([float(r["success_rate"]) == 1.0 for r in rows])
-        (line,) = ax.plot(speed[ok], rms[ok], "o-", ms=4, label=controller)
+        style = "o--" if label.endswith(")") else "o-"
+        (line,) = ax.plot(speed[ok], rms[ok], style, ms=4, label=label)
         ax.plot(speed[~ok], rms[~ok], "o", ms=4, mfc="none", color=line.get_color())
     paper = f" (cf. Yong {RMS_FIGURES[task]})" if task in RMS_FIGURES else ""
     ax.set(xlabel="tangential speed (mm/s)", ylabel="rms force error (N)", title=f"{task}{paper}")
@@ -85,16 +94,21 @@ def rms_figure(task: str, sweep: Sequence[Row], out: pathlib.Path) -> pathlib.Pa
 
 
 def tolerable_speed_figure(leaderboard: Sequence[Row], out: pathlib.Path) -> pathlib.Path:
-    """Grouped bars of tolerable speed (mm/s) per task and controller; the paper's values as markers."""
+    """Grouped bars of tolerable speed (mm/s) per task and controller; the paper's values as markers.
+
+    Rows of the path preview window are hatched bars labelled "<controller> (path)", beside the default
+    (geometry) bars; the paper's mark is drawn on both.
+    """
     tasks = list(dict.fromkeys(r["task"] for r in leaderboard))
-    controllers = list(dict.fromkeys(r["controller"] for r in leaderboard))
-    width = BAR_GROUP_WIDTH / max(len(controllers), 1)
-    fig, ax = plt.subplots(figsize=(PANEL_WIDTH_IN + 1.0, 4.0))
-    for i, controller in enumerate(controllers):
-        x = np.arange(len(tasks)) + (i - (len(controllers) - 1) / 2) * width
-        rows = {r["task"]: r for r in leaderboard if r["controller"] == controller}
+    labels_ = list(dict.fromkeys(row_label(r) for r in leaderboard))
+    width = BAR_GROUP_WIDTH / max(len(labels_), 1)
+    fig, ax = plt.subplots(figsize=(PANEL_WIDTH_IN + 3.0, 4.4))
+    for i, label in enumerate(labels_):
+        x = np.arange(len(tasks)) + (i - (len(labels_) - 1) / 2) * width
+        rows = {r["task"]: r for r in leaderboard if row_label(r) == label}
+        controller = next(iter(rows.values()))["controller"]
         top = [float(rows[t]["top_speed_mm_s"]) if t in rows else np.nan for t in tasks]
-        bars = ax.bar(x, top, width, label=controller)
+        bars = ax.bar(x, top, width, label=label, hatch="///" if label.endswith(")") else None)
         paper = [PAPER_TOP_SPEEDS_MM_S.get((controller, t), np.nan) for t in tasks]
         ax.plot(x, paper, "k_", ms=12, mew=2, label="Yong §5" if i == 0 else None)
         # no failure up to the search maximum: the true limit is at least the bar's height
@@ -102,8 +116,11 @@ def tolerable_speed_figure(leaderboard: Sequence[Row], out: pathlib.Path) -> pat
         labels = [("≥" if c else "") + ("" if np.isnan(v) else f"{v:.0f}") for v, c in zip(top, capped, strict=True)]
         ax.bar_label(bars, labels=labels, fontsize=6)
     ax.set_xticks(np.arange(len(tasks)), tasks)
-    ax.set(ylabel="tolerable speed (mm/s)", title="Tolerable tangential speed (bars: ours, black: paper)")
-    ax.legend(fontsize=7, ncols=2)
+    ax.set(
+        ylabel="tolerable speed (mm/s)",
+        title="Tolerable tangential speed (bars: ours, hatched: path preview window; black: paper)",
+    )
+    ax.legend(fontsize=6, ncols=3)
     fig.tight_layout()
     return save_figure(fig, out / "tolerable_speed.png")
 
@@ -114,9 +131,9 @@ def preview_figure(rows: Sequence[Row], out: pathlib.Path) -> pathlib.Path:
     width = max(4.0 * len(tasks), PANEL_WIDTH_IN)
     fig, axes = plt.subplots(2, len(tasks), sharex=True, squeeze=False, figsize=(width, 6.4))
     for j, task in enumerate(tasks):
-        for controller in dict.fromkeys(r["controller"] for r in rows if r["task"] == task):
-            group = [r for r in rows if (r["task"], r["controller"]) == (task, controller)]
-            _preview_lines(axes[0, j], axes[1, j], controller, sorted(group, key=lambda r: int(r["preview_steps"])))
+        for label in dict.fromkeys(row_label(r) for r in rows if r["task"] == task):
+            group = [r for r in rows if (r["task"], row_label(r)) == (task, label)]
+            _preview_lines(axes[0, j], axes[1, j], label, sorted(group, key=lambda r: int(r["preview_steps"])))
         axes[0, j].set(title=task, ylabel="tolerable speed (mm/s)")
         axes[1, j].set(xlabel="preview length N_p (steps)", ylabel="rms force error (N)")
         for ax in axes[:, j]:

@@ -41,6 +41,7 @@ LEADERBOARD = Schema(
         "task",
         "backend",
         "preview_steps",
+        "preview_model",
         "top_speed_mm_s",
         "coarse_top_speed_mm_s",
         "first_failure_mm_s",
@@ -56,7 +57,7 @@ LEADERBOARD = Schema(
         "training_budget",
         *PROVENANCE_COLUMNS,
     ),
-    key=("controller", "task", "backend", "preview_steps"),
+    key=("controller", "task", "backend", "preview_steps", "preview_model"),
     numeric=("preview_steps",),
 )
 SWEEP = Schema(
@@ -66,6 +67,7 @@ SWEEP = Schema(
         "task",
         "backend",
         "preview_steps",
+        "preview_model",
         "tangential_speed_mm_s",
         "rms_force_error_n",
         "rms_force_error_std_n",
@@ -75,7 +77,7 @@ SWEEP = Schema(
         "seeds",
         *PROVENANCE_COLUMNS,
     ),
-    key=("controller", "task", "backend", "preview_steps", "tangential_speed_mm_s"),
+    key=("controller", "task", "backend", "preview_steps", "preview_model", "tangential_speed_mm_s"),
     numeric=("preview_steps", "tangential_speed_mm_s"),
 )
 PREVIEW_STUDY = Schema(
@@ -85,6 +87,7 @@ PREVIEW_STUDY = Schema(
         "task",
         "backend",
         "preview_steps",
+        "preview_model",
         "top_speed_mm_s",
         "rms_force_error_n",
         "rms_force_error_std_n",
@@ -99,13 +102,22 @@ PREVIEW_STUDY = Schema(
         "has_maximum_effective_preview",
         *PROVENANCE_COLUMNS,
     ),
-    key=("controller", "task", "backend", "preview_steps"),
+    key=("controller", "task", "backend", "preview_steps", "preview_model"),
     numeric=("preview_steps",),
 )
 COMPARISON = Schema(
     "paper_comparison.csv",
-    ("controller", "task", "backend", "preview_steps", "top_speed_mm_s", "paper_top_speed_mm_s", "difference_mm_s"),
-    key=("controller", "task", "backend", "preview_steps"),
+    (
+        "controller",
+        "task",
+        "backend",
+        "preview_steps",
+        "preview_model",
+        "top_speed_mm_s",
+        "paper_top_speed_mm_s",
+        "difference_mm_s",
+    ),
+    key=("controller", "task", "backend", "preview_steps", "preview_model"),
     numeric=("preview_steps",),
 )
 
@@ -203,6 +215,7 @@ def paper_comparison(leaderboard: Sequence[Row]) -> list[Row]:
 #: Leaderboard columns shown in the README table, with their headers.
 MARKDOWN_COLUMNS = (
     ("controller", "controller"), ("task", "task"), ("backend", "backend"), ("preview_steps", "N_p"),
+    ("preview_model", "preview"),
     ("top_speed_mm_s", "tolerable speed (mm/s)"), ("rms_force_error_n", "rms force error @20 mm/s (N)"),
     ("rms_force_error_std_n", "± std (N)"), ("peak_force_error_n", "peak |e| @20 mm/s (N)"),
     ("n_seeds", "seeds"), ("training_budget", "training budget"),
@@ -212,7 +225,8 @@ MARKDOWN_COLUMNS = (
 def markdown_table(rows: Sequence[Row], columns: Sequence[tuple[str, str]] = MARKDOWN_COLUMNS) -> str:
     """A GitHub Markdown table of ``rows`` (``|`` in values escaped)."""
     header = "| " + " | ".join(_cell(title) for _, title in columns) + " |"
-    rule = "|" + "|".join("---" if c in ("controller", "task", "backend") else "---:" for c, _ in columns) + "|"
+    text = ("controller", "task", "backend", "preview_model")
+    rule = "|" + "|".join("---" if c in text else "---:" for c, _ in columns) + "|"
     body = ["| " + " | ".join(_cell(row.get(c, "")) for c, _ in columns) + " |" for row in rows]
     return "\n".join([header, rule, *body]) + "\n"
 

@@ -1,6 +1,6 @@
 """Episode jobs: picklable specs that a worker turns into an env, a controller and metrics.
 
-A job is one (controller, task, backend, preview length, tangential speed) configuration run on a
+A job is one (controller, task, backend, preview length and model, tangential speed) configuration run on a
 tuple of seeds. The worker builds one env and one controller per job and runs the seeds in order,
 each from ``env.reset(seed=seed)`` with ``episode_start=True`` on its first ``predict``; the result
 depends only on the job, so it is the same on any worker, process or Ray node.
@@ -34,6 +34,7 @@ class Setting:
         backend: Env backend.
         preview_steps: N_p of env and controller.
         env_options: Extra env kwargs as sorted (name, value) pairs (hashable).
+        preview_model: The env's preview window, "geometry" (default) or "path" (design.md §2).
     """
 
     controller: str
@@ -41,6 +42,7 @@ class Setting:
     backend: str
     preview_steps: int
     env_options: tuple[tuple[str, Any], ...] = ()
+    preview_model: str = "geometry"
 
 
 @dataclass(frozen=True, order=True)
@@ -69,6 +71,7 @@ def make_env(setting: Setting, tangential_speed: float) -> gym.Env:
         backend=setting.backend,
         tangential_speed=tangential_speed,
         preview_steps=setting.preview_steps,
+        preview_model=setting.preview_model,
         disable_env_checker=True,
         **dict(setting.env_options),
     )

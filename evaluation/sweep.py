@@ -33,7 +33,8 @@ class EvaluationResults:
 
     Attributes:
         config: The configuration that produced it.
-        main: Leaderboard studies (controller x task at the configured N_p), in config order.
+        main: Leaderboard studies (controller x task at the configured N_p and preview model, then the
+            ``path_controllers`` with the path window), in config order.
         preview: Preview-study studies (controller x task x N_p).
         jobs: Result of every job run.
         speeds: Tolerable-speed search result of every study.
@@ -79,13 +80,19 @@ def studies(config: EvaluateConfig) -> tuple[tuple[Study, ...], tuple[Study, ...
     """(leaderboard studies, preview-study studies) of ``config``, in config order."""
     options = tuple(sorted(config.env_options.items()))
 
-    def study(controller: str, task: str, preview_steps: int, seeds: tuple[int, ...]) -> Study:
-        return Study(Setting(controller, task, config.backend, preview_steps, options), seeds)
+    def study(controller: str, task: str, preview_steps: int, seeds: tuple[int, ...], model: str) -> Study:
+        return Study(Setting(controller, task, config.backend, preview_steps, options, model), seeds)
 
-    main = tuple(study(c, t, config.preview_steps, config.seeds) for c in config.controllers for t in config.tasks)
+    models = [(c, config.preview_model) for c in config.controllers] + [(c, "path") for c in config.path_controllers]
+    main = tuple(study(c, t, config.preview_steps, config.seeds, m) for c, m in models for t in config.tasks)
     ps = config.preview_study
     preview = (
-        tuple(study(c, t, n, ps.seeds) for c in ps.controllers for t in ps.tasks for n in ps.preview_steps)
+        tuple(
+            study(c, t, n, ps.seeds, config.preview_model)
+            for c in ps.controllers
+            for t in ps.tasks
+            for n in ps.preview_steps
+        )
         if ps.enabled
         else ()
     )

@@ -15,10 +15,13 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
+from edgefollow.envs.config import EnvConfig
 from edgefollow.evaluation.leaderboard import Row, fmt
 from edgefollow.evaluation.metrics import summarize
 from edgefollow.evaluation.sweep import EvaluationResults, Study
 
+#: The env's default preview window (design.md §2); rows of another model are labelled with it.
+DEFAULT_PREVIEW_MODEL = EnvConfig.preview_model
 #: mm per m, for display columns.
 MM_PER_M = 1000.0
 #: Relative rms difference (dimensionless) that counts as "no further change".
@@ -39,6 +42,7 @@ def _identity(study: Study) -> Row:
         "task": s.task,
         "backend": s.backend,
         "preview_steps": str(s.preview_steps),
+        "preview_model": s.preview_model,
         "n_seeds": str(len(study.seeds)),
         "seeds": ";".join(str(seed) for seed in study.seeds),
     }
@@ -101,12 +105,17 @@ def preview_rows(results: EvaluationResults, provenance: Row) -> list[Row]:
         for s in results.preview
     ]
     for row in rows:
-        group = [r for r in rows if (r["controller"], r["task"]) == (row["controller"], row["task"])]
+        group = [r for r in rows if _group(r) == _group(row)]
         row["effective_preview_speed"], row["effective_preview_rms"] = effective_preview(group)
         longest = max(int(r["preview_steps"]) for r in group)
         effective = max(int(row["effective_preview_speed"]), int(row["effective_preview_rms"]))
         row["has_maximum_effective_preview"] = fmt(effective < longest)
     return rows
+
+
+def _group(row: Row) -> tuple[str, str, str]:
+    """The (controller, task, preview model) of a preview-study row: its N_p curve."""
+    return row["controller"], row["task"], row["preview_model"]
 
 
 def effective_preview(group: Sequence[Row]) -> tuple[str, str]:
@@ -131,11 +140,20 @@ def plateau_start(steps: Sequence[int], values: Sequence[float], close: Callable
 
 
 def traces(results: EvaluationResults) -> dict[str, list[tuple[str, tuple[float, ...]]]]:
-    """Task -> [(controller, force-error trace (N) of the trace seed at the trace speed)], config order."""
+    """Task -> [(label, force-error trace (N) of the trace seed at the trace speed)], config order.
+
+    The label is the controller, with " (path)" for rows of the path preview window.
+    """
     config = results.config
     out: dict[str, list[tuple[str, tuple[float, ...]]]] = {}
     for study in results.main:
         episodes = results.result(study, config.trace_speed_m_s).episodes
         trace = episodes[study.seeds.index(config.trace_seed)].force_error_trace
-        out.setdefault(study.setting.task, []).append((study.setting.controller, trace))
+        out.setdefault(study.setting.task, []).append((label(study), trace))
     return out
+
+
+def label(study: Study) -> str:
+    """The controller's name, marked " (path)" where the path preview window filled its observations."""
+    s = study.setting
+    return s.controller if s.preview_model == DEFAULT_PREVIEW_MODEL else f"{s.controller} ({s.preview_model})"

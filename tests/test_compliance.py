@@ -21,11 +21,16 @@ def test_bounds_scale_with_one_over_stiffness(stiffness):
     assert small_gain < root_locus  # (27) is sufficient, the root locus exact
 
 
-def test_compliance_controller_is_stable_and_follows_a_straight_edge():
-    env = gym.make("EdgeFollow/Straight-v0", backend="model", tangential_speed=0.02)
+def _straight_run(preview_model: str) -> tuple[ComplianceController, dict, list[float]]:
+    env = gym.make(
+        "EdgeFollow/Straight-v0",
+        backend="model",
+        tangential_speed=0.02,
+        preview_model=preview_model,
+        force_noise_std=0.0,
+    )
     controller = make_controller("compliance", env)
     assert isinstance(controller, ComplianceController)
-    assert controller.h == pytest.approx(0.8 * controller.bounds[0])
     obs, _ = env.reset(seed=0)
     errors = []
     for k in range(1000):
@@ -34,8 +39,27 @@ def test_compliance_controller_is_stable_and_follows_a_straight_edge():
         errors.append(info["force_error"])
         if terminated or truncated:
             break
+    return controller, info, errors
+
+
+def test_compliance_controller_is_stable_and_follows_a_straight_edge():
+    """With the path window the reference r carries the friction drift, and the force is held."""
+    controller, info, errors = _straight_run("path")
+    assert controller.h == pytest.approx(0.8 * controller.bounds[0])
     assert info["is_success"]
     assert np.sqrt(np.mean(np.square(errors))) < 0.5
+
+
+def test_compliance_controller_with_the_geometry_window_settles_at_the_integral_error():
+    """The geometry window is 0 on a straight edge, so r does not see the friction drift
+    d = v_d T mu / sqrt(1 + mu^2) per period; the integral compliance must ramp instead, which it does
+    at a constant error e = -d / (k_i T)."""
+    controller, info, errors = _straight_run("geometry")
+    assert info["is_success"]
+    mu, period = 0.07, controller.period
+    drift = 0.02 * period * mu / np.sqrt(1.0 + mu * mu)
+    assert errors[-1] == pytest.approx(-drift / (controller.integral_gain * period), rel=0.01)
+    assert np.ptp(errors[-50:]) < 1e-4  # settled
 
 
 def test_compliance_beyond_the_root_locus_bound_is_refused():

@@ -10,7 +10,7 @@ from edgefollow.evaluation.provenance import PROVENANCE_COLUMNS, package_version
 from edgefollow import atomic
 
 REQUIRED_LEADERBOARD = (
-    "controller", "task", "backend", "preview_steps", "top_speed_mm_s", "rms_force_error_n",
+    "controller", "task", "backend", "preview_steps", "preview_model", "top_speed_mm_s", "rms_force_error_n",
     "rms_force_error_std_n", "peak_force_error_n", "n_seeds", "seeds", "training_budget",
     "config_sha256", "git_commit", "package_versions", "date_utc",
 )  # fmt: skip
@@ -34,6 +34,7 @@ def test_result_tables_carry_provenance(schema):
 
 def row(controller="fdp", task="step", speed="59", rms="1.7157", **extra):
     base = {"controller": controller, "task": task, "backend": "model", "preview_steps": "5"}
+    base["preview_model"] = "geometry"
     return {**base, "top_speed_mm_s": speed, "rms_force_error_n": rms, **extra}
 
 
@@ -121,7 +122,7 @@ def test_markdown_table():
 def test_leaderboard_markdown_reads_the_csv(tmp_path):
     path = tmp_path / "leaderboard.csv"
     lb.upsert(path, LEADERBOARD, [row()])
-    assert "| fdp | step | model | 5 | 59 | 1.7157 |" in lb.leaderboard_markdown(path)
+    assert "| fdp | step | model | 5 | geometry | 59 | 1.7157 |" in lb.leaderboard_markdown(path)
 
 
 def test_paper_comparison():

@@ -3,6 +3,8 @@ controllers: [standard, fdp]
 tasks: [straight, step]
 backend: model
 preview_steps: 5
+preview_model: geometry
+path_controllers: [fdp]
 seeds: [0, 1]
 trace_speed_m_s: 0.020
 trace_seed: 0
