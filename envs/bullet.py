@@ -35,10 +35,13 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-import pybullet as p
 from edgefollow.envs import puma560
-from pybullet_utils import bullet_client
+from edgefollow.envs.quiet import quiet_native_output
 from scipy.linalg import lapack
+
+with quiet_native_output():  # "pybullet build time: ..." on import
+    import pybullet as p
+    from pybullet_utils import bullet_client
 
 Vec2 = tuple[float, float]
 ContactForce = Callable[[float, float, float, float], Vec2]  # (x, y, vx, vy) -> (fx, fy)
@@ -79,7 +82,8 @@ def load_puma560(client: bullet_client.BulletClient, tool_radius: float = puma56
 
 def puma560_link_dynamics(tool_radius: float = puma560.TOOL_RADIUS_M) -> dict[str, tuple[float, tuple]]:
     """Load the URDF in a private client; return ``{link: (mass kg, local inertia diagonal kg m^2)}``."""
-    client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+    with quiet_native_output():
+        client = bullet_client.BulletClient(connection_mode=p.DIRECT)
     try:
         body = load_puma560(client, tool_radius)
         out = {}
@@ -93,7 +97,8 @@ def puma560_link_dynamics(tool_radius: float = puma560.TOOL_RADIUS_M) -> dict[st
 
 def puma560_link_poses(q: np.ndarray, link: str = "tool") -> np.ndarray:
     """World pose (4x4, m) of a URDF link frame for joint angles ``q`` (rad), from PyBullet's kinematics."""
-    client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+    with quiet_native_output():
+        client = bullet_client.BulletClient(connection_mode=p.DIRECT)
     try:
         body = load_puma560(client)
         names = [client.getJointInfo(body, j)[12].decode() for j in range(client.getNumJoints(body))]
@@ -185,13 +190,14 @@ class PyBulletBackend:
             raise ValueError(f"substep: expected at most period = {period} s, got {substep} s")
         self.period = float(period)
         self.n_substeps = math.ceil(period / substep - IK_TOLERANCE)
-        self._c = bullet_client.BulletClient(connection_mode=p.GUI if render else p.DIRECT)
-        self._connected = True
-        self._c.setTimeStep(self.period / self.n_substeps)
-        self._c.setGravity(0.0, 0.0, -GRAVITY_M_S2)
-        # The direct (Dantzig) LCP solve makes the velocity motors exact; iterative PGS leaves a gravity
-        # creep of ~1e-3 rad/s at joint 5 with the default residual threshold (measured).
-        self._c.setPhysicsEngineParameter(constraintSolverType=p.CONSTRAINT_SOLVER_LCP_DANTZIG)
+        with quiet_native_output():  # the connect and solver banners ("argv[0]=", "switched solver", ...)
+            self._c = bullet_client.BulletClient(connection_mode=p.GUI if render else p.DIRECT)
+            self._connected = True
+            self._c.setTimeStep(self.period / self.n_substeps)
+            self._c.setGravity(0.0, 0.0, -GRAVITY_M_S2)
+            # The direct (Dantzig) LCP solve makes the velocity motors exact; iterative PGS leaves a gravity
+            # creep of ~1e-3 rad/s at joint 5 with the default residual threshold (measured).
+            self._c.setPhysicsEngineParameter(constraintSolverType=p.CONSTRAINT_SOLVER_LCP_DANTZIG)
         self._robot = load_puma560(self._c, tool_radius)
         # Nothing in the scene collides (the contact is analytic, self-collision is off): the arm's collision
         # shapes stay loaded but are filtered out of collision detection, ~4 % off each physics step.
