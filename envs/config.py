@@ -14,11 +14,58 @@ from edgefollow.envs.tasks import suggest
 
 #: Highest commanded tangential speed the benchmark accepts (m/s): the speed search goes to 300 mm/s.
 MAX_TANGENTIAL_SPEED_M_S = 0.3
+#: Lowest tangential speed (m/s): at 0.1 mm/s a 150 mm edge already takes 3,000 s (10^5 periods).
+MIN_TANGENTIAL_SPEED_M_S = 1.0e-4
+
+# Plausible ranges (low, high) of the physical arguments, inclusive, in SI units. They keep every argument
+# within what a force-controlled arm with a wrist sensor can be (and every number of the loop finite: a
+# stiffness of 1e300 N/m filled the observation with inf); the defaults and the stiffness study
+# (evaluation/stiffness.py, 1,000-200,000 N/m) lie well inside.
+#: N/m, total contact stiffness K_t (sensor, tool and workpiece in series; Yong §4.1: 13,850): from soft
+#: rubber (100) to a stiff sensor on steel (1e7, where one period's 0.1 mm/s command moves the force 28 N).
+STIFFNESS_RANGE_N_M = (100.0, 1.0e7)
+#: N, bias, contact-threshold and termination forces: a wrist sensor resolves about 0.01 N and reads a few
+#: hundred N (Yong §5.1 regulates 9.5-14 N).
+FORCE_RANGE_N = (0.01, 500.0)
+#: N, per-axis saturation of the force sensor (small sensors read ~10 N, large ones ~10 kN).
+SENSOR_RANGE_N = (1.0, 1.0e4)
+#: Coulomb friction coefficient mu (dimensionless): at mu = 1 the measured force is already tilted 45°
+#: off the edge normal (atan mu), so the force-estimated frame no longer finds the edge.
+FRICTION_RANGE = (0.0, 1.0)
+#: N, standard deviation of the sensor noise per axis: above 10 N the noise alone is of the bias force's size.
+FORCE_NOISE_RANGE_N = (0.0, 10.0)
+#: m, radius of the spherical tool tip: from a 0.1 mm stylus to a 100 mm ball.
+TOOL_RADIUS_RANGE_M = (1.0e-4, 0.1)
+#: m, stand-off at the start of the approach (Yong §2.1) and the edge-leaving margin: within the arm's reach.
+APPROACH_DISTANCE_RANGE_M = (1.0e-4, 0.1)
+WORKSPACE_MARGIN_RANGE_M = (1.0e-4, 0.5)
+#: m/s, normal speeds (approach speed, actuator limit on |v_n|): the PUMA 560's tool moves at most ~1 m/s.
+NORMAL_SPEED_RANGE_M_S = (1.0e-4, 1.0)
+#: s, control period T: from a 10 kHz force loop to 10 Hz (Yong: 28 ms).
+PERIOD_RANGE_S = (1.0e-4, 0.1)
 BACKENDS = ("model", "pybullet")
 STARTS = ("contact", "approach")
 #: What fills the preview window (design.md §2): "geometry" (the paper's: the contour ahead along the true
 #: edge tangent at the contact) or "path" (along the force-estimated tangent: the tool's own commanded path).
 PREVIEW_MODELS = ("geometry", "path")
+
+
+#: (argument, plausible range, what it is, unit) of the scalar physical arguments checked by EnvConfig.validate.
+PHYSICAL_ARGUMENTS: tuple[tuple[str, tuple[float, float], str, str], ...] = (
+    ("bias_force", FORCE_RANGE_N, "a force", "N"),
+    ("stiffness", STIFFNESS_RANGE_N_M, "a stiffness", "N/m"),
+    ("friction", FRICTION_RANGE, "a Coulomb friction coefficient", "(dimensionless)"),
+    ("force_noise_std", FORCE_NOISE_RANGE_N, "a noise standard deviation", "N"),
+    ("tool_radius", TOOL_RADIUS_RANGE_M, "a tool radius", "m"),
+    ("approach_distance", APPROACH_DISTANCE_RANGE_M, "a distance", "m"),
+    ("approach_speed", NORMAL_SPEED_RANGE_M_S, "a speed", "m/s"),
+    ("approach_force", FORCE_RANGE_N, "a force", "N"),
+    ("min_force", FORCE_RANGE_N, "a force", "N"),
+    ("max_normal_speed", NORMAL_SPEED_RANGE_M_S, "a speed", "m/s"),
+    ("workspace_margin", WORKSPACE_MARGIN_RANGE_M, "a distance", "m"),
+    ("sensor_range", SENSOR_RANGE_N, "a force", "N"),
+    ("period", PERIOD_RANGE_S, "a control period", "s"),
+)
 
 
 @dataclass(frozen=True)
@@ -87,30 +134,16 @@ class EnvConfig:
             _speed("tangential_speed_range[1]", hi)
             if lo > hi:
                 raise ValueError(f"tangential_speed_range: expected low <= high, got {self.tangential_speed_range!r}")
-        for name in (
-            "bias_force",
-            "stiffness",
-            "tool_radius",
-            "approach_distance",
-            "approach_speed",
-            "approach_force",
-            "min_force",
-            "max_normal_speed",
-            "workspace_margin",
-            "sensor_range",
-            "period",
-        ):
-            _positive(name, getattr(self, name))
+        for name, bounds, what, unit in PHYSICAL_ARGUMENTS:
+            _in_range(name, getattr(self, name), bounds, what, unit)
         if self.stiffness_range is not None:
             lo, hi = _pair("stiffness_range", self.stiffness_range, "N/m")
-            _positive("stiffness_range[0]", lo)
-            _positive("stiffness_range[1]", hi)
+            _in_range("stiffness_range[0]", lo, STIFFNESS_RANGE_N_M, "a stiffness", "N/m")
+            _in_range("stiffness_range[1]", hi, STIFFNESS_RANGE_N_M, "a stiffness", "N/m")
             if lo > hi:
                 raise ValueError(f"stiffness_range: expected low <= high, got {self.stiffness_range!r}")
         if self.preview_stiffness is not None:
-            _positive("preview_stiffness", self.preview_stiffness)
-        for name in ("friction", "force_noise_std"):
-            _non_negative(name, getattr(self, name))
+            _in_range("preview_stiffness", self.preview_stiffness, STIFFNESS_RANGE_N_M, "a stiffness", "N/m")
         for name in ("preview_steps", "history"):
             _count(name, getattr(self, name), minimum=0)
         for name in ("contact_loss_steps", "saturation_steps"):
@@ -118,14 +151,36 @@ class EnvConfig:
         if self.max_episode_steps is not None:
             _count("max_episode_steps", self.max_episode_steps, minimum=1)
         if self.max_force is not None:
-            _positive("max_force", self.max_force)
+            _in_range("max_force", self.max_force, FORCE_RANGE_N, "a force", "N")
         if not self.min_force < self.bias_force < self.force_ceiling:
             raise ValueError(
                 f"bias_force: expected min_force < bias_force < max_force, got {self.min_force} < "
                 f"{self.bias_force} < {self.force_ceiling} N"
             )
+        self._check_start_deflection()
         if not isinstance(self.contour_options, dict):
             raise ValueError(f"contour_options: expected a dict, got {type(self.contour_options).__name__}")
+
+    def _check_start_deflection(self) -> None:
+        """Refuse a contact so soft that the bias force alone ends the episode at its first step.
+
+        The tool starts pressed ``bias_force / K_t`` into the edge; beyond ``2 tool_radius + workspace_margin``
+        its centre is farther than ``tool_radius + workspace_margin`` from the edge on the far side, which is
+        the "workspace" termination (a stiffness of 1e-3 N/m ended every episode at step 1 that way).
+        """
+        name, softest = "stiffness", self.stiffness
+        if self.stiffness_range is not None:
+            name, softest = "stiffness_range[0]", self.stiffness_range[0]
+        limit = 2.0 * self.tool_radius + self.workspace_margin
+        depth = self.bias_force / softest
+        if depth > limit:
+            raise ValueError(
+                f"{name}: the bias force {self.bias_force:g} N presses a {softest:g} N/m contact "
+                f"{depth * 1e3:.1f} mm deep, more than 2 tool_radius + workspace_margin = {limit * 1e3:.1f} mm, "
+                "so every episode would end at its first step ('workspace'); expected a stiffness of at least "
+                f"{self.bias_force / limit:.0f} N/m for this bias_force (or a smaller bias_force or a larger "
+                "workspace_margin)"
+            )
 
     @property
     def force_ceiling(self) -> float:
@@ -158,20 +213,20 @@ class EnvConfig:
         return self.tangential_speed_range[1] if self.tangential_speed_range else self.tangential_speed
 
 
-def _positive(name: str, value: Any) -> None:
-    if not (_is_number(value) and value > 0):
-        raise ValueError(f"{name}: expected a positive finite number, got {value!r}")
-
-
-def _non_negative(name: str, value: Any) -> None:
-    if not (_is_number(value) and value >= 0):
-        raise ValueError(f"{name}: expected a non-negative finite number, got {value!r}")
+def _in_range(name: str, value: Any, bounds: tuple[float, float], what: str, unit: str) -> None:
+    lo, hi = bounds
+    if not (_is_number(value) and lo <= value <= hi):
+        raise ValueError(
+            f"{name}: expected {what} in [{lo:g}, {hi:g}] {unit}, got {value!r} (SI units; the plausible ranges "
+            "are the *_RANGE constants of edgefollow.envs.config)"
+        )
 
 
 def _speed(name: str, value: Any) -> None:
-    if not (_is_number(value) and 0 < value <= MAX_TANGENTIAL_SPEED_M_S):
+    if not (_is_number(value) and MIN_TANGENTIAL_SPEED_M_S <= value <= MAX_TANGENTIAL_SPEED_M_S):
         raise ValueError(
-            f"{name}: expected a tangential speed in (0, {MAX_TANGENTIAL_SPEED_M_S}] m/s, got {value!r}"
+            f"{name}: expected a tangential speed in [{MIN_TANGENTIAL_SPEED_M_S:g}, {MAX_TANGENTIAL_SPEED_M_S:g}] m/s,"
+            f" got {value!r}"
             " (note: SI units, 20 mm/s is 0.020)"
         )
 

@@ -350,3 +350,114 @@ def curved_contour(
     builder = ChainBuilder().line(_check_positive("lead_in", lead_in))
     builder.arc(_check_positive("radius", radius), math.radians(sweep_deg))
     return builder.line(_check_positive("exit_length", exit_length)).build("curved")
+
+
+#: m, the farthest a contour point may lie from the contour's start: the PUMA 560 reaches less than 1 m from
+#: its base axis, so no edge it can follow spans more than about 2 m (a contour typed in millimetres does).
+MAX_CONTOUR_EXTENT_M = 2.0
+#: Spacing of the extent check's points on arcs (m); lines are checked at their vertices.
+EXTENT_SPACING_M = 0.01
+
+
+def extent(contour: Contour) -> float:
+    """The largest distance (m) of a point of ``contour`` from its start (arcs sampled at EXTENT_SPACING_M)."""
+    points = contour.polyline(EXTENT_SPACING_M)
+    return float(np.max(np.hypot(points[:, 0] - points[0, 0], points[:, 1] - points[0, 1])))
+
+
+def check_extent(contour: Contour, argument: str) -> None:
+    """Raise ``ValueError`` (naming ``argument``) for a contour far beyond the arm's reach."""
+    far = extent(contour)
+    if far > MAX_CONTOUR_EXTENT_M:
+        raise ValueError(
+            f"{argument}: the contour reaches {far:.4g} m from its start, expected at most {MAX_CONTOUR_EXTENT_M:g} m"
+            " (the PUMA 560 reaches less than 1 m); contour coordinates are in metres (SI); did you type millimetres?"
+        )
+
+
+#: Tool-contact samples per tool radius along the contour in :func:`tool_pocket`.
+POCKET_SAMPLES_PER_RADIUS = 4
+#: Relative depth (of the tool radius) below which a second contact counts as touching, not pressing.
+POCKET_DEPTH_TOL = 1e-6
+#: (sample, piece) pairs evaluated at a time by :func:`tool_pocket` (bounded memory for long polylines).
+POCKET_BLOCK = 1 << 18
+
+
+def tool_pocket(contour: Contour, tool_radius: float) -> tuple[float, int, float, int] | None:
+    """A place the spherical tool cannot reach: ``(s, piece, s_other, other_piece)``, or None if there is none.
+
+    The tool (radius r, m) touching the edge at arc length s from the tool side has its centre at
+    ``point(s) + r normal(s)``. If the edge then passes closer than r to that centre at an arc length
+    ``s_other`` more than 2 r away along the contour, the tool would have to press into another part of
+    the edge to get there: a hairpin or slot narrower than the tool's diameter, or a concave corner whose
+    interior angle is below 90° (at 90° the two contacts of a tool in the corner are exactly 2 r apart
+    along the contour; at the Step's 150°, 2.7 mm for r = 5 mm). Convex features and concave arcs of
+    radius >= r never qualify. The contact points are sampled POCKET_SAMPLES_PER_RADIUS times per radius.
+    """
+    s, px, py, nx, ny = _contact_samples(contour, tool_radius / POCKET_SAMPLES_PER_RADIUS)
+    cx, cy = px + tool_radius * nx, py + tool_radius * ny
+    rows = max(1, POCKET_BLOCK // len(contour.pieces))
+    for start in range(0, len(s), rows):
+        block = slice(start, start + rows)
+        dist, s_near, piece = _nearest_on_pieces(contour, cx[block], cy[block])
+        bad = (dist < tool_radius * (1.0 - POCKET_DEPTH_TOL)) & (np.abs(s_near - s[block, None]) > 2.0 * tool_radius)
+        if bad.any():
+            k, j = np.argwhere(bad)[0]
+            at = float(s[start + k])
+            return at, contour.index(at), float(s_near[k, j]), int(piece[j])
+    return None
+
+
+def _contact_samples(contour: Contour, spacing: float) -> tuple[np.ndarray, ...]:
+    """Arc lengths, points and outward normals at both ends of every piece and at most ``spacing`` apart."""
+    rows = []
+    for start, piece in zip(contour.starts[:-1], contour.pieces, strict=True):
+        n = max(int(math.ceil(piece.length / spacing)), 1)
+        for k in range(n + 1):
+            u = piece.length * k / n
+            (x, y), (tx, ty) = piece.point(u), piece.tangent_at(u)
+            rows.append((start + u, x, y, ty, -tx))
+    s, px, py, nx, ny = np.asarray(rows, dtype=float).T
+    return s, px, py, nx, ny
+
+
+def _nearest_on_pieces(contour: Contour, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distance from points (x, y) (shape (K,)) to every piece, and the arc length of the nearest point.
+
+    Returns ``(dist, s, piece)``: arrays of shape (K, P) and the piece index of each column.
+    """
+    dist, s_near, index = [], [], []
+    lines = [(i, p) for i, p in enumerate(contour.pieces) if isinstance(p, Line)]
+    arcs = [(i, p) for i, p in enumerate(contour.pieces) if isinstance(p, Arc)]
+    x, y = x[:, None], y[:, None]
+    if lines:
+        idx = np.array([i for i, _ in lines])
+        ax, ay, tx, ty, length = (
+            np.array(v, dtype=float) for v in zip(*[(*p.start, *p.tangent, p.length) for _, p in lines], strict=True)
+        )
+        u = np.clip((x - ax) * tx + (y - ay) * ty, 0.0, length)
+        dist.append(np.hypot(x - ax - u * tx, y - ay - u * ty))
+        s_near.append(contour.starts[idx] + u)
+        index.append(idx)
+    if arcs:
+        idx = np.array([i for i, _ in arcs])
+        cx, cy, radius, theta0, turn, length = (
+            np.array(v, dtype=float)
+            for v in zip(*[(*p.center, p.radius, p.theta0, p.turn, p.length) for _, p in arcs], strict=True)
+        )
+        rel = (turn * (np.arctan2(y - cy, x - cx) - theta0)) % TWO_PI
+        candidates = []
+        for u in (
+            np.where(rel * radius <= length, rel * radius, 0.0),
+            np.zeros_like(rel),
+            np.broadcast_to(length, rel.shape),
+        ):
+            th = theta0 + turn * u / radius
+            candidates.append((np.hypot(x - cx - radius * np.cos(th), y - cy - radius * np.sin(th)), u))
+        d = np.stack([c[0] for c in candidates])
+        u_all = np.stack([c[1] for c in candidates])
+        best = np.argmin(d, axis=0)
+        dist.append(np.take_along_axis(d, best[None], 0)[0])
+        s_near.append(contour.starts[idx] + np.take_along_axis(u_all, best[None], 0)[0])
+        index.append(idx)
+    return np.concatenate(dist, axis=1), np.concatenate(s_near, axis=1), np.concatenate(index)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import difflib
+import inspect
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -11,12 +12,15 @@ from typing import Any
 import numpy as np
 from edgefollow.envs.contours import (
     LENGTH_TOL_M,
+    MAX_CONTOUR_EXTENT_M,
     ChainBuilder,
     Contour,
     Line,
+    check_extent,
     curved_contour,
     step_contour,
     straight_contour,
+    tool_pocket,
 )
 
 #: Where Random contours may go, as (cx, cy, r_min, r_max) in plane coordinates (m): an annulus around the
@@ -48,17 +52,22 @@ class RandomContourSpec:
     def __post_init__(self) -> None:
         for name in ("total_length", "lead_in", "exit_length"):
             value = getattr(self, name)
-            if not (is_number(value) and 0.0 < value < math.inf):
-                raise ValueError(f"{name}: expected a positive length in m, got {value!r}")
+            if not (is_number(value) and 0.0 < value <= MAX_CONTOUR_EXTENT_M):
+                raise ValueError(
+                    f"{name}: expected a positive length in m, at most {MAX_CONTOUR_EXTENT_M:g} m (the PUMA 560 "
+                    f"reaches less than 1 m), got {value!r}; lengths are in metres (SI): did you type millimetres?"
+                )
         for name, upper in (
-            ("straight_range", math.inf),
-            ("radius_range", math.inf),
+            ("straight_range", MAX_CONTOUR_EXTENT_M),
+            ("radius_range", MAX_CONTOUR_EXTENT_M),
             ("arc_sweep_range", math.pi),
             ("corner_range", math.pi),
         ):
             value = getattr(self, name)
             if not (_numbers(value, 2) and 0.0 < value[0] <= value[1] <= upper):
-                bound = "m" if upper == math.inf else f"rad, at most {upper:.4f}"
+                bound = (
+                    f"m, at most {upper:g}: SI units" if upper == MAX_CONTOUR_EXTENT_M else f"rad, at most {upper:.4f}"
+                )
                 raise ValueError(f"{name}: expected (low, high) with 0 < low <= high ({bound}), got {value!r}")
         p = self.piece_probabilities
         if not (_numbers(p, 3) and min(p) >= 0.0 and abs(sum(p) - 1.0) < 1e-8):
@@ -163,20 +172,36 @@ def user_contour(contour: Any, tool_radius: float, travel: float = 0.0) -> Conto
     previous period, so every piece must be at least the tool radius long (the contact's reach) and half
     the tool's ``travel`` in one period (m; the fastest tangential speed times the period).
 
+    The contour must also lie within the arm's reach (:data:`~edgefollow.envs.contours.MAX_CONTOUR_EXTENT_M`
+    from its start: a polyline typed in millimetres does not) and have no pocket the tool cannot enter
+    (:func:`~edgefollow.envs.contours.tool_pocket`: a hairpin or slot narrower than the tool, a concave corner
+    sharper than 90°).
+
     Raises:
-        ValueError: an invalid polyline (see :func:`polyline_contour`), or a piece shorter than that.
+        ValueError: an invalid polyline (see :func:`polyline_contour`), a contour beyond reach, a piece
+            shorter than that, or a pocket the tool cannot enter.
     """
     built = contour if isinstance(contour, Contour) else polyline_contour(contour)
+    check_extent(built, "contour")
+    what = "segment" if not isinstance(contour, Contour) else "piece"
     shortest = max(tool_radius, 0.5 * travel)
     for k, piece in enumerate(built.pieces):
         if piece.length < shortest:
-            what = "segment" if not isinstance(contour, Contour) else "piece"
             raise ValueError(
                 f"contour: {what} {k} is {piece.length * 1e3:.2f} mm long, expected at least "
                 f"{shortest * 1e3:.2f} mm (the tool radius, {tool_radius * 1e3:.2f} mm, and half the travel in one "
                 f"period, {0.5 * travel * 1e3:.2f} mm); resample the polyline more coarsely, or build curves "
                 "from arcs with edgefollow.envs.contours.ChainBuilder"
             )
+    pocket = tool_pocket(built, tool_radius)
+    if pocket is not None:
+        at, piece, other, other_piece = pocket
+        raise ValueError(
+            f"contour: the {tool_radius * 1e3:.2f} mm tool touching {what} {piece} (at {at * 1e3:.1f} mm along the "
+            f"contour) would press into {what} {other_piece} (at {other * 1e3:.1f} mm): a hairpin or slot narrower "
+            f"than the tool's {2e3 * tool_radius:.2f} mm diameter, or a concave corner sharper than 90°, which the "
+            "tool cannot enter; widen it, or use a smaller tool_radius"
+        )
     return built
 
 
@@ -249,20 +274,33 @@ def suggest(name: str, options: Sequence[str]) -> str:
 
 
 def make_contour(task: str, rng: np.random.Generator | None = None, options: dict[str, Any] | None = None) -> Contour:
-    """Build the contour of ``task`` (one of :data:`TASK_NAMES`) with factory ``options``."""
+    """Build the contour of ``task`` (one of :data:`TASK_NAMES`) with factory ``options``.
+
+    Raises:
+        TypeError: an option the task's factory does not take (with a "did you mean").
+        ValueError: an unknown task, an invalid option value, or a contour beyond the arm's reach.
+    """
     options = dict(options or {})
+    if task not in TASK_NAMES:
+        raise ValueError(f"task: expected one of {TASK_NAMES}, got {task!r}.{suggest(str(task), TASK_NAMES)}")
+    names = contour_option_names(task)
+    for key in options:
+        if key not in names:
+            raise TypeError(
+                f"contour_options for task {task!r}: unknown option {key!r}.{suggest(str(key), names)}"
+                f" Valid options: {', '.join(names)}"
+            )
     if task == "random":
-        fields = list(RandomContourSpec.__dataclass_fields__)
-        for key in options:
-            if key not in fields:
-                raise TypeError(
-                    f"contour_options for task 'random': unknown option {key!r}.{suggest(str(key), fields)}"
-                )
-        spec = RandomContourSpec(**options)
-        return random_contour(rng if rng is not None else np.random.default_rng(0), spec)
-    if task not in TASKS:
-        raise ValueError(f"task: expected one of {TASK_NAMES}, got {task!r}.{suggest(task, TASK_NAMES)}")
-    try:
-        return TASKS[task](**options)
-    except TypeError as exc:
-        raise TypeError(f"contour_options for task {task!r}: {exc}") from exc
+        contour = random_contour(rng if rng is not None else np.random.default_rng(0), RandomContourSpec(**options))
+    else:
+        contour = TASKS[task](**options)
+    if options:  # the defaults are within reach (tested)
+        check_extent(contour, "contour_options")
+    return contour
+
+
+def contour_option_names(task: str) -> list[str]:
+    """The ``contour_options`` that ``task``'s contour factory takes."""
+    if task == "random":
+        return list(RandomContourSpec.__dataclass_fields__)
+    return list(inspect.signature(TASKS[task]).parameters)

@@ -1,7 +1,16 @@
 """Vector environments over the batched model backend: a Gymnasium ``VectorEnv`` and an SB3 ``VecEnv``.
 
 ``gym.make_vec("EdgeFollow/Curved-v0", num_envs=1024, backend="model")`` returns
-:class:`EdgeFollowVectorEnv` through the ids' ``vector_entry_point``. Both adapters auto-reset a
+:class:`EdgeFollowVectorEnv` through the ids' ``vector_entry_point``.
+
+Backends: the vector envs run the batched *model* backend only (``backend="pybullet"`` is an error that
+points to ``vectorization_mode="sync"`` or ``"async"``), whereas ``gym.make(id)`` defaults to
+``backend="pybullet"``. So that ``gym.make_vec(id, n)`` does not silently simulate another system than
+``gym.make(id)``, ``gym.make_vec`` without a ``backend`` argument warns (``UserWarning``, once per call site)
+and runs the model backend; ``backend="model"`` chooses it silently. The classes constructed directly
+(:class:`EdgeFollowVectorEnv`, :class:`EdgeFollowSB3VecEnv`) default to the model backend without a warning.
+
+Both adapters auto-reset a
 finished environment in the same step (Gymnasium's ``AutoresetMode.SAME_STEP``): the returned
 observation is the first of the new episode and the last one is in ``info["final_obs"]`` (Gymnasium)
 or ``infos[i]["terminal_observation"]`` (stable-baselines3).

@@ -161,7 +161,7 @@ def test_custom_contour_kwarg():
             r"half the travel in one period, 4\.20 mm",
         ),
         ({"tangential_speed_range": (0.05, 0.01)}, ValueError, "low <= high"),
-        ({"render_mode": "human"}, ValueError, "render_mode"),
+        ({"render_mode": "ansi"}, ValueError, "render_mode"),
     ],
 )
 def test_bad_arguments_raise_clear_errors(kwargs, error, match):
