@@ -26,12 +26,17 @@ Row = dict[str, str]
 
 @dataclass(frozen=True)
 class Schema:
-    """A table: its columns, key columns and which columns sort numerically."""
+    """A table: its columns, key columns and which columns sort numerically.
+
+    ``legacy``: the values of columns added later, for rows written before them (``preview_model`` =
+    path: the only window before the column existed).
+    """
 
     name: str
     columns: tuple[str, ...]
     key: tuple[str, ...]
     numeric: tuple[str, ...] = ()
+    legacy: tuple[tuple[str, str], ...] = (("preview_model", "path"),)
 
 
 LEADERBOARD = Schema(
@@ -182,7 +187,8 @@ def write_atomic(path: pathlib.Path, text: str) -> None:
 
 def upsert(path: pathlib.Path, schema: Schema, rows: Sequence[Row]) -> list[Row]:
     """Merge ``rows`` into the table at ``path`` (same key replaces), sort, write atomically; return all rows."""
-    merged = {_key(schema, row): row for row in read_rows(path)}
+    old = [{**dict(schema.legacy), **row} for row in read_rows(path)]  # rows of an older layout keep their meaning
+    merged = {_key(schema, row): row for row in old}
     merged.update({_key(schema, row): row for row in rows})
     ordered = sorted(merged.values(), key=lambda row: sort_key(schema, row))
     write_atomic(path, render_csv(schema, ordered))

@@ -152,3 +152,14 @@ def test_render_csv_quotes_and_orders(tmp_path):
     text = lb.render_csv(COMPARISON, [{"controller": "a,b", "unknown": "x"}])
     parsed = list(csv.DictReader(text.splitlines()))
     assert parsed[0]["controller"] == "a,b" and "unknown" not in parsed[0]
+
+
+def test_rows_written_before_the_preview_model_column_are_read_as_the_path_window(tmp_path):
+    path = tmp_path / "leaderboard.csv"
+    old = row()
+    del old["preview_model"]
+    lb.write_atomic(path, lb.render_csv(lb.Schema("x", tuple(old), tuple(old)), [old]))
+    assert "preview_model" not in path.read_text()
+    rows = lb.upsert(path, LEADERBOARD, [row(speed="61")])
+    assert [(r["preview_model"], r["top_speed_mm_s"]) for r in rows] == [("geometry", "61"), ("path", "59")]
+    assert lb.paper_comparison(rows)[0]["preview_model"] == "geometry"
