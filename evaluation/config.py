@@ -106,7 +106,8 @@ class EvaluateConfig:
         _names("tasks", self.tasks, TASK_NAMES)
         _names("preview_study.tasks", self.preview_study.tasks, TASK_NAMES)
         for name, values in (("controllers", self.controllers), ("seeds", self.seeds)):
-            if not values or len(set(values)) != len(values):
+            empty = not values and not (name == "controllers" and self.path_controllers)
+            if empty or len(set(values)) != len(values):
                 raise ValueError(f"{name}: expected a non-empty list without duplicates, got {list(values)}")
         for name, seeds in (("seeds", self.seeds), ("preview_study.seeds", self.preview_study.seeds)):
             if not all(isinstance(s, numbers.Integral) and not isinstance(s, bool) and s >= 0 for s in seeds):
@@ -157,6 +158,21 @@ class EvaluateConfig:
         config = cls(**_checked(cls, data, "evaluate config"))
         config.validate()
         return config
+
+
+def with_controllers(config: EvaluateConfig, names: tuple[str, ...]) -> EvaluateConfig:
+    """``config`` restricted to the controllers ``names`` (``evaluate --controllers``).
+
+    A name among ``config.path_controllers`` keeps its path-window runs; one that is *only* there (an
+    agent trained on the path window, e.g. ``ppo_path``) runs with the path window only, the others with
+    ``config.preview_model``.
+    """
+    path_only = set(config.path_controllers) - set(config.controllers)
+    return dataclasses.replace(
+        config,
+        controllers=tuple(n for n in names if n not in path_only),
+        path_controllers=tuple(n for n in names if n in config.path_controllers),
+    )
 
 
 def quick_config() -> EvaluateConfig:

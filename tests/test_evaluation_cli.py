@@ -215,3 +215,36 @@ def test_env_defaults_are_saved_and_hashed():
     before = config_sha256(EvaluateConfig())
     changed = EvaluateConfig(env_options={"friction": 0.2})
     assert config_sha256(changed) != before
+
+
+def test_with_controllers_keeps_the_path_runs_of_the_named_controllers():
+    from edgefollow.evaluation.config import with_controllers
+
+    config = EvaluateConfig()
+    assert config.path_controllers == ("fep", "fdp", "ppo_path")
+    picked = with_controllers(config, ("standard", "fdp", "ppo_path"))
+    assert (picked.controllers, picked.path_controllers) == (("standard", "fdp"), ("fdp", "ppo_path"))
+    only = with_controllers(config, ("ppo_path",))
+    assert (only.controllers, only.path_controllers) == ((), ("ppo_path",))
+    only.validate()
+    none = with_controllers(config, ("standard",))
+    assert none.path_controllers == ()
+
+
+def test_preview_model_and_path_controllers_are_checked():
+    with pytest.raises(ValueError, match="preview_model: expected one of .*Did you mean 'path'"):
+        EvaluateConfig(preview_model="pat").validate()
+    with pytest.raises(ValueError, match="path_controllers: the main runs already use preview_model 'path'"):
+        EvaluateConfig(preview_model="path").validate()
+    with pytest.raises(ValueError, match="env_options: 'preview_model' is set by the evaluation"):
+        EvaluateConfig(env_options={"preview_model": "path"}).validate()
+
+
+def test_the_default_grid_runs_every_controller_with_geometry_and_three_also_with_path():
+    from edgefollow.evaluation.sweep import studies
+
+    main, preview = studies(EvaluateConfig())
+    models = {(s.setting.controller, s.setting.preview_model) for s in main}
+    assert {c for c, m in models if m == "geometry"} == set(EvaluateConfig().controllers)
+    assert {c for c, m in models if m == "path"} == {"fep", "fdp", "ppo_path"}
+    assert {s.setting.preview_model for s in preview} == {"geometry"}
