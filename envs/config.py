@@ -14,7 +14,7 @@ from edgefollow.envs.tasks import suggest
 
 #: Highest commanded tangential speed the benchmark accepts (m/s): the speed search goes to 300 mm/s.
 MAX_TANGENTIAL_SPEED_M_S = 0.3
-#: Lowest tangential speed (m/s): at 0.1 mm/s a 150 mm edge already takes 3,000 s (10^5 periods).
+#: Lowest tangential speed (m/s): at 0.1 mm/s the episode limit on a 150 mm edge is already 3,000 s (10^5 periods).
 MIN_TANGENTIAL_SPEED_M_S = 1.0e-4
 
 # Plausible ranges (low, high) of the physical arguments, inclusive, in SI units. They keep every argument
@@ -36,8 +36,9 @@ FRICTION_RANGE = (0.0, 1.0)
 FORCE_NOISE_RANGE_N = (0.0, 10.0)
 #: m, radius of the spherical tool tip: from a 0.1 mm stylus to a 100 mm ball.
 TOOL_RADIUS_RANGE_M = (1.0e-4, 0.1)
-#: m, stand-off at the start of the approach (Yong §2.1) and the edge-leaving margin: within the arm's reach.
+#: m, stand-off at the start of the approach (Yong §2.1, default 5 mm): up to 100 mm.
 APPROACH_DISTANCE_RANGE_M = (1.0e-4, 0.1)
+#: m, how far the tool may leave the edge before the episode ends: up to half the PUMA 560's reach.
 WORKSPACE_MARGIN_RANGE_M = (1.0e-4, 0.5)
 #: m/s, normal speeds (approach speed, actuator limit on |v_n|): the PUMA 560's tool moves at most ~1 m/s.
 NORMAL_SPEED_RANGE_M_S = (1.0e-4, 1.0)
@@ -70,7 +71,12 @@ PHYSICAL_ARGUMENTS: tuple[tuple[str, tuple[float, float], str, str], ...] = (
 
 @dataclass(frozen=True)
 class EnvConfig:
-    """Every environment argument, with its unit. See :class:`~edgefollow.envs.edge_env.EdgeFollowEnv`."""
+    """Every environment argument, with its unit. See :class:`~edgefollow.envs.edge_env.EdgeFollowEnv`.
+
+    The physical arguments must lie in their plausible ranges (:data:`PHYSICAL_ARGUMENTS`, the ``*_RANGE``
+    constants above), and the bias force must not press the softest contact deeper than
+    ``2 tool_radius + workspace_margin`` (the episode would end at once); :meth:`validate` says which.
+    """
 
     backend: str = "pybullet"  # "pybullet" (PUMA 560) or "model" (the planar model, pure Python)
     tangential_speed: float = 0.020  # m/s, v_d (Yong §5: 15-93 mm/s)

@@ -66,7 +66,9 @@ class RandomContourSpec:
             value = getattr(self, name)
             if not (_numbers(value, 2) and 0.0 < value[0] <= value[1] <= upper):
                 bound = (
-                    f"m, at most {upper:g}: SI units" if upper == MAX_CONTOUR_EXTENT_M else f"rad, at most {upper:.4f}"
+                    f"m, at most {upper:g} m; SI units: did you type millimetres?"
+                    if upper == MAX_CONTOUR_EXTENT_M
+                    else f"rad, at most {upper:.4f}"
                 )
                 raise ValueError(f"{name}: expected (low, high) with 0 < low <= high ({bound}), got {value!r}")
         p = self.piece_probabilities
@@ -293,7 +295,10 @@ def make_contour(task: str, rng: np.random.Generator | None = None, options: dic
     if task == "random":
         contour = random_contour(rng if rng is not None else np.random.default_rng(0), RandomContourSpec(**options))
     else:
-        contour = TASKS[task](**options)
+        try:
+            contour = TASKS[task](**options)
+        except TypeError as exc:  # an option of the wrong type
+            raise TypeError(f"contour_options for task {task!r}: {exc}") from exc
     if options:  # the defaults are within reach (tested)
         check_extent(contour, "contour_options")
     return contour

@@ -147,7 +147,12 @@ def test_shipped_and_random_contours_pass_the_contour_checks():
         ("straight", {"length": 150.0}, ValueError, r"contour_options: the contour reaches 150 m.*millimetres"),
         ("curved", {"radius": 40.0}, ValueError, "contour_options: the contour reaches"),
         ("random", {"total_length": 300.0}, ValueError, r"total_length: .* at most 2 m.*millimetres"),
-        ("random", {"radius_range": (20.0, 80.0)}, ValueError, r"radius_range: .*at most 2: SI units"),
+        (
+            "random",
+            {"radius_range": (20.0, 80.0)},
+            ValueError,
+            r"radius_range: .*at most 2 m; SI units: did you type millimetres\?",
+        ),
     ],
 )
 def test_contour_options_typos_and_millimetres_are_clear_errors(task, options, error, match):
