@@ -4,8 +4,14 @@ Examples::
 
     edgefollow evaluate                       # the full default grid into results/
     edgefollow evaluate --quick               # reduced grid into results/quick/ (< 1 min)
-    edgefollow evaluate --controllers standard fdp agents/zoo/ppo.zip --tasks step curved
+    edgefollow evaluate --controllers standard fdp agents/zoo/ppo --tasks step curved
     edgefollow evaluate --executor ray --no-preview-study
+
+An interrupted run (Ctrl-C) keeps its finished jobs in the output folder (``.evaluate_jobs.jsonl``);
+the same command resumes from them (``--no-resume`` starts afresh). The output folder holds one
+experiment: a run whose experiment differs from the one recorded in ``<out>/evaluate_config.yaml``
+(e.g. ``--controllers standard --tasks straight``) writes to ``<out>/runs/<config hash>/`` instead, so
+that the tables, figures and recorded config of a folder always describe the same results.
 """
 
 from __future__ import annotations
@@ -17,12 +23,15 @@ import sys
 import time
 from typing import Any
 
+import yaml
 from edgefollow.envs.config import BACKENDS
 from edgefollow.envs.tasks import TASK_NAMES
 from edgefollow.evaluation.config import (
     EXECUTORS,
     MIN_SEEDS_FOR_TOLERABLE_SPEED,
+    TRACE_SPEED_M_S,
     EvaluateConfig,
+    config_sha256,
     load_config,
     quick_config,
 )
@@ -31,8 +40,16 @@ from edgefollow.cli import int_at_least, output_dir
 
 DEFAULT_OUT = pathlib.Path("results")
 QUICK_OUT = DEFAULT_OUT / "quick"
+#: Subfolder of an output folder for runs of another experiment than the one recorded there.
+RUNS_DIR = "runs"
+#: Hex digits of the config hash that name such a run's folder.
+RUN_HASH_CHARS = 12
 #: Exit code for invalid arguments (argparse's convention).
 USAGE_ERROR = 2
+#: Exit code after Ctrl-C (128 + SIGINT, the shell's convention).
+INTERRUPTED = 130
+#: Characters of a loader's error kept in the message about a bad saved model.
+MAX_DETAIL_CHARS = 400
 
 
 def register(subparsers: Any) -> None:
@@ -51,7 +68,7 @@ def register(subparsers: Any) -> None:
         help="registry names, SB3 .zip paths or module:factory (comma or space separated)",
     )
     p.add_argument("--tasks", nargs="+", metavar="TASK", help=f"tasks from {', '.join(TASK_NAMES)}")
-    p.add_argument("--backend", choices=BACKENDS, help="env backend (default: model)")
+    p.add_argument("--backend", choices=BACKENDS, help="env backend (default: pybullet; with --quick: model)")
     p.add_argument("--seeds", help="evaluation seeds, e.g. 0-4 or 0,1,2 (default 0-4)")
     p.add_argument("--preview-steps", type=int, help="N_p of the leaderboard runs (default 5)")
     p.add_argument("--quick", action="store_true", help="reduced grid in under a minute (default out: results/quick)")
@@ -68,7 +85,18 @@ def register(subparsers: Any) -> None:
         type=int_at_least(1, "number of worker processes"),
         help="local worker processes (default: os.cpu_count())",
     )
-    p.add_argument("--out", type=output_dir, help="output directory (default results/)")
+    p.add_argument(
+        "--out",
+        type=output_dir,
+        help="output directory (default results/, with --quick results/quick/); another experiment than the "
+        "one recorded there goes to <out>/runs/<config hash>/",
+    )
+    p.add_argument(
+        "--resume",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="take the finished jobs of an interrupted run of the same config from the output folder (default: on)",
+    )
     p.add_argument("--skip-figures", action="store_true", help="write the tables only")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -90,16 +118,43 @@ def parse_seeds(text: str) -> tuple[int, ...]:
     return tuple(seeds)
 
 
-def _names(values: list[str] | None) -> tuple[str, ...] | None:
-    return None if values is None else tuple(n for v in values for n in v.split(",") if n)
+def _names(option: str, values: list[str] | None) -> tuple[str, ...] | None:
+    if values is None:
+        return None
+    names = tuple(n for v in values for n in v.split(",") if n)
+    if not names:
+        raise ValueError(f"{option}: expected at least one name (comma or space separated), got {' '.join(values)!r}")
+    return names
+
+
+def read_config(path: pathlib.Path) -> EvaluateConfig:
+    """``load_config`` with errors that name ``--config``, the file and, for YAML errors, the line."""
+    try:
+        return load_config(path)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ValueError(f"--config {path}: expected valid YAML, got a syntax error{where}: {exc.problem}") from None
+    except yaml.YAMLError as exc:
+        raise ValueError(f"--config {path}: expected valid YAML, got {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"--config {path}: expected a UTF-8 text YAML file, got bytes that are not text "
+            f"(byte {exc.start}: {exc.reason})"
+        ) from None
+    except OSError as exc:
+        raise ValueError(f"--config {path}: expected a readable YAML file, got {exc.strerror or exc}") from None
+    except (ValueError, TypeError) as exc:
+        message = str(exc)
+        raise ValueError(message if message.startswith(str(path)) else f"--config {path}: {message}") from None
 
 
 def build_config(args: argparse.Namespace) -> EvaluateConfig:
     """The experiment configuration: defaults (or ``--quick``, or ``--config``) plus the given options."""
-    config = load_config(args.config) if args.config else (quick_config() if args.quick else EvaluateConfig())
+    config = read_config(args.config) if args.config else (quick_config() if args.quick else EvaluateConfig())
     changes: dict[str, Any] = {
-        "controllers": _names(args.controllers),
-        "tasks": _names(args.tasks),
+        "controllers": _names("--controllers", args.controllers),
+        "tasks": _names("--tasks", args.tasks),
         "backend": args.backend,
         "seeds": parse_seeds(args.seeds) if args.seeds else None,
         "preview_steps": args.preview_steps,
@@ -111,37 +166,132 @@ def build_config(args: argparse.Namespace) -> EvaluateConfig:
         changes["preview_study"] = dataclasses.replace(config.preview_study, enabled=args.preview_study)
     config = dataclasses.replace(config, **changes)
     config.validate()
+    if not config.tasks:
+        raise ValueError(f"tasks: expected at least one task from {TASK_NAMES}, got none")
     return config
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run the evaluation described by ``args``; return the exit code."""
+def output_folder(base: pathlib.Path, config: EvaluateConfig) -> pathlib.Path:
+    """Where this run writes: ``base``, unless ``base`` records another experiment (then ``base/runs/<hash>``).
+
+    A folder's tables, figures and ``evaluate_config.yaml`` describe one experiment. A run of another
+    one (a subset of controllers or tasks, other seeds) goes to its own folder instead of redrawing
+    ``base``'s figures and rewriting its recorded config for part of its rows.
+
+    Raises:
+        ValueError: ``base`` records a config that cannot be read.
+    """
+    from edgefollow.evaluation.outputs import CONFIG_FILE
+
+    recorded = base / CONFIG_FILE
+    if not recorded.is_file():
+        return base
     try:
-        config = build_config(args)
-    except (ValueError, TypeError, OSError) as exc:
-        print(f"edgefollow evaluate: {exc}", file=sys.stderr)
-        return USAGE_ERROR
+        previous = load_config(recorded)
+    except (ValueError, TypeError, OSError, yaml.YAMLError) as exc:
+        raise ValueError(
+            f"--out {base}: expected its {CONFIG_FILE} to be a readable evaluate config, got {exc}; "
+            "remove the file or choose another --out"
+        ) from None
+    if previous == config:
+        return base
+    before, now = previous.to_dict(), config.to_dict()
+    changed = ", ".join(key for key in now if now[key] != before.get(key))
+    folder = base / RUNS_DIR / config_sha256(config)[:RUN_HASH_CHARS]
+    print(
+        f"note: this experiment differs from the one recorded in {recorded} ({changed}); "
+        f"writing to {folder}/ so that {base}/ keeps describing one experiment",
+        file=sys.stderr,
+    )
+    return folder
+
+
+def check_saved_model(spec: str, preview_steps: int, env_options: tuple[tuple[str, Any], ...] = ()) -> None:
+    """Load a saved-model spec once before any job (no-op for other specs), so a bad file fails at once.
+
+    Raises:
+        ValueError: the file cannot be loaded (empty or truncated zip, not a model, wrong layout).
+    """
+    from edgefollow.evaluation.controllers import is_model_path, load_controller
+    from edgefollow.evaluation.runner import Setting, make_env
+
+    if not is_model_path(spec):
+        return
+    env = make_env(Setting(spec, "straight", "model", preview_steps, env_options), TRACE_SPEED_M_S)
+    try:
+        load_controller(spec, env)
+    except Exception as exc:  # noqa: BLE001 - a broken file fails in many ways; all are a bad argument
+        detail = str(exc).removeprefix(f"controller {spec}: ")
+        if len(detail) > MAX_DETAIL_CHARS:
+            detail = detail[:MAX_DETAIL_CHARS] + " ..."
+        message = f"controller {spec!r}: expected a loadable saved model, got one that fails: {detail}"
+        raise ValueError(message) from None
+    finally:
+        env.close()
+
+
+def check_saved_models(config: EvaluateConfig) -> None:
+    """:func:`check_saved_model` for every controller of ``config`` (main grid and preview study)."""
+    options = tuple(sorted(config.env_options.items()))
+    for spec in dict.fromkeys((*config.controllers, *getattr(config, "path_controllers", ()))):
+        check_saved_model(spec, config.preview_steps, options)
+    study = config.preview_study
+    if study.enabled:
+        for spec in dict.fromkeys(study.controllers):
+            if spec not in config.controllers:
+                check_saved_model(spec, study.preview_steps[0], options)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the evaluation described by ``args``; return the exit code (130 when interrupted)."""
+    store = None
+    try:
+        try:
+            config = build_config(args)
+            out = output_folder(args.out or (QUICK_OUT if args.quick else DEFAULT_OUT), config)
+            check_saved_models(config)
+        except (ValueError, TypeError, OSError) as exc:
+            print(f"edgefollow evaluate: {exc}", file=sys.stderr)
+            return USAGE_ERROR
+        from edgefollow.evaluation.executors import JOBS_FILE, JobStore
+
+        store = JobStore(out / JOBS_FILE, config_sha256(config), resume=args.resume)
+        return _evaluate(args, config, out, store)
+    except KeyboardInterrupt:
+        kept = (
+            f"{len(store.saved)} finished jobs kept in {store.path}; the same command resumes from them"
+            if store is not None and store.saved
+            else "no job had finished"
+        )
+        print(f"edgefollow evaluate: interrupted; {kept}", file=sys.stderr)
+        return INTERRUPTED
+
+
+def _evaluate(args: argparse.Namespace, config: EvaluateConfig, out: pathlib.Path, store: Any) -> int:
     if len(config.seeds) < MIN_SEEDS_FOR_TOLERABLE_SPEED:
         print(
             f"note: {len(config.seeds)} seeds; the benchmark's tolerable speed uses at least "
             f"{MIN_SEEDS_FOR_TOLERABLE_SPEED}",
             file=sys.stderr,
         )
-    from edgefollow.evaluation.executors import make_executor
+    if store.resumed:
+        print(f"resuming: {store.resumed} finished jobs from {store.path}", file=sys.stderr)
+    from edgefollow.evaluation import executors
     from edgefollow.evaluation.outputs import write_results
     from edgefollow.evaluation.sweep import run_evaluation
 
-    out = args.out or (QUICK_OUT if args.quick else DEFAULT_OUT)
     execution = {"executor": args.executor, "workers": args.workers, "ray_address": args.ray_address}
     start = time.perf_counter()
     try:
-        with make_executor(args.executor, args.workers, not args.no_progress, args.ray_address) as executor:
+        progress = not args.no_progress
+        with executors.make_executor(args.executor, args.workers, progress, args.ray_address, store) as executor:
             results = run_evaluation(config, executor)
     except ImportError as exc:
         print(f"edgefollow evaluate: {exc}", file=sys.stderr)
         return USAGE_ERROR
     elapsed = time.perf_counter() - start
     written = write_results(results, out, execution, draw_figures=not args.skip_figures)
+    store.remove()
     episodes = sum(len(job.seeds) for job in results.jobs)
     print((out / "leaderboard.md").read_text())
     print(

@@ -2,23 +2,47 @@
 
 Every executor returns results in the order of its jobs, and a job's result depends only on the job,
 so the choice of executor and the number of workers never change a number in the results.
+
+Resuming. An executor given a :class:`JobStore` appends every finished job to the store's file (one
+JSON line each, fsync-ed) and takes the jobs already in it from there instead of running them again,
+so that an interrupted ``edgefollow evaluate`` continues where it stopped. A job's store key is the
+SHA-256 of the job, the configuration hash (experiment and resolved env) and the code (git commit and
+package versions), so that a changed configuration or code never reuses a stale result.
+
+Progress. The evaluation calls ``map`` once per stage: the sweeps and traces first, then one round of
+the speed searches after another (how many depends on the results). Each stage gets its own bar with
+a fixed total, so that its rate and ETA are honest; jobs taken from the store count as done.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
 import multiprocessing
 import os
+import pathlib
+import signal
+import sys
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from types import TracebackType
 from typing import Any, Protocol
 
 from edgefollow.envs.tasks import suggest
 from edgefollow.evaluation.config import EXECUTORS
+from edgefollow.evaluation.metrics import EpisodeMetrics
+from edgefollow.evaluation.provenance import git_commit, package_versions
 from edgefollow.evaluation.runner import EpisodeJob, JobResult, run_job
 from tqdm import tqdm
 
+from edgefollow import atomic
+
 JobFunction = Callable[[EpisodeJob], JobResult]
+#: Name of the jobs file of an unfinished run, in its output folder (removed once the results are written).
+JOBS_FILE = ".evaluate_jobs.jsonl"
+#: Progress-bar labels: the first ``map`` call, then every later one (``{round}`` from 1).
+FIRST_STAGE, LATER_STAGE = "sweeps and traces", "speed search, round {round}"
 
 
 class Executor(Protocol):
@@ -34,63 +58,182 @@ class Executor(Protocol):
     ) -> None: ...
 
 
+class JobStore:
+    """Finished jobs of one run, kept in a JSON-lines file (see the module docstring).
+
+    Args:
+        path: The jobs file (created on the first finished job).
+        config_hash: ``config_sha256`` of the run's configuration.
+        resume: Read the jobs already in ``path``; False starts afresh (the file is replaced).
+    """
+
+    def __init__(self, path: pathlib.Path, config_hash: str, resume: bool = True) -> None:
+        self.path = path
+        self.salt = f"{config_hash}\n{git_commit()}\n{package_versions()}\n"
+        self.saved: dict[str, dict[str, Any]] = self._read() if resume else {}
+        if not resume:
+            path.unlink(missing_ok=True)
+        self.resumed = len(self.saved)
+
+    def key(self, job: EpisodeJob) -> str:
+        """The job's key: SHA-256 of the job, the configuration hash and the code."""
+        return hashlib.sha256((self.salt + repr(job)).encode()).hexdigest()
+
+    def get(self, job: EpisodeJob) -> JobResult | None:
+        """The stored result of ``job``, or None."""
+        record = self.saved.get(self.key(job))
+        if record is None:
+            return None
+        episodes = tuple(
+            EpisodeMetrics(**{**e, "force_error_trace": tuple(e["force_error_trace"])}) for e in record["episodes"]
+        )
+        return JobResult(job, episodes, record["training_budget"])
+
+    def add(self, result: JobResult) -> None:
+        """Append ``result`` to the file (fsync-ed: it survives an interrupt right after)."""
+        record = {
+            "key": self.key(result.job),
+            "job": repr(result.job),
+            "episodes": [dataclasses.asdict(e) for e in result.episodes],
+            "training_budget": result.training_budget,
+        }
+        atomic.append_line(self.path, json.dumps(record))
+        self.saved[record["key"]] = record
+
+    def remove(self) -> None:
+        """Delete the file (the run finished and its results are written)."""
+        self.path.unlink(missing_ok=True)
+
+    def _read(self) -> dict[str, dict[str, Any]]:
+        if not self.path.is_file():
+            return {}
+        saved = {}
+        for line in self.path.read_text(encoding="utf-8").splitlines():
+            try:
+                record = json.loads(line)
+                saved[record["key"]] = record
+            except (ValueError, KeyError, TypeError):
+                continue  # a line cut by a crash (the last one): that job runs again
+        return saved
+
+
 class _Progress:
-    """One tqdm bar over every episode of every batch (its total grows with each batch)."""
+    """One tqdm bar per ``map`` call (stage), with a fixed total; see the module docstring."""
 
     def __init__(self, enabled: bool) -> None:
-        self.bar = tqdm(total=0, unit="episode", desc="evaluate", disable=not enabled, dynamic_ncols=True)
+        self.enabled, self.stages = enabled, 0
 
-    def add(self, jobs: Sequence[EpisodeJob]) -> None:
-        self.bar.total += sum(len(job.seeds) for job in jobs)
-        self.bar.refresh()
+    def stage(self, episodes: int, done: int) -> tqdm:
+        label = FIRST_STAGE if self.stages == 0 else LATER_STAGE.format(round=self.stages)
+        self.stages += 1
+        return tqdm(
+            total=episodes,
+            initial=done,
+            unit="episode",
+            desc=f"evaluate: {label}",
+            disable=not self.enabled,
+            dynamic_ncols=True,
+            leave=self.stages == 1,
+        )
 
-    def done(self, job: EpisodeJob) -> None:
-        self.bar.update(len(job.seeds))
 
-    def close(self) -> None:
-        self.bar.close()
+class _BaseExecutor:
+    """The shared ``map``: take stored jobs, run the rest (any order), store and count each as it finishes."""
+
+    def __init__(self, progress: bool, store: JobStore | None) -> None:
+        self.progress, self.store = _Progress(progress), store
+
+    def _stream(self, jobs: list[EpisodeJob]) -> Iterator[JobResult]:
+        raise NotImplementedError
+
+    def map(self, jobs: Sequence[EpisodeJob]) -> list[JobResult]:
+        """Run ``jobs`` (results in job order)."""
+        results: dict[EpisodeJob, JobResult] = {}
+        for job in dict.fromkeys(jobs):
+            stored = self.store.get(job) if self.store is not None else None
+            if stored is not None:
+                results[job] = stored
+        todo = [job for job in dict.fromkeys(jobs) if job not in results]
+        done = sum(len(job.seeds) for job in results)
+        with self.progress.stage(done + sum(len(job.seeds) for job in todo), done) as bar:
+            for result in self._stream(todo):
+                results[result.job] = result
+                if self.store is not None:
+                    self.store.add(result)
+                bar.update(len(result.job.seeds))
+        return [results[job] for job in jobs]
 
 
-class LocalExecutor:
+def _ignore_interrupts() -> None:
+    """Worker initializer: Ctrl-C is the parent's to handle (no traceback from every worker)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _start_context() -> Any:
+    """Fork (fast), unless torch is loaded: a fork after torch's OpenMP pool ran deadlocks the child.
+
+    The parent runs torch when it loads a saved agent (the check before the jobs, an in-process run);
+    workers then come from a fresh fork server that has imported only the job runner.
+    """
+    methods = multiprocessing.get_all_start_methods()
+    if "torch" in sys.modules and "forkserver" in methods:
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload([run_job.__module__])
+        return context
+    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+
+
+class LocalExecutor(_BaseExecutor):
     """Jobs on ``workers`` local processes (``ProcessPoolExecutor``); ``workers=1`` runs in-process."""
 
-    def __init__(self, workers: int | None = None, progress: bool = True, function: JobFunction = run_job) -> None:
+    def __init__(
+        self,
+        workers: int | None = None,
+        progress: bool = True,
+        function: JobFunction = run_job,
+        store: JobStore | None = None,
+    ) -> None:
+        super().__init__(progress, store)
         self.workers = workers or os.cpu_count() or 1
         self.function = function
-        self.progress = _Progress(progress)
         self.pool: ProcessPoolExecutor | None = None
 
     def __enter__(self) -> LocalExecutor:
         if self.workers > 1:
-            methods = multiprocessing.get_all_start_methods()
-            context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-            self.pool = ProcessPoolExecutor(self.workers, mp_context=context)
+            self.pool = ProcessPoolExecutor(self.workers, mp_context=_start_context(), initializer=_ignore_interrupts)
         return self
 
     def __exit__(
         self, kind: type[BaseException] | None, value: BaseException | None, trace: TracebackType | None
     ) -> None:
-        if self.pool is not None:
-            self.pool.shutdown(cancel_futures=True)
-        self.progress.close()
+        if self.pool is None:
+            return
+        if kind is not None:  # interrupted or failed: do not wait for the running jobs
+            for process in list((getattr(self.pool, "_processes", None) or {}).values()):
+                process.terminate()
+        self.pool.shutdown(wait=True, cancel_futures=True)
 
-    def map(self, jobs: Sequence[EpisodeJob]) -> list[JobResult]:
-        """Run ``jobs`` (results in job order)."""
-        self.progress.add(jobs)
-        results = []
-        stream: Iterator[JobResult] = (
-            self.pool.map(self.function, jobs) if self.pool is not None else map(self.function, jobs)
-        )
-        for job, result in zip(jobs, stream, strict=True):
-            self.progress.done(job)
-            results.append(result)
-        return results
+    def _stream(self, jobs: list[EpisodeJob]) -> Iterator[JobResult]:
+        if self.pool is None:
+            yield from map(self.function, jobs)
+            return
+        pending: set[Future[JobResult]] = {self.pool.submit(self.function, job) for job in jobs}
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in finished:
+                yield future.result()
 
 
-class RayExecutor:
+class RayExecutor(_BaseExecutor):
     """Jobs as Ray tasks (``pip install 'edgefollow[ray]'``); connects to ``address`` or starts Ray locally."""
 
-    def __init__(self, address: str | None = None, progress: bool = True, function: JobFunction = run_job) -> None:
+    def __init__(
+        self,
+        address: str | None = None,
+        progress: bool = True,
+        function: JobFunction = run_job,
+        store: JobStore | None = None,
+    ) -> None:
         try:
             import ray
         except ImportError as exc:
@@ -98,7 +241,8 @@ class RayExecutor:
                 "executor 'ray': Ray is not installed; install it with pip install 'edgefollow[ray]' "
                 "or use --executor local"
             ) from exc
-        self.ray, self.address, self.progress = ray, address, _Progress(progress)
+        super().__init__(progress, store)
+        self.ray, self.address = ray, address
         self.remote: Any = ray.remote(function)
         self.started = False
 
@@ -113,24 +257,24 @@ class RayExecutor:
     ) -> None:
         if self.started:
             self.ray.shutdown()
-        self.progress.close()
 
-    def map(self, jobs: Sequence[EpisodeJob]) -> list[JobResult]:
-        """Submit every job, then collect in job order while the bar follows completions."""
-        self.progress.add(jobs)
-        refs = [self.remote.remote(job) for job in jobs]
-        index = {ref: job for ref, job in zip(refs, jobs, strict=True)}
-        pending = list(refs)
+    def _stream(self, jobs: list[EpisodeJob]) -> Iterator[JobResult]:
+        pending = [self.remote.remote(job) for job in jobs]
         while pending:
             ready, pending = self.ray.wait(pending, num_returns=1)
-            self.progress.done(index[ready[0]])
-        return list(self.ray.get(refs))
+            yield self.ray.get(ready[0])
 
 
-def make_executor(name: str, workers: int | None = None, progress: bool = True, address: str | None = None) -> Executor:
-    """``"local"`` (processes) or ``"ray"``."""
+def make_executor(
+    name: str,
+    workers: int | None = None,
+    progress: bool = True,
+    address: str | None = None,
+    store: JobStore | None = None,
+) -> Executor:
+    """``"local"`` (processes) or ``"ray"``; ``store`` keeps finished jobs for a resumed run."""
     if name == "local":
-        return LocalExecutor(workers, progress)
+        return LocalExecutor(workers, progress, run_job, store)
     if name == "ray":
-        return RayExecutor(address, progress)
+        return RayExecutor(address, progress, run_job, store)
     raise ValueError(f"executor: expected one of {EXECUTORS}, got {name!r}.{suggest(name, EXECUTORS)}")

@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 from edgefollow.envs.config import BACKENDS, EnvConfig
 from edgefollow.envs.tasks import TASK_NAMES
-from edgefollow.evaluation.commands import USAGE_ERROR
+from edgefollow.evaluation.commands import USAGE_ERROR, check_saved_model
 from edgefollow.evaluation.controllers import check_controller_spec, load_controller
 from edgefollow.evaluation.runner import ENV_ID_OF_TASK
 
@@ -74,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         check_controller_spec(args.controller)
         EnvConfig.from_kwargs({"backend": args.backend, "tangential_speed": args.speed})
+        check_saved_model(args.controller, EnvConfig().preview_steps)
     except ValueError as exc:
         print(f"edgefollow render: {exc}", file=sys.stderr)
         return USAGE_ERROR

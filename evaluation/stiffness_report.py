@@ -1,8 +1,17 @@
-"""``edgefollow stiffness-study``: run the stiffness study, write its CSVs and figures (design.md §4)."""
+"""``edgefollow stiffness-study``: run the stiffness study, write its CSVs and figures (design.md §4).
+
+Rows carry their seeds and the provenance columns of the leaderboard (``config_sha256`` of the study's
+settings and the resolved env arguments, git commit, package versions, date). ``--quick`` (three
+stiffnesses, one seed, no map) writes to ``results/quick/`` as ``evaluate --quick`` does, never over the
+committed ``results/``.
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import hashlib
+import json
 import pathlib
 import sys
 from typing import Any
@@ -12,10 +21,13 @@ from edgefollow.envs.loop import PERIOD_S, STIFFNESS_N_M
 from edgefollow.evaluation.commands import USAGE_ERROR
 from edgefollow.evaluation.controllers import check_registered_name
 from edgefollow.evaluation.leaderboard import Schema, fmt, upsert
+from edgefollow.evaluation.provenance import PROVENANCE_COLUMNS
 from edgefollow.evaluation.stiffness import (
     GAIN_SCALES,
     MAP_CONTROLLERS,
+    SPEED_SCAN_M_S,
     STIFFNESS_GRID_N_M,
+    STUDY_BACKEND,
     STUDY_CONTROLLERS,
     STUDY_SEEDS,
     STUDY_SPEED_M_S,
@@ -36,6 +48,9 @@ STUDY_COLUMNS = (
     "rms_force_error_n",
     "top_speed_straight_mm_s",
     "top_speed_curved_mm_s",
+    "n_seeds",
+    "seeds",
+    *PROVENANCE_COLUMNS,
 )
 MAP_COLUMNS = (
     "controller",
@@ -44,16 +59,27 @@ MAP_COLUMNS = (
     "stable_in_simulation",
     "predicted_stable",
     "within_sufficient_bound",
+    "seeds",
+    *PROVENANCE_COLUMNS,
 )
 QUICK_GRID_N_M = (1000.0, 13850.0, 200000.0)
+DEFAULT_OUT = pathlib.Path("results")
+QUICK_OUT = DEFAULT_OUT / "quick"
+#: Seeds of the stability map (one episode per point).
+MAP_SEEDS = (0,)
 STUDY = Schema("stiffness_study.csv", STUDY_COLUMNS, ("controller", "stiffness_n_m"), ("stiffness_n_m",))
 MAP = Schema(
     "stability_map.csv", MAP_COLUMNS, ("controller", "stiffness_n_m", "gain_scale"), ("stiffness_n_m", "gain_scale")
 )
 
 
-def study_rows(controllers: tuple[str, ...], grid: tuple[float, ...], seeds: tuple[int, ...]) -> list[dict[str, Any]]:
-    """One row per (controller, stiffness): prediction, simulated stability, rms and tolerable speeds."""
+def study_rows(
+    controllers: tuple[str, ...], grid: tuple[float, ...], seeds: tuple[int, ...], bar: Any = None
+) -> list[dict[str, Any]]:
+    """One row per (controller, stiffness): prediction, simulated stability, rms and tolerable speeds.
+
+    ``bar``: a tqdm bar advanced by one per row (None: no progress).
+    """
     rows = []
     for controller in controllers:
         for stiffness in grid:
@@ -70,19 +96,25 @@ def study_rows(controllers: tuple[str, ...], grid: tuple[float, ...], seeds: tup
                     "rms_force_error_n": rms,
                     "top_speed_straight_mm_s": 1e3 * top_speed(controller, stiffness, seeds, "straight"),
                     "top_speed_curved_mm_s": 1e3 * top_speed(controller, stiffness, seeds, "curved"),
+                    "n_seeds": len(seeds),
+                    "seeds": _seeds(seeds),
                 }
             )
+            if bar is not None:
+                bar.update(1)
     return rows
 
 
-def map_rows(controllers: tuple[str, ...], grid: tuple[float, ...], scales: tuple[float, ...]) -> list[dict[str, Any]]:
-    """Stability map: simulated stability on seed 0 vs the exact and sufficient linear limits."""
+def map_rows(
+    controllers: tuple[str, ...], grid: tuple[float, ...], scales: tuple[float, ...], bar: Any = None
+) -> list[dict[str, Any]]:
+    """Stability map: simulated stability on seed 0 vs the exact and sufficient linear limits (``bar``: per point)."""
     rows = []
     for controller in controllers:
         for stiffness in grid:
             pred = predict(controller, stiffness)
             for scale in scales:
-                stable, _ = completes(controller, stiffness, STUDY_SPEED_M_S, (0,), scale)
+                stable, _ = completes(controller, stiffness, STUDY_SPEED_M_S, MAP_SEEDS, scale)
                 rows.append(
                     {
                         "controller": controller,
@@ -91,14 +123,46 @@ def map_rows(controllers: tuple[str, ...], grid: tuple[float, ...], scales: tupl
                         "stable_in_simulation": stable,
                         "predicted_stable": bool(pred.exact and scale < pred.exact),
                         "within_sufficient_bound": None if pred.sufficient is None else scale < pred.sufficient,
+                        "seeds": _seeds(MAP_SEEDS),
                     }
                 )
+                if bar is not None:
+                    bar.update(1)
     return rows
+
+
+def _seeds(seeds: tuple[int, ...]) -> str:
+    return ";".join(str(seed) for seed in seeds)
+
+
+def study_config(controllers: tuple[str, ...], grid: tuple[float, ...], seeds: tuple[int, ...], quick: bool) -> dict:
+    """Everything that decides the study's numbers, resolved env arguments included (hashed into the rows)."""
+    from edgefollow.envs.config import EnvConfig
+    from edgefollow.envs.loop import STIFFNESS_N_M as NOMINAL
+
+    env = dataclasses.asdict(EnvConfig.from_kwargs({"backend": STUDY_BACKEND, "preview_stiffness": NOMINAL}))
+    for varied in ("tangential_speed", "stiffness"):  # set per run by the study
+        env.pop(varied, None)
+    return {
+        "controllers": list(controllers),
+        "stiffness_grid_n_m": list(grid),
+        "seeds": list(seeds),
+        "speed_m_s": STUDY_SPEED_M_S,
+        "speed_scan_m_s": list(SPEED_SCAN_M_S),
+        "backend": STUDY_BACKEND,
+        "map": None if quick else {"controllers": list(MAP_CONTROLLERS), "gain_scales": list(GAIN_SCALES)},
+        "env": env,
+    }
+
+
+def study_sha256(config: dict) -> str:
+    """SHA-256 of the canonical JSON of :func:`study_config`."""
+    return hashlib.sha256(json.dumps(config, sort_keys=True, default=repr).encode()).hexdigest()
 
 
 def merge(out: pathlib.Path, schema: Schema, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Upsert ``rows`` into ``out/<schema.name>`` (same key replaces); return every row, parsed back."""
-    merged = upsert(out / schema.name, schema, [{c: fmt(row[c]) for c in schema.columns} for row in rows])
+    merged = upsert(out / schema.name, schema, [{c: fmt(row.get(c)) for c in schema.columns} for row in rows])
     return [{c: _parse(v) for c, v in row.items()} for row in merged]
 
 
@@ -193,30 +257,43 @@ def figure_speed(rows: list[dict[str, Any]], path: pathlib.Path) -> None:
 def register(subparsers: Any) -> None:
     """Add the ``stiffness-study`` subcommand."""
     parser = subparsers.add_parser("stiffness-study", help="environment-stiffness robustness study (Kazerooni)")
-    parser.add_argument("--out", type=output_dir, default=pathlib.Path("results"), help="output directory")
+    parser.add_argument(
+        "--out", type=output_dir, help=f"output directory (default {DEFAULT_OUT}/, with --quick {QUICK_OUT}/)"
+    )
     parser.add_argument("--controllers", nargs="+", default=list(STUDY_CONTROLLERS))
-    parser.add_argument("--quick", action="store_true", help=f"only E = {QUICK_GRID_N_M} N/m, one seed, no map")
+    parser.add_argument(
+        "--quick", action="store_true", help=f"only E = {QUICK_GRID_N_M} N/m, one seed, no map (into {QUICK_OUT}/)"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the study and write results/stiffness_study.csv, results/stability_map.csv and three figures."""
+    """Run the study and write stiffness_study.csv, stability_map.csv and three figures under ``--out``."""
+    from edgefollow.evaluation.provenance import provenance
+    from tqdm import tqdm
+
     try:
         for name in args.controllers:
             check_registered_name(name)
     except ValueError as exc:
         print(f"edgefollow stiffness-study: {exc}", file=sys.stderr)
         return USAGE_ERROR
+    controllers = tuple(args.controllers)
     grid, seeds = (QUICK_GRID_N_M, (0,)) if args.quick else (STIFFNESS_GRID_N_M, STUDY_SEEDS)
-    figures = args.out / "figures"
-    figures.mkdir(parents=True, exist_ok=True)
-    rows = study_rows(tuple(args.controllers), grid, seeds)
-    figure_speed(merge(args.out, STUDY, rows), figures / "stiffness_speed.png")
+    out = args.out or (QUICK_OUT if args.quick else DEFAULT_OUT)
+    stamp = provenance(study_sha256(study_config(controllers, grid, seeds, args.quick)))
+    mapped = () if args.quick else tuple(c for c in MAP_CONTROLLERS if c in controllers)
+    points = len(controllers) * len(grid) + len(mapped) * len(grid) * len(GAIN_SCALES)
+    figures = out / "figures"
+    with tqdm(total=points, unit="point", desc="stiffness study", disable=args.no_progress, dynamic_ncols=True) as bar:
+        rows = [{**row, **stamp} for row in study_rows(controllers, grid, seeds, bar)]
+        stability = [{**row, **stamp} for row in map_rows(mapped, grid, GAIN_SCALES, bar)] if mapped else []
+    figure_speed(merge(out, STUDY, rows), figures / "stiffness_speed.png")
     figure_bounds(figures / "stiffness_bounds_fig5.png")
-    if not args.quick:
-        controllers = tuple(c for c in MAP_CONTROLLERS if c in args.controllers)
-        stability = map_rows(controllers, grid, GAIN_SCALES)
-        figure_map(merge(args.out, MAP, stability), figures / "stability_map.png")
+    if stability:
+        figure_map(merge(out, MAP, stability), figures / "stability_map.png")
     for row in rows:
-        print(", ".join(f"{c}={fmt(row[c])}" for c in STUDY_COLUMNS))
+        print(", ".join(f"{c}={fmt(row[c])}" for c in STUDY_COLUMNS[: STUDY_COLUMNS.index("n_seeds")]))
+    print(f"wrote {STUDY.name}{' and ' + MAP.name if stability else ''} and the figures to {out}/")
     return 0
