@@ -66,13 +66,13 @@ class ModelBackend:
         """Nothing to release."""
 
 
-def make_backend(name: str, period: float, tool_radius: float) -> Backend:
-    """Instantiate backend ``name`` (``"model"`` or ``"pybullet"``)."""
+def make_backend(name: str, period: float, tool_radius: float, gui: bool = False) -> Backend:
+    """Instantiate backend ``name`` (``"model"`` or ``"pybullet"``); ``gui``: PyBullet's window (no effect on model)."""
     if name == "model":
         return ModelBackend(period)
     if name == "pybullet":
         from edgefollow.envs.bullet import PyBulletBackend  # pybullet is imported only when asked for
 
-        return PyBulletBackend(period=period, tool_radius=tool_radius)
+        return PyBulletBackend(period=period, tool_radius=tool_radius, render=gui)
     names = ("model", "pybullet")
     raise ValueError(f"backend: expected one of {names}, got {name!r}.{suggest(name, names)}")

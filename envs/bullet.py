@@ -1,10 +1,11 @@
 """PyBullet backend: a PUMA 560 holding a spherical tool on a workpiece edge (the only PyBullet module).
 
 Scene. The PUMA 560 of :mod:`edgefollow.envs.puma560` stands on the floor (base frame = world frame, z up).
-A table and the workpiece are visual only: the contact is the project's analytic contact law, applied as an
-external force at the tool tip, so PyBullet never computes a contact. They are built when the scene is first
-rendered (at once with the GUI): bodies without collision shapes still cost ~5 % of each physics step and
-~1 ms per reset (measured), and do not change the motion (bit for bit). For the same reason the arm's
+A table (GUI only; the camera image paints its colour as the background) and the workpiece are visual only:
+the contact is the project's analytic contact law, applied as an external force at the tool tip, so PyBullet
+never computes a contact. They are built when the scene is first rendered (at once with the GUI): bodies
+without collision shapes still cost ~5 % of each physics step and ~1 ms per reset (measured), and do not
+change the motion (bit for bit). For the same reason the arm's
 collision shapes are filtered out of collision detection (nothing could touch them). The workpiece plane
 (x, y) maps to the world by the fixed offset :data:`PLANE_ORIGIN_WORLD_M` at height :data:`TIP_HEIGHT_M`;
 its axes are the world axes. The tool points straight down with a constant orientation (Yong §2.1).
@@ -16,6 +17,11 @@ the PUMA's maximum joint torques). The motors are constraints solved inside each
 infinitely stiff below the torque limit (no sag under gravity or contact force), and the tip reaches the
 target at the end of the period: a deadbeat position loop closed once per period. Substeps of at most
 ``substep`` s are stepped by hand so that the joint F/T sensor reports the full force.
+
+Rendering. :meth:`PyBulletBackend.render_rgb` is a 640x480 tiny-renderer camera (headless) that follows the
+tool tip from above at an angle, with the measured contact force drawn on it (:mod:`edgefollow.envs.render`).
+``render=True`` opens PyBullet's GUI window when a display is reachable, and falls back with a warning to the
+headless client when not. Neither changes the motion (bit for bit, ``tests/test_bullet.py``).
 
 Sensor. The fixed joint ``ft_sensor`` between link 6 and the tool carries PyBullet's joint F/T sensor. Its
 reading is tared at reset (tool at rest, no contact), which removes the weight of the tool and tip exactly
@@ -32,11 +38,14 @@ from __future__ import annotations
 import functools
 import itertools
 import math
+import time
+import warnings
 from collections.abc import Callable
 
 import numpy as np
 from edgefollow.envs import puma560
 from edgefollow.envs.quiet import quiet_native_output
+from edgefollow.envs.render import display_problem, draw_force, force_rgb, project
 from scipy.linalg import lapack
 
 with quiet_native_output():  # "pybullet build time: ..." on import
@@ -69,9 +78,20 @@ SENSOR_SIGN = -1.0  # PyBullet reports the wrist's force on the tool (tool frame
 TIP_ORIGIN = (0.0, 0.0, 0.0)  # the Jacobian's point in the tip frame
 ZEROS_6 = [0.0] * puma560.N_JOINTS  # joint velocities/accelerations for calculateJacobian (only positions matter)
 TABLE_RGBA = (0.55, 0.4, 0.25, 1.0)
+TABLE_RGB_U8 = tuple(round(255 * c) for c in TABLE_RGBA[:3])  # render_rgb's background
 WORKPIECE_RGBA = (0.3, 0.45, 0.7, 1.0)
 UP_AXIS_Z = 2  # PyBullet camera up-axis index
-CAMERA = {"distance": 1.4, "yaw": 50.0, "pitch": -35.0, "fov_deg": 60.0, "near_m": 0.05, "far_m": 5.0}
+RENDER_SIZE_PX = (640, 480)  # render_rgb's default (width, height)
+# The camera looks at the tool tip from the free side of the edge, above at an angle; the picture spans about
+# +-0.16 m around the tip (m, degrees). The GUI window starts with the same view and keeps the user's.
+CAMERA = {"distance": 0.30, "yaw": -25.0, "pitch": -35.0, "fov_deg": 45.0, "near_m": 0.02, "far_m": 3.0}
+FORCE_ARROW_M_PER_N = 0.006  # drawn length of the contact-force arrow, m per N (the bias force 12 N: 72 mm)
+GUI_FORCE_LINE_WIDTH_PX = 5.0
+GUI_TEXT_SIZE = 1.5  # PyBullet's debug-text scale
+GUI_TEXT_OFFSET_M = 0.005  # height of the GUI's force value above the line's end (clear of the tool), m
+# Replacing a debug item waits for the GUI's next frame (~16 ms each, measured): the force line and value are
+# redrawn at most this often (s), so that the window keeps up with real time.
+GUI_FORCE_REFRESH_S = 0.1
 
 
 def load_puma560(client: bullet_client.BulletClient, tool_radius: float = puma560.TOOL_RADIUS_M) -> int:
@@ -171,7 +191,9 @@ class PyBulletBackend:
         period: Control period, s (Yong's T = 0.028 s).
         substep: Largest physics substep, s; the period is split into ``ceil(period / substep)`` equal steps.
         tool_radius: Radius of the spherical tool tip, m.
-        render: Open the PyBullet GUI instead of a headless (DIRECT) client.
+        render: Open the PyBullet GUI instead of a headless (DIRECT) client. Where it cannot open (no
+            reachable display, or another GUI in this process: PyBullet allows one), a ``UserWarning``
+            says why and the client is headless; :attr:`gui` tells which.
     """
 
     name = "pybullet"
@@ -190,8 +212,9 @@ class PyBulletBackend:
             raise ValueError(f"substep: expected at most period = {period} s, got {substep} s")
         self.period = float(period)
         self.n_substeps = math.ceil(period / substep - IK_TOLERANCE)
+        self.gui = render and self._gui_possible()
         with quiet_native_output():  # the connect and solver banners ("argv[0]=", "switched solver", ...)
-            self._c = bullet_client.BulletClient(connection_mode=p.GUI if render else p.DIRECT)
+            self._c = bullet_client.BulletClient(connection_mode=p.GUI if self.gui else p.DIRECT)
             self._connected = True
             self._c.setTimeStep(self.period / self.n_substeps)
             self._c.setGravity(0.0, 0.0, -GRAVITY_M_S2)
@@ -209,15 +232,22 @@ class PyBulletBackend:
         self._tip = names.index(puma560.TIP_JOINT)
         # The F/T sensor is enabled only for the substep whose reading is reported (step, _tare).
         self._forces = list(puma560.TORQUE_LIMITS_NM)
-        self._table: int | None = None
+        self._table: int | None = None  # GUI only: the camera paints the background in the table's colour
         self._workpiece: int | None = None
+        self._scene_shown = False  # the visual bodies exist (built at the first render_rgb, at once with the GUI)
         self._points: np.ndarray | None = None  # the workpiece edge of the last reset, for the scene
-        if render:
-            self._build_table()
+        self._gui_items = {"line": -1, "text": -1}  # debug-item ids of the GUI's force arrow and value
+        self._gui_shown_at = self._gui_drawn_at = -math.inf  # time.monotonic() of the last update, redraw; s
         self._bias = (0.0, 0.0, 0.0)
         self._state: tuple = ()
         self._bind_hot_calls()
         self._set_joints(np.array(NOMINAL_Q_RAD))
+        if self.gui:
+            self._c.configureDebugVisualizer(p.COV_ENABLE_GUI, 0)  # the scene alone, without the side panels
+            self._build_table()
+            self._scene_shown = True
+            target = (*PLANE_ORIGIN_WORLD_M, TIP_HEIGHT_M)  # reset() then follows the tip
+            self._c.resetDebugVisualizerCamera(CAMERA["distance"], CAMERA["yaw"], CAMERA["pitch"], target)
 
     # ------------------------------------------------------------------ public interface
     def reset(self, polyline: np.ndarray, tool_position: Vec2) -> None:
@@ -241,9 +271,11 @@ class PyBulletBackend:
         self._check_contour(points, q)
         self._set_joints(q)
         self._points = points
-        if self._table is not None:  # the scene is shown: rebuild the workpiece now
+        if self._scene_shown:  # rebuild the workpiece now
             self._build_workpiece(points)
         self._tare()
+        if self.gui:
+            self.show_in_gui(None, 0.0)
 
     def step(self, target: Vec2, contact_force: ContactForce) -> tuple[Vec2, Vec2]:
         """Advance one control period with the tip tracking ``target`` and feeling ``contact_force``.
@@ -335,25 +367,107 @@ class PyBulletBackend:
         pos = self._state[0]
         return pos[0] - PLANE_ORIGIN_WORLD_M[0], pos[1] - PLANE_ORIGIN_WORLD_M[1]
 
-    def render_rgb(self, width: int = 320, height: int = 240) -> np.ndarray:
-        """RGB image (uint8, height x width x 3) from the CPU tiny renderer (works headless)."""
-        if self._table is None:  # the first picture: build the scene
-            self._build_table()
+    def render_rgb(
+        self,
+        width: int = RENDER_SIZE_PX[0],
+        height: int = RENDER_SIZE_PX[1],
+        force: Vec2 | None = None,
+        bias_force: float = 0.0,
+    ) -> np.ndarray:
+        """RGB image (uint8, height x width x 3) from the CPU tiny renderer (works headless).
+
+        The camera (:data:`CAMERA`) looks at the tool tip. Reading the scene changes nothing in the simulation.
+
+        Args:
+            width: Image width, px.
+            height: Image height, px.
+            force: If given, the measured contact force (fx, fy) of the workpiece on the tool, plane
+                coordinates, N, drawn as an arrow from the tip (:data:`FORCE_ARROW_M_PER_N`) with its value.
+            bias_force: Desired force f_d, N, the middle of the arrow's colour scale (with ``force``).
+        """
+        if not self._scene_shown:  # the first picture: build the scene
+            self._scene_shown = True
             if self._points is not None:
                 self._build_workpiece(self._points)
-        target = (*PLANE_ORIGIN_WORLD_M, TIP_HEIGHT_M)
+        tip = self._state[0]
         view = self._c.computeViewMatrixFromYawPitchRoll(
-            target, CAMERA["distance"], CAMERA["yaw"], CAMERA["pitch"], 0.0, UP_AXIS_Z
+            tip, CAMERA["distance"], CAMERA["yaw"], CAMERA["pitch"], 0.0, UP_AXIS_Z
         )
         proj = self._c.computeProjectionMatrixFOV(CAMERA["fov_deg"], width / height, CAMERA["near_m"], CAMERA["far_m"])
-        image = self._c.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER)[2]
-        return np.reshape(np.asarray(image, dtype=np.uint8), (height, width, 4))[:, :, :3].copy()
+        image, _, segmentation = self._c.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER)[2:]
+        rgb = np.reshape(np.asarray(image, dtype=np.uint8), (height, width, 4))[:, :, :3].copy()
+        # The table top fills the picture and would cost ~45 ms of the tiny renderer's time at 640x480 (measured,
+        # against ~30 ms for the arm): its flat colour is painted on the background pixels instead.
+        rgb[np.reshape(np.asarray(segmentation), (height, width)) < 0] = TABLE_RGB_U8
+        if force is None:
+            return rgb
+        tip_px, head_px = project(view, proj, (width, height), [tip, self._arrow_head(tip, force)])
+        return draw_force(rgb, tip_px, head_px, force, bias_force)
+
+    def show_in_gui(self, force: Vec2 | None, bias_force: float) -> None:
+        """GUI window (``render=True``): keep the camera on the tool tip and show the contact force.
+
+        The camera keeps the distance, yaw and pitch the user set with the mouse; only its target follows
+        the tip. Calls are paced to real time (one control period apart at most), so the window plays
+        the episode at its own speed; the force is redrawn every :data:`GUI_FORCE_REFRESH_S`. Does nothing on
+        a headless client.
+
+        Args:
+            force: Measured contact force (fx, fy) of the workpiece on the tool, plane coordinates, N, drawn
+                as a debug line from the tip with its value; None draws nothing.
+            bias_force: Desired force f_d, N, the middle of the line's colour scale.
+        """
+        if not self.gui:
+            return
+        tip = self._state[0]
+        camera = self._c.getDebugVisualizerCamera()  # (..., yaw, pitch, distance, target)
+        self._c.resetDebugVisualizerCamera(camera[10], camera[8], camera[9], tip)
+        if force is not None and time.monotonic() >= self._gui_drawn_at + GUI_FORCE_REFRESH_S:
+            self._gui_drawn_at = time.monotonic()
+            magnitude = math.hypot(*force)
+            colour = [c / 255.0 for c in force_rgb(magnitude, bias_force)]
+            items, head = self._gui_items, self._arrow_head(tip, force)
+            items["line"] = self._c.addUserDebugLine(
+                tip, head, colour, GUI_FORCE_LINE_WIDTH_PX, replaceItemUniqueId=items["line"]
+            )
+            items["text"] = self._c.addUserDebugText(
+                f"{magnitude:.2f} N",
+                (head[0], head[1], head[2] + GUI_TEXT_OFFSET_M),
+                colour,
+                GUI_TEXT_SIZE,
+                replaceItemUniqueId=items["text"],
+            )
+        time.sleep(max(0.0, self._gui_shown_at + self.period - time.monotonic()))
+        self._gui_shown_at = time.monotonic()
+
+    @staticmethod
+    def _arrow_head(tip: tuple, force: Vec2) -> tuple[float, float, float]:
+        """World point (m) of the force arrow's head: the tip plus the force at the drawing scale."""
+        return (tip[0] + FORCE_ARROW_M_PER_N * force[0], tip[1] + FORCE_ARROW_M_PER_N * force[1], tip[2])
+
+    @staticmethod
+    def _gui_possible() -> bool:
+        """Whether the GUI can open here; if not, warn why (the caller then connects headless)."""
+        problem = display_problem()
+        if problem is None and any(
+            p.getConnectionInfo(physicsClientId=i)["connectionMethod"] == p.GUI for i in range(MAX_PHYSICS_CLIENTS)
+        ):
+            problem = "another PyBullet GUI is open in this process (PyBullet allows one)"
+        if problem is not None:
+            warnings.warn(
+                f"render: the PyBullet GUI cannot open ({problem}); running headless (DIRECT) instead, "
+                "nothing is shown. Set DISPLAY (e.g. run under Xvfb) or use render_mode='rgb_array'.",
+                UserWarning,
+                stacklevel=3,
+            )
+        return problem is None
 
     def close(self) -> None:
         """Disconnect from PyBullet; calling it again does nothing."""
         if getattr(self, "_connected", False):
             self._connected = False
-            self._c.disconnect()
+            with quiet_native_output():  # the GUI's threads report their shutdown
+                self._c.disconnect()
 
     # ------------------------------------------------------------------ kinematics
     def _tip_error(self, target_world: tuple[float, float, float]) -> np.ndarray:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from collections import deque
 from itertools import islice
 from typing import Any
@@ -91,20 +92,30 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
     the termination thresholds, ``contour_options`` for the task's contour factory, e.g.
     ``{"corner": "convex"}``). Unknown arguments raise ``TypeError`` with a suggestion.
 
+    ## Rendering
+    ``render_mode="rgb_array"``: ``render()`` returns an (H, W, 3) uint8 image. PyBullet: a 640x480 camera
+    following the tool tip from above at an angle, with the measured contact force drawn as an arrow from
+    the tip (the force of the workpiece on the tool, 6 mm per N, coloured from 0 N blue through f_d to
+    2 f_d red) and its value; headless (tiny renderer). Model: a top-down plot of the contour and the tool
+    path coloured by the force. ``render_mode="human"``: PyBullet's GUI window, updated every step at
+    real time (the camera follows the tool, the force is a line with its value); without a reachable
+    display (Linux: no ``DISPLAY``) a warning, and the env runs headless. The model backend has no window:
+    a warning, nothing shown. ``render()`` returns None in human mode. Rendering never changes the motion.
+
     ## Version History
     * v0: initial release. ``preview_model`` added with the geometry window as the default (the path window,
       formerly the only one, is ``preview_model="path"``, bit for bit).
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 35}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 35}
 
     def __init__(
         self, task: str = "straight", contour: Any = None, render_mode: str | None = None, **kwargs: Any
     ) -> None:
         if task not in TASK_NAMES:
             raise ValueError(f"task: expected one of {TASK_NAMES}, got {task!r}.{suggest(str(task), TASK_NAMES)}")
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode: expected None, 'human' or 'rgb_array', got {render_mode!r}")
         self.config = config = EnvConfig.from_kwargs(kwargs)
         self.task, self.render_mode = task, render_mode
         self._fixed_contour = (
@@ -117,7 +128,14 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         )
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self.law = ContactLaw(config.stiffness, config.friction, config.tool_radius)
-        self.backend = make_backend(config.backend, config.period, config.tool_radius)
+        self.backend = make_backend(config.backend, config.period, config.tool_radius, gui=render_mode == "human")
+        if render_mode == "human" and config.backend == "model":
+            warnings.warn(
+                "render_mode='human': the model backend has no window, nothing is shown; use backend='pybullet' "
+                "for PyBullet's GUI or render_mode='rgb_array' for the top-down picture",
+                UserWarning,
+                stacklevel=2,
+            )
         self._arm = (ArmChannel(config.period), ArmChannel(config.period))
         self._path: list[tuple[float, float, float]] = []
         self._reset_done = False
@@ -202,6 +220,8 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         reward_effort = REWARD_EFFORT_WEIGHT * (1.0 - a * a)
         if self.render_mode is not None:
             self._path.append((*self.tool, force))
+            if self.render_mode == "human":  # Gymnasium: human mode shows every step without a render() call
+                self.render()
         info = self._info(force, v_n, reason, reason == "success")
         info["reward_force"], info["reward_effort"] = reward_force, reward_effort
         truncated = not reason and self.steps >= self.max_steps
@@ -353,12 +373,18 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # ----------------------------------------------------------------- render
     def render(self) -> np.ndarray | None:
-        """``render_mode="rgb_array"``: PyBullet's camera, or (model backend) a top-down picture of the run."""
-        if self.render_mode is None:
+        """The picture of ``render_mode`` (see Rendering in the class docstring); None in human mode or without one."""
+        force = getattr(self, "_measured", None)  # None before the first reset
+        if self.render_mode == "human":
+            show = getattr(self.backend, "show_in_gui", None)
+            if show is not None:
+                show(force, self.config.bias_force)
+            return None
+        if self.render_mode != "rgb_array":
             return None
         camera = getattr(self.backend, "render_rgb", None)
         if camera is not None:  # the PyBullet camera (tiny renderer, works headless)
-            return camera()
+            return camera(force=force, bias_force=self.config.bias_force)
         from edgefollow.envs.render import top_down_image
 
         return top_down_image(self.contour, self._path, self.config.bias_force)

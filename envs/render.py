@@ -1,20 +1,43 @@
-"""Top-down picture of an episode (``render_mode="rgb_array"`` of the model backend)."""
+"""Pictures of an episode: the model backend's top-down view, and the force overlay on PyBullet's camera.
+
+Nothing here imports PyBullet: :mod:`edgefollow.envs.bullet` passes its camera matrices and image in.
+Matplotlib and Pillow (a dependency of Matplotlib) are imported only when a picture is drawn.
+"""
 
 from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import os
+import sys
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from edgefollow.envs.contours import Contour
 
+if TYPE_CHECKING:
+    from PIL import ImageDraw
+
 #: Picture size in pixels and dots per inch.
 IMAGE_SIZE_PX = (480, 480)
 DPI = 96
+#: Colour map of the contact force, from 0 N (blue) through the bias force (grey) to twice it (red).
+FORCE_COLORMAP = "coolwarm"
+#: Force overlay: arrow and tip-marker widths (px), label font size (px), label origin (px from top left).
+ARROW_WIDTH_PX = 4
+ARROW_HEAD_PX = 14
+TIP_MARKER_PX = 5
+FONT_SIZE_PX = 18
+LABEL_ORIGIN_PX = (10, 10)
+LABEL_PADDING_PX = 6
+LABEL_BACKGROUND_RGBA = (255, 255, 255, 200)
+OUTLINE_RGB = (0, 0, 0)
 
 
 def top_down_image(contour: Contour, path: list[tuple[float, float, float]], bias_force: float) -> np.ndarray:
     """RGB image (H, W, 3, uint8): contour (black), tool path coloured by contact force (N)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+    # The Agg canvas is used directly: no pyplot, so the process's Matplotlib backend is left alone.
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -30,7 +53,7 @@ def top_down_image(contour: Contour, path: list[tuple[float, float, float]], bia
             xyf[:, 1] * 1e3,
             c=xyf[:, 2],
             s=4,
-            cmap="coolwarm",
+            cmap=FORCE_COLORMAP,
             vmin=0.0,
             vmax=2.0 * bias_force,
         )
@@ -42,3 +65,107 @@ def top_down_image(contour: Contour, path: list[tuple[float, float, float]], bia
     ax.legend(loc="best", fontsize=8)
     canvas.draw()
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+def project(
+    view: Sequence[float], projection: Sequence[float], size: tuple[int, int], points: Sequence[Sequence[float]]
+) -> np.ndarray:
+    """Pixel coordinates (N, 2; x right, y down, px) of world points (m) seen by an OpenGL camera.
+
+    Args:
+        view: The 4x4 view matrix, 16 numbers in column-major order (as PyBullet returns it).
+        projection: The 4x4 projection matrix, same layout.
+        size: Image (width, height), px.
+        points: (N, 3) world points, m.
+    """
+    world = np.column_stack([np.asarray(points, dtype=float), np.ones(len(points))])
+    clip = world @ np.reshape(view, (4, 4)) @ np.reshape(projection, (4, 4))  # row vectors: (P V x)^T
+    ndc = clip[:, :2] / clip[:, 3:4]
+    return np.column_stack([(ndc[:, 0] + 1.0) * size[0] / 2.0, (1.0 - ndc[:, 1]) * size[1] / 2.0])
+
+
+def force_rgb(force_n: float, bias_force: float) -> tuple[int, int, int]:
+    """Colour (0-255) of a contact-force magnitude (N): the colour scale of :func:`top_down_image`."""
+    from matplotlib import colormaps
+
+    rgba = colormaps[FORCE_COLORMAP](min(max(force_n / (2.0 * bias_force), 0.0), 1.0))
+    return round(255 * rgba[0]), round(255 * rgba[1]), round(255 * rgba[2])
+
+
+def draw_force(
+    image: np.ndarray, tip_px: Sequence[float], head_px: Sequence[float], force: Sequence[float], bias_force: float
+) -> np.ndarray:
+    """``image`` with the contact-force arrow from the tool tip and a label with its value drawn on it.
+
+    Args:
+        image: (H, W, 3) uint8 RGB image.
+        tip_px: Tool-tip pixel (x, y).
+        head_px: Pixel (x, y) of the arrow head (the tip plus the force vector at the drawing scale).
+        force: Measured force (fx, fy) of the workpiece on the tool, plane coordinates, N.
+        bias_force: Desired contact force f_d, N (the middle of the colour scale).
+
+    Returns:
+        A new (H, W, 3) uint8 image.
+    """
+    from PIL import Image, ImageDraw
+
+    magnitude = float(np.hypot(force[0], force[1]))
+    colour = force_rgb(magnitude, bias_force)
+    picture = Image.fromarray(np.ascontiguousarray(image, dtype=np.uint8))
+    draw = ImageDraw.Draw(picture, "RGBA")
+    (tx, ty), (hx, hy) = tip_px, head_px
+    length = float(np.hypot(hx - tx, hy - ty))
+    if length > ARROW_HEAD_PX:  # a shorter arrow (small force, or seen end-on) is the tip marker alone
+        ux, uy = (hx - tx) / length, (hy - ty) / length
+        base = (hx - ARROW_HEAD_PX * ux, hy - ARROW_HEAD_PX * uy)
+        half = ARROW_HEAD_PX / 2.0
+        draw.line([(tx, ty), base], fill=OUTLINE_RGB, width=ARROW_WIDTH_PX + 2)  # visible on any colour
+        draw.line([(tx, ty), base], fill=colour, width=ARROW_WIDTH_PX)
+        head = [(hx, hy), (base[0] - half * uy, base[1] + half * ux), (base[0] + half * uy, base[1] - half * ux)]
+        draw.polygon(head, fill=colour, outline=OUTLINE_RGB)
+    r = TIP_MARKER_PX
+    draw.ellipse([tx - r, ty - r, tx + r, ty + r], fill=colour, outline=OUTLINE_RGB)
+    _draw_label(draw, f"contact force |F| {magnitude:.2f} N\nbias force f_d {bias_force:.2f} N", colour)
+    return np.asarray(picture, dtype=np.uint8).copy()
+
+
+def _draw_label(draw: ImageDraw.ImageDraw, text: str, colour: tuple[int, int, int]) -> None:
+    """The force value in a box at the top left, with a swatch of the arrow's colour."""
+    from PIL import ImageFont
+
+    try:
+        font = ImageFont.load_default(size=FONT_SIZE_PX)
+    except (TypeError, ImportError, OSError):  # Pillow < 10.1 or without FreeType: the small bitmap font
+        font = ImageFont.load_default()
+    x, y = LABEL_ORIGIN_PX
+    pad, swatch = LABEL_PADDING_PX, FONT_SIZE_PX
+    left, top, right, bottom = draw.multiline_textbbox((x + swatch + pad, y), text, font=font)
+    draw.rectangle([x - pad, y - pad, right + pad, bottom + pad], fill=LABEL_BACKGROUND_RGBA)
+    draw.rectangle([x, y, x + swatch, y + swatch], fill=colour, outline=OUTLINE_RGB)
+    draw.multiline_text((left, y), text, fill=OUTLINE_RGB, font=font)
+
+
+def display_problem() -> str | None:
+    """Why a PyBullet GUI window cannot open here (Linux: no reachable X server), or None if it can.
+
+    PyBullet's GUI connect does not fail politely without a display: its C code prints "cannot connect to
+    X server" and exits the process. So the X server is opened and closed once with libX11 beforehand,
+    as PyBullet would open it. Other platforms use their native window system and are not checked.
+    """
+    if not sys.platform.startswith("linux"):
+        return None
+    display = os.environ.get("DISPLAY", "")
+    if not display:
+        return "DISPLAY is not set"
+    name = ctypes.util.find_library("X11")
+    if name is None:
+        return "libX11 is not installed"
+    xlib = ctypes.CDLL(name)
+    xlib.XOpenDisplay.restype = ctypes.c_void_p
+    xlib.XOpenDisplay.argtypes = [ctypes.c_char_p]
+    xlib.XCloseDisplay.argtypes = [ctypes.c_void_p]
+    handle = xlib.XOpenDisplay(display.encode())
+    if not handle:
+        return f"cannot connect to the X server DISPLAY={display!r}"
+    xlib.XCloseDisplay(handle)
+    return None

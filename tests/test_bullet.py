@@ -5,7 +5,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from edgefollow.envs import bullet, tasks
+from edgefollow.envs import bullet, render, tasks
 from edgefollow.envs.bullet import PyBulletBackend
 from edgefollow.envs.edge_env import EdgeFollowEnv
 
@@ -168,15 +168,53 @@ def test_substeps_do_not_exceed_the_requested_substep() -> None:
     b.close()
 
 
-def test_render_rgb(backend: PyBulletBackend) -> None:
+def _blue(image: np.ndarray) -> np.ndarray:
+    """Pixels of the workpiece's colour (blue well above red)."""
+    rgb = image.astype(int)
+    return rgb[..., 2] > rgb[..., 0] + 40
+
+
+def _grey(image: np.ndarray) -> np.ndarray:
+    """Pixels of the arm and tool's colour (grey: channels within 12 of each other, not dark)."""
+    rgb = image.astype(int)
+    return (rgb.max(axis=-1) - rgb.min(axis=-1) < 12) & (rgb.mean(axis=-1) > 60)
+
+
+def test_render_rgb_is_640_by_480_and_frames_the_tool_and_the_edge(backend: PyBulletBackend) -> None:
     backend.reset(STRAIGHT, START)
-    image = backend.render_rgb(64, 48)
-    assert image.shape == (48, 64, 3) and image.dtype == np.uint8
-    assert image.std() > 0.0  # not a blank frame
+    image = backend.render_rgb()
+    assert image.shape == (480, 640, 3) and image.dtype == np.uint8
+    assert backend.render_rgb(64, 48).shape == (48, 64, 3)
+    centre = image[240 - 80 : 240 + 80, 320 - 80 : 320 + 80]  # the camera looks at the tool tip
+    assert _blue(centre).mean() > 0.1  # the workpiece next to the tip: tens of pixels, not a few
+    assert _grey(centre).mean() > 0.1  # the tool
+    corner = image[-60:, -60:]  # far from the tip: the table (the background's colour)
+    assert (corner == bullet.TABLE_RGB_U8).all(axis=-1).mean() > 0.9
+    backend.reset(STRAIGHT, (START[0] + 0.05, START[1]))  # the camera follows the tool 50 mm along the edge
+    moved = backend.render_rgb()
+    assert _grey(moved[160:320, 240:400]).mean() > 0.1 and not np.array_equal(moved, image)
+
+
+def test_render_rgb_draws_the_contact_force(backend: PyBulletBackend) -> None:
+    backend.reset(STRAIGHT, START)
+    plain = backend.render_rgb()
+    bias = backend.render_rgb(force=(0.0, -12.0), bias_force=12.0)
+    double = backend.render_rgb(force=(0.0, -24.0), bias_force=12.0)
+    assert np.array_equal(bias, backend.render_rgb(force=(0.0, -12.0), bias_force=12.0))  # deterministic
+    label = (slice(0, 60), slice(0, 260))  # the value at the top left
+    assert not np.array_equal(bias[label], plain[label]) and not np.array_equal(bias[label], double[label])
+    arrow = (slice(240, 480), slice(0, 640))  # the force on the tool points to the camera side: below the tip
+    changed = lambda a, b: int((np.abs(a.astype(int) - b.astype(int)).sum(axis=-1) > 0).sum())  # noqa: E731
+    assert changed(bias[arrow], plain[arrow]) > 200  # an arrow, not a dot
+    assert changed(double[arrow], plain[arrow]) > 1.5 * changed(bias[arrow], plain[arrow])  # twice as long
+    # The tip marker (at the image centre) has the force's colour on the top-down picture's scale: the bias
+    # force is its neutral middle, twice the bias force red.
+    assert tuple(bias[240, 320]) == render.force_rgb(12.0, 12.0) == (221, 220, 220)
+    assert tuple(double[240, 320]) == render.force_rgb(24.0, 12.0) == (180, 4, 38)
 
 
 def test_scene_is_built_when_first_rendered_and_does_not_change_the_motion() -> None:
-    # The table and workpiece are visual only, built at the first render_rgb (they cost physics time).
+    # The workpiece is visual only, built at the first render_rgb (it costs physics time).
     a, b = PyBulletBackend(), PyBulletBackend()
     try:
         traces: list[list[tuple]] = [[], []]
@@ -185,14 +223,14 @@ def test_scene_is_built_when_first_rendered_and_does_not_change_the_motion() -> 
             for k in range(1, 6):
                 if backend is a and k == 3:
                     assert a._c.getNumBodies() == 1  # the robot alone
-                    a.render_rgb(32, 24)
-                    assert a._c.getNumBodies() == 3  # + table and workpiece
+                    a.render_rgb(32, 24, force=(0.0, -4.0), bias_force=4.0)  # with the force overlay
+                    assert a._c.getNumBodies() == 2  # + the workpiece (the table is painted, GUI only)
                 trace.append(backend.step((START[0] + 0.0005 * k, START[1]), lambda x, y, vx, vy: (0.0, -4.0)))
         assert traces[0] == traces[1]  # bit for bit
         a.reset(STRAIGHT, START)
         first = a.render_rgb(160, 120)
         a.reset(np.array([[0.0, 0.0], [0.1, 0.0], [0.2, 0.08]]), START)  # the same start, the edge bends
-        assert a._c.getNumBodies() == 3  # the workpiece was rebuilt, not added
+        assert a._c.getNumBodies() == 2  # the workpiece was rebuilt, not added
         assert not np.array_equal(a.render_rgb(160, 120), first)  # the arm is where it was: the edge moved
     finally:
         a.close()
