@@ -82,8 +82,8 @@ TABLE_RGB_U8 = tuple(round(255 * c) for c in TABLE_RGBA[:3])  # render_rgb's bac
 WORKPIECE_RGBA = (0.3, 0.45, 0.7, 1.0)
 UP_AXIS_Z = 2  # PyBullet camera up-axis index
 RENDER_SIZE_PX = (640, 480)  # render_rgb's default (width, height)
-# The camera looks at the tool tip from the free side of the edge, above at an angle; the picture spans about
-# +-0.16 m around the tip (m, degrees). The GUI window starts with the same view and keeps the user's.
+# The camera looks at the tool tip from above at an angle, from -y (the free side of the built-in tasks' edges);
+# the picture spans about 0.33 m x 0.25 m at the tip (m, degrees). The GUI window starts with the same view.
 CAMERA = {"distance": 0.30, "yaw": -25.0, "pitch": -35.0, "fov_deg": 45.0, "near_m": 0.02, "far_m": 3.0}
 FORCE_ARROW_M_PER_N = 0.006  # drawn length of the contact-force arrow, m per N (the bias force 12 N: 72 mm)
 GUI_FORCE_LINE_WIDTH_PX = 5.0
@@ -372,7 +372,7 @@ class PyBulletBackend:
         width: int = RENDER_SIZE_PX[0],
         height: int = RENDER_SIZE_PX[1],
         force: Vec2 | None = None,
-        bias_force: float = 0.0,
+        bias_force: float | None = None,
     ) -> np.ndarray:
         """RGB image (uint8, height x width x 3) from the CPU tiny renderer (works headless).
 
@@ -383,7 +383,10 @@ class PyBulletBackend:
             height: Image height, px.
             force: If given, the measured contact force (fx, fy) of the workpiece on the tool, plane
                 coordinates, N, drawn as an arrow from the tip (:data:`FORCE_ARROW_M_PER_N`) with its value.
-            bias_force: Desired force f_d, N, the middle of the arrow's colour scale (with ``force``).
+            bias_force: Desired force f_d, N, the middle of the arrow's colour scale (required with ``force``).
+
+        Raises:
+            ValueError: ``force`` without a positive ``bias_force``.
         """
         if not self._scene_shown:  # the first picture: build the scene
             self._scene_shown = True
@@ -401,6 +404,8 @@ class PyBulletBackend:
         rgb[np.reshape(np.asarray(segmentation), (height, width)) < 0] = TABLE_RGB_U8
         if force is None:
             return rgb
+        if bias_force is None:
+            raise ValueError("bias_force: expected the desired force in N (the colour scale) with force, got None")
         tip_px, head_px = project(view, proj, (width, height), [tip, self._arrow_head(tip, force)])
         return draw_force(rgb, tip_px, head_px, force, bias_force)
 
@@ -455,8 +460,9 @@ class PyBulletBackend:
             problem = "another PyBullet GUI is open in this process (PyBullet allows one)"
         if problem is not None:
             warnings.warn(
-                f"render: the PyBullet GUI cannot open ({problem}); running headless (DIRECT) instead, "
-                "nothing is shown. Set DISPLAY (e.g. run under Xvfb) or use render_mode='rgb_array'.",
+                f"render: the PyBullet GUI cannot open ({problem}); running headless (DIRECT) instead and showing "
+                "nothing. For a window, set DISPLAY to a running X server (e.g. run under xvfb-run); for pictures, "
+                "use render_mode='rgb_array'.",
                 UserWarning,
                 stacklevel=3,
             )

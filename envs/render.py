@@ -85,8 +85,15 @@ def project(
 
 
 def force_rgb(force_n: float, bias_force: float) -> tuple[int, int, int]:
-    """Colour (0-255) of a contact-force magnitude (N): the colour scale of :func:`top_down_image`."""
+    """Colour (0-255) of a contact-force magnitude (N): the colour scale of :func:`top_down_image`.
+
+    Raises:
+        ValueError: ``bias_force`` (N, the middle of the scale) is not positive.
+    """
     from matplotlib import colormaps
+
+    if not bias_force > 0.0:
+        raise ValueError(f"bias_force: expected a positive force in N (the colour scale's middle), got {bias_force}")
 
     rgba = colormaps[FORCE_COLORMAP](min(max(force_n / (2.0 * bias_force), 0.0), 1.0))
     return round(255 * rgba[0]), round(255 * rgba[1]), round(255 * rgba[2])

@@ -211,6 +211,9 @@ def test_render_rgb_draws_the_contact_force(backend: PyBulletBackend) -> None:
     # force is its neutral middle, twice the bias force red.
     assert tuple(bias[240, 320]) == render.force_rgb(12.0, 12.0) == (221, 220, 220)
     assert tuple(double[240, 320]) == render.force_rgb(24.0, 12.0) == (180, 4, 38)
+    for bias_force, match in ((None, "bias_force: expected the desired force"), (0.0, "expected a positive force")):
+        with pytest.raises(ValueError, match=match):
+            backend.render_rgb(16, 12, force=(0.0, -12.0), bias_force=bias_force)
 
 
 def test_scene_is_built_when_first_rendered_and_does_not_change_the_motion() -> None:
