@@ -34,6 +34,7 @@ from edgefollow.evaluation.config import (
     config_sha256,
     load_config,
     quick_config,
+    with_controllers,
 )
 
 from edgefollow.cli import int_at_least, output_dir
@@ -152,8 +153,10 @@ def read_config(path: pathlib.Path) -> EvaluateConfig:
 def build_config(args: argparse.Namespace) -> EvaluateConfig:
     """The experiment configuration: defaults (or ``--quick``, or ``--config``) plus the given options."""
     config = read_config(args.config) if args.config else (quick_config() if args.quick else EvaluateConfig())
+    controllers = _names("--controllers", args.controllers)
+    if controllers is not None:  # the named controllers keep their path-window runs (config.with_controllers)
+        config = with_controllers(config, controllers)
     changes: dict[str, Any] = {
-        "controllers": _names("--controllers", args.controllers),
         "tasks": _names("--tasks", args.tasks),
         "backend": args.backend,
         "seeds": parse_seeds(args.seeds) if args.seeds else None,
