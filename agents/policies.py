@@ -93,6 +93,7 @@ class LearnedController:
         base: The base controller of a residual agent, or None.
         preview_steps: N_p of the observations the agent expects.
         history: h of the observations the agent expects.
+        preview_model: The preview window it was trained on ("geometry" or "path", design.md §2).
         training_budget: "<timesteps> env steps" (read by the evaluation's leaderboard).
     """
 
@@ -116,6 +117,7 @@ class LearnedController:
         stats = directory / VECNORMALIZE_FILE
         self.normalizer = load_normalizer(stats) if stats.is_file() else None
         self.preview_steps, self.history = observation_layout(self.config)
+        self.preview_model: str = inference_env_config(self.config).preview_model  # the window it was trained on
         self.size = 2 + self.preview_steps + 2 * self.history
         self.training_budget = f"{int(self.model.num_timesteps)} env steps"
         self.base = None

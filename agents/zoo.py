@@ -74,10 +74,10 @@ def check_compatible(controller: LearnedController, config: Any, name: str) -> N
             f"history={controller.history} (or use the agent trained for N_p={config.preview_steps})"
         )
     trained = inference_env_config(controller.config)
-    if controller.preview_steps > 0 and config.preview_model != trained.preview_model:  # N_p = 0: no window
+    if controller.preview_steps > 0 and config.preview_model != controller.preview_model:  # N_p = 0: no window
         raise ValueError(
-            f"agent {name!r} was trained with preview_model={trained.preview_model!r}; the env has "
-            f"preview_model={config.preview_model!r}. Make the env with preview_model={trained.preview_model!r} "
+            f"agent {name!r} was trained with preview_model={controller.preview_model!r}; the env has "
+            f"preview_model={config.preview_model!r}. Make the env with preview_model={controller.preview_model!r} "
             f"(or use an agent trained on that window: 'ppo' for 'geometry', 'ppo_path' for 'path')"
         )
     for key, unit in (("period", "s"), ("max_normal_speed", "m/s")):

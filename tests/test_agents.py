@@ -274,7 +274,7 @@ def test_action_rate_penalty_is_exact() -> None:
 def test_zoo_agent_completes_straight(name: str) -> None:
     kwargs = {"tangential_speed": ZOO_SPEED_M_S, "backend": "model"}
     probe = load_agent(name)
-    kwargs.update(preview_steps=probe.preview_steps, history=probe.history)
+    kwargs.update(preview_steps=probe.preview_steps, history=probe.history, preview_model=probe.preview_model)
     env = gym.make("EdgeFollow/Straight-v0", **kwargs)
     agent = load_agent(name, env)
     result = evaluate(agent, "EdgeFollow/Straight-v0", kwargs, episodes=1)
@@ -291,6 +291,24 @@ def test_zoo_agent_rejects_a_different_window(name: str) -> None:
         load_agent(name, env)
 
 
+@pytest.mark.parametrize("name", [n for n in zoo_agents() if load_agent(n).preview_steps > 0])
+def test_zoo_agent_rejects_the_other_preview_window(name: str) -> None:
+    probe = load_agent(name)
+    other = "path" if probe.preview_model == "geometry" else "geometry"
+    env = gym.make("EdgeFollow/Straight-v0", backend="model", preview_steps=probe.preview_steps, preview_model=other)
+    with pytest.raises(ValueError, match=f"trained with preview_model='{probe.preview_model}'"):
+        load_agent(name, env)
+
+
+def test_zoo_agents_record_their_window() -> None:
+    assert load_agent("ppo").preview_model == "geometry" and load_agent("ppo_path").preview_model == "path"
+    nopreview = load_agent("ppo_nopreview")  # no window: either model serves it
+    for model in ("geometry", "path"):
+        env = gym.make("EdgeFollow/Straight-v0", backend="model", preview_steps=0, preview_model=model)
+        load_agent("ppo_nopreview", env)
+    assert nopreview.preview_steps == 0
+
+
 def test_register_learned_controllers() -> None:
     from edgefollow.baselines.registry import controller_names, make_controller
 
@@ -302,6 +320,7 @@ def test_register_learned_controllers() -> None:
         "ppo_residual",
         "sac",
         "ppo_stiffness",
+        "ppo_path",
     }
     assert set(registered) <= set(controller_names())
     if "ppo" in registered:

@@ -49,6 +49,7 @@ def lead_policy(env):
 LEAD_SPEC = f"{__name__}:lead_policy"
 TINY = EvaluateConfig(
     controllers=(LEAD_SPEC,),
+    path_controllers=(),
     tasks=("step",),
     seeds=(0, 1),
     sweep_speeds_m_s=(0.020, 0.040),

@@ -100,7 +100,11 @@ def fake_run_job(job):
 
 def test_pipeline_on_the_synthetic_controller():
     config = EvaluateConfig(
-        controllers=("synthetic",), tasks=("straight",), seeds=(0, 1, 2), preview_study=PreviewStudy(enabled=False)
+        controllers=("synthetic",),
+        path_controllers=(),
+        tasks=("straight",),
+        seeds=(0, 1, 2),
+        preview_study=PreviewStudy(enabled=False),
     )
     with LocalExecutor(workers=1, progress=False, function=fake_run_job) as executor:
         results = run_evaluation(config, executor)
@@ -111,7 +115,9 @@ def test_pipeline_on_the_synthetic_controller():
     assert [r["tangential_speed_mm_s"] for r in sweep] == [str(v) for v in range(10, 101, 10)]
     assert [r["success_rate"] for r in sweep[3:6]] == ["1.0000", "0.0000", "0.0000"]
     # the seed set matters: with seed 3 the limit is 45 mm/s
-    config = EvaluateConfig(controllers=("synthetic",), tasks=("straight",), preview_study=PreviewStudy(enabled=False))
+    config = EvaluateConfig(
+        controllers=("synthetic",), path_controllers=(), tasks=("straight",), preview_study=PreviewStudy(enabled=False)
+    )
     with LocalExecutor(workers=1, progress=False, function=fake_run_job) as executor:
         assert leaderboard_rows(run_evaluation(config, executor), {})[0]["top_speed_mm_s"] == "45"
 

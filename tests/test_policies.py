@@ -217,7 +217,7 @@ def test_preview_design_follows_the_env_window() -> None:
 
 
 def test_controllers_accept_vector_envs() -> None:
-    envs = gym.make_vec(TASK_ENV_IDS["straight"], num_envs=2, tangential_speed=SLOW_SPEED_M_S)
+    envs = gym.make_vec(TASK_ENV_IDS["straight"], num_envs=2, backend="model", tangential_speed=SLOW_SPEED_M_S)
     policy = make_controller("fdp", envs)
     obs, _ = envs.reset(seed=0)
     actions, _ = policy.predict(obs)
