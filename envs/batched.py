@@ -243,8 +243,9 @@ class BatchedEdgeModel:
         px, py, tx, ty = bank.point(cid, s[:, None], hints[:, :1].copy())
         hints[:, 0] = self.hint[sel]
         n = self.frame[sel]  # probes along t = rot90(n): c + i v_d T t (see EdgeFollowEnv.preview)
-        if cfg.preview_model != "path":
-            n = edge_normals(tool, px[:, 0], py[:, 0], tx[:, 0], ty[:, 0], n)
+        if cfg.preview_model != "path":  # the static (frictionless, zero-velocity) resultant at each tool
+            static, _, _ = bank.contact(self.law, cid, self.hint[sel], tool, np.zeros_like(tool))
+            n = edge_normals(static, tool, px[:, 0], py[:, 0], tx[:, 0], ty[:, 0], n)
         x, y = tool[:, :1] - ahead * n[:, 1:], tool[:, 1:] + ahead * n[:, :1]
         if rows is None and self._fresh.any():  # the one or two faces of each tool that the probes can touch
             faces = bank.near_faces(self.law, self._window, ahead[:, -1])
@@ -272,15 +273,25 @@ class BatchedEdgeModel:
 
 
 def edge_normals(
-    tool: np.ndarray, px: np.ndarray, py: np.ndarray, tx: np.ndarray, ty: np.ndarray, frame: np.ndarray
+    static: np.ndarray,
+    tool: np.ndarray,
+    px: np.ndarray,
+    py: np.ndarray,
+    tx: np.ndarray,
+    ty: np.ndarray,
+    frame: np.ndarray,
 ) -> np.ndarray:
-    """:meth:`EdgeFollowEnv.edge_normal` per row: (N, 2) unit normals from the contact points (px, py) to the tools.
+    """:meth:`EdgeFollowEnv.edge_normal` per row: (N, 2) unit true edge normals.
 
-    Rows whose centre is on the edge or past it (opposite the force frame) take the contour normal
-    (ty, -tx) at the contact point.
+    ``static``: the frictionless contact resultant at each tool (N, 2); where it is 0 (out of contact),
+    the direction from the contact point (px, py) to the tool, and where the centre is on the edge or past
+    it (opposite the force ``frame``), the contour normal (ty, -tx) at the contact point.
     """
+    size = np.hypot(static[:, 0], static[:, 1])
     dx, dy = tool[:, 0] - px, tool[:, 1] - py
     d = np.hypot(dx, dy)
     ok = (d > 0.0) & (dx * frame[:, 0] + dy * frame[:, 1] > 0.0)
     safe = np.where(ok, d, 1.0)
-    return np.stack([np.where(ok, dx / safe, ty), np.where(ok, dy / safe, -tx)], axis=1)
+    fallback = np.stack([np.where(ok, dx / safe, ty), np.where(ok, dy / safe, -tx)], axis=1)
+    touching = size > 0.0
+    return np.where(touching[:, None], static / np.where(touching, size, 1.0)[:, None], fallback)

@@ -130,16 +130,28 @@ class ContactLaw:
         (r - distance < 0): continuous at touch-down. ``found``: the features at this point and hint if
         already known (from :meth:`force_features`).
         """
+        return self.static_contact(contour, x, y, hint, found)[0]
+
+    def static_contact(
+        self, contour: Contour, x: float, y: float, hint: int, found: list[tuple[float, float, float]] | None = None
+    ) -> tuple[float, float, float]:
+        """:meth:`engagement` (m) and the unit direction of the static (frictionless) resultant Σ δ_j n_j.
+
+        The direction is the true contact normal: a face's or arc's normal, at a convex vertex the direction
+        the tip rolls about, with two faces (a concave corner) their penetration-weighted blend, which turns
+        continuously from one face to the other. Out of contact it is (0, 0).
+        """
         if found is None:
             found = self._scan(contour, x, y, hint)
             if found is None:
                 found = self.contacts(contour, x, y, hint)[0]
         if not found:  # the distance is only needed out of contact (the window's, as contacts() gives it)
-            return self.tool_radius - contour.distance(x, y, hint)[0]
+            return self.tool_radius - contour.distance(x, y, hint)[0], 0.0, 0.0
         sx = sy = 0.0  # the sums of the resultant, in contacts() order
         for d, nx, ny in found:
             sx, sy = sx + d * nx, sy + d * ny
-        return math.hypot(sx, sy)
+        size = math.hypot(sx, sy)
+        return (size, sx / size, sy / size) if size > 0.0 else (size, 0.0, 0.0)
 
     def local(self, contour: Contour, x: float, y: float, hint: int, reach: float) -> LocalFeatures | None:
         """The features that can touch a tool centred within ``reach`` (m) of (x, y) (None: bad ``hint``).

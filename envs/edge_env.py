@@ -316,8 +316,9 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         ``preview_model`` chooses t (design.md §2):
 
         - ``"geometry"`` (the paper's reading of eq. 2, the default): t = t_e, the true edge tangent at
-          the current contact point (:meth:`edge_normal` rotated by 90°): the contour's own geometry
-          ahead, as the spherical tip would meet it. Exactly 0 on a straight edge, at any friction.
+          the current contact (:meth:`edge_normal`, the frictionless contact normal, rotated by 90°): the
+          contour's own geometry ahead, as the spherical tip would meet it. Exactly 0 on a straight
+          edge, at any friction.
         - ``"path"``: t = rot90(n) of the force-estimated frame, the tool's own path under the command
           ``v = -v_n n + v_d t``; friction tilts it by atan μ, so on a straight edge it shows the drift.
 
@@ -326,13 +327,16 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         """
         cfg, contour, law = self.config, self.contour, self.law
         x, y = self.tool
-        nx, ny = self._frame if cfg.preview_model == "path" else self.edge_normal()
         step, k = self.speed * cfg.period, cfg.preview_gain
         known = self._features_at  # the features of the last contact evaluation, if at the tool with this hint
         if known is not None and known[0] == x and known[1] == y and known[2] == self._hint:
-            now = law.engagement(contour, x, y, self._hint, known[3])
+            now, rx, ry = law.static_contact(contour, x, y, self._hint, known[3])
         else:
-            now = law.engagement(contour, x, y, self._hint)
+            now, rx, ry = law.static_contact(contour, x, y, self._hint)
+        if cfg.preview_model == "path":
+            nx, ny = self._frame
+        else:
+            nx, ny = (rx, ry) if (rx or ry) else self.edge_normal()
         # Each probe is searched around the piece i v_d T further on.
         hints = contour.indices_ahead(self.arc_length, step, cfg.preview_steps, self._hint)
         out = []
@@ -341,13 +345,19 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         return out
 
     def edge_normal(self) -> tuple[float, float]:
-        """The true outward edge normal at the contact point (unit; workpiece -> tool centre).
+        """The true outward edge normal at the contact (unit; workpiece -> tool centre), design.md §2.
 
-        The direction from the closest contour point to the tool centre: the face or arc normal there,
-        and at a convex vertex the direction the tip rolls about (continuous as it rolls). If the centre is
-        on the edge or past it (a degenerate or broken contact), the contour's normal at the contact.
+        In contact: the direction of the static (frictionless) contact resultant
+        (:meth:`ContactLaw.static_contact`): the face or arc normal, the rolling direction at a convex
+        vertex, and at a concave corner the penetration-weighted blend of both faces' normals (continuous
+        as the load passes from one face to the other). Out of contact: the direction from the closest
+        contour point to the tool centre, or, if the centre is on the edge or past it, the contour's
+        normal at the contact.
         """
         (x, y), (px, py), (fx, fy) = self.tool, self._contact_point, self._frame
+        _, rx, ry = self.law.static_contact(self.contour, x, y, self._hint)
+        if rx or ry:
+            return rx, ry
         dx, dy = x - px, y - py
         d = math.hypot(dx, dy)
         if d > 0.0 and dx * fx + dy * fy > 0.0:

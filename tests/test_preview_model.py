@@ -175,16 +175,30 @@ def test_preview_is_the_engagement_difference_along_the_models_tangent(task: str
         np.testing.assert_array_equal(window(obs, env.config), np.float32(expected))
 
 
-def test_edge_normal_is_the_contour_normal_on_faces_and_radial_at_a_convex_vertex() -> None:
+def test_edge_normal_is_the_frictionless_contact_normal() -> None:
+    """On a face: its normal; at a convex vertex: radial from the vertex; at a concave corner with both faces
+    touched: the penetration-weighted blend of the two normals; out of contact: from the closest point."""
     env = EdgeFollowEnv(task="step", backend="model", contour_options={"corner": "convex"}, force_noise_std=0.0)
     env.reset(seed=0)
-    np.testing.assert_allclose(env.edge_normal(), env.contour.normal(env.arc_length), atol=1e-12)
+    np.testing.assert_allclose(env.edge_normal(), env.contour.normal(env.arc_length), atol=1e-15)
+    (_, _, n1), (_, _, n2) = _face(env.contour.pieces[0]), _face(env.contour.pieces[1])
     vertex = np.array(env.contour.vertex(1))
-    env.tool, env._contact_point = tuple(vertex + 0.004 * np.array([0.6, 0.8])), tuple(vertex)
-    env._frame = (0.6, 0.8)
-    np.testing.assert_allclose(env.edge_normal(), (0.6, 0.8), atol=1e-12)
-    env._frame = (-0.6, -0.8)  # the centre is behind the edge: fall back to the contour's normal
-    assert env.edge_normal() == env.contour.normal(env.arc_length)
+    radial = (n1 + n2) / np.linalg.norm(n1 + n2)  # inside the vertex's Voronoi region
+    env.tool, env._hint = tuple(vertex + 0.004 * radial), 1
+    np.testing.assert_allclose(env.edge_normal(), radial, atol=1e-12)
+    env.tool = tuple(vertex + 0.008 * radial)  # out of contact: from the closest point
+    env._contact_point, env._frame = tuple(vertex), tuple(radial)
+    np.testing.assert_allclose(env.edge_normal(), radial, atol=1e-12)
+    concave = EdgeFollowEnv(task="step", backend="model", force_noise_std=0.0)
+    concave.reset(seed=0)
+    (a, _, m1), (_, _, m2) = _face(concave.contour.pieces[0]), _face(concave.contour.pieces[1])
+    corner = np.array(concave.contour.vertex(1))
+    centre = corner + 0.0045 * (m1 + m2) / np.linalg.norm(m1 + m2)  # pressed into both faces
+    d1, d2 = 0.005 - (centre - corner) @ m1, 0.005 - (centre - corner) @ m2
+    assert d1 > 0 and d2 > 0
+    concave.tool, concave._hint = tuple(centre), 0
+    blend = d1 * m1 + d2 * m2
+    np.testing.assert_allclose(concave.edge_normal(), blend / np.linalg.norm(blend), atol=1e-12)
 
 
 @pytest.mark.parametrize("task", ["step", "curved", "random"])
