@@ -45,7 +45,7 @@ from collections.abc import Callable
 import numpy as np
 from edgefollow.envs import puma560
 from edgefollow.envs.quiet import quiet_native_output
-from edgefollow.envs.render import display_problem, draw_force, force_rgb, project
+from edgefollow.envs.render import display_connection, draw_force, force_rgb, project
 from scipy.linalg import lapack
 
 with quiet_native_output():  # "pybullet build time: ..." on import
@@ -212,15 +212,16 @@ class PyBulletBackend:
             raise ValueError(f"substep: expected at most period = {period} s, got {substep} s")
         self.period = float(period)
         self.n_substeps = math.ceil(period / substep - IK_TOLERANCE)
-        self.gui = render and self._gui_possible()
-        with quiet_native_output():  # the connect and solver banners ("argv[0]=", "switched solver", ...)
-            self._c = bullet_client.BulletClient(connection_mode=p.GUI if self.gui else p.DIRECT)
-            self._connected = True
-            self._c.setTimeStep(self.period / self.n_substeps)
-            self._c.setGravity(0.0, 0.0, -GRAVITY_M_S2)
-            # The direct (Dantzig) LCP solve makes the velocity motors exact; iterative PGS leaves a gravity
-            # creep of ~1e-3 rad/s at joint 5 with the default residual threshold (measured).
-            self._c.setPhysicsEngineParameter(constraintSolverType=p.CONSTRAINT_SOLVER_LCP_DANTZIG)
+        with display_connection(render) as problem:  # held open through the GUI connect: see display_connection
+            self.gui = render and self._gui_possible(problem)
+            with quiet_native_output():  # the connect and solver banners ("argv[0]=", "switched solver", ...)
+                self._c = bullet_client.BulletClient(connection_mode=p.GUI if self.gui else p.DIRECT)
+                self._connected = True
+                self._c.setTimeStep(self.period / self.n_substeps)
+                self._c.setGravity(0.0, 0.0, -GRAVITY_M_S2)
+                # The direct (Dantzig) LCP solve makes the velocity motors exact; iterative PGS leaves a gravity
+                # creep of ~1e-3 rad/s at joint 5 with the default residual threshold (measured).
+                self._c.setPhysicsEngineParameter(constraintSolverType=p.CONSTRAINT_SOLVER_LCP_DANTZIG)
         self._robot = load_puma560(self._c, tool_radius)
         # Nothing in the scene collides (the contact is analytic, self-collision is off): the arm's collision
         # shapes stay loaded but are filtered out of collision detection, ~4 % off each physics step.
@@ -451,9 +452,8 @@ class PyBulletBackend:
         return (tip[0] + FORCE_ARROW_M_PER_N * force[0], tip[1] + FORCE_ARROW_M_PER_N * force[1], tip[2])
 
     @staticmethod
-    def _gui_possible() -> bool:
-        """Whether the GUI can open here; if not, warn why (the caller then connects headless)."""
-        problem = display_problem()
+    def _gui_possible(problem: str | None) -> bool:
+        """Whether the GUI can open, given the display's ``problem`` (None: none); if not, warn why."""
         if problem is None and any(
             p.getConnectionInfo(physicsClientId=i)["connectionMethod"] == p.GUI for i in range(MAX_PHYSICS_CLIENTS)
         ):

@@ -6,11 +6,12 @@ Matplotlib and Pillow (a dependency of Matplotlib) are imported only when a pict
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -152,27 +153,37 @@ def _draw_label(draw: ImageDraw.ImageDraw, text: str, colour: tuple[int, int, in
     draw.multiline_text((left, y), text, fill=OUTLINE_RGB, font=font)
 
 
-def display_problem() -> str | None:
-    """Why a PyBullet GUI window cannot open here (Linux: no reachable X server), or None if it can.
+@contextlib.contextmanager
+def display_connection(check: bool = True) -> Iterator[str | None]:
+    """Hold a connection to the X server for the block; yield why a GUI window cannot open, or None if it can.
 
     PyBullet's GUI connect does not fail politely without a display: its C code prints "cannot connect to
-    X server" and exits the process. So the X server is opened and closed once with libX11 beforehand,
-    as PyBullet would open it. Other platforms use their native window system and are not checked.
+    X server" and exits the process. So the X server (Linux, ``DISPLAY``) is opened with libX11 first, as
+    PyBullet would open it, and kept open through the block, in which PyBullet connects: an X server left
+    without clients resets and refuses connections meanwhile (Xvfb, xvfb-run), so a probe closed just
+    before made PyBullet's connect fail about 1 time in 6 (measured). Other platforms use their native
+    window system and are not checked.
+
+    Args:
+        check: False yields None at once, without a probe (no GUI asked for).
     """
-    if not sys.platform.startswith("linux"):
-        return None
+    if not check or not sys.platform.startswith("linux"):
+        yield None
+        return
     display = os.environ.get("DISPLAY", "")
-    if not display:
-        return "DISPLAY is not set"
-    name = ctypes.util.find_library("X11")
-    if name is None:
-        return "libX11 is not installed"
+    name = ctypes.util.find_library("X11") if display else None
+    if not display or name is None:
+        yield "DISPLAY is not set" if not display else "libX11 is not installed"
+        return
     xlib = ctypes.CDLL(name)
     xlib.XOpenDisplay.restype = ctypes.c_void_p
     xlib.XOpenDisplay.argtypes = [ctypes.c_char_p]
     xlib.XCloseDisplay.argtypes = [ctypes.c_void_p]
     handle = xlib.XOpenDisplay(display.encode())
     if not handle:
-        return f"cannot connect to the X server DISPLAY={display!r}"
-    xlib.XCloseDisplay(handle)
-    return None
+        yield f"cannot connect to the X server DISPLAY={display!r}"
+        return
+    try:
+        yield None
+    finally:
+        xlib.XCloseDisplay(handle)
