@@ -68,7 +68,7 @@ class TrainConfig:
         base_controller: The classical controller under a residual agent ("standard").
         vec_env: "auto", "batched" (model backend only), "subproc" or "dummy".
         torch_threads: ``torch.set_num_threads`` (the machine is shared; keep it small).
-        progress_bar: Show SB3's progress bar (tqdm + rich).
+        progress_bar: Show SB3's progress bar (tqdm).
         tensorboard: Write TensorBoard logs if tensorboard is installed.
         verbose: SB3 verbosity.
     """
@@ -233,7 +233,18 @@ def _check_values(config: TrainConfig) -> None:
         if getattr(config, name) <= 0:
             raise ValueError(f"{name}: expected a positive number, got {getattr(config, name)}")
     _check_hyperparams(config.algo, config.hyperparams)
+    _check_env_ids(config)
     _check_env_kwargs(config)
+
+
+def _check_env_ids(config: TrainConfig) -> None:
+    """``env_id`` and ``eval_env_id`` are registered EdgeFollow ids (a typo fails here, not in the env factory)."""
+    from edgefollow.envs import ENV_IDS
+
+    for name in ("env_id", "eval_env_id"):
+        value = getattr(config, name)
+        if value not in ENV_IDS:
+            raise ValueError(f"{name}: expected one of {ENV_IDS}, got {value!r}.{suggest(str(value), ENV_IDS)}")
 
 
 def _check_env_kwargs(config: TrainConfig) -> None:

@@ -339,3 +339,12 @@ def test_make_controller_finds_the_saved_agents_by_name() -> None:
     assert isinstance(make_controller("ppo", env), LearnedController)
     with pytest.raises(ValueError, match="Did you mean 'ppo'"):
         make_controller("ppx", env)
+
+
+@pytest.mark.parametrize("override", ["env_id=EdgeFollow/Curvy-v0", "eval_env_id=Edgefollow/Curved-v0"])
+def test_a_mistyped_env_id_is_a_usage_error_with_a_suggestion(override: str, capsys) -> None:
+    from edgefollow.cli import main
+
+    assert main(["train", "--config", str(CONFIG_DIR / "ppo.yaml"), override]) == 2
+    err = capsys.readouterr().err
+    assert "expected one of" in err and "Did you mean 'EdgeFollow/Curved-v0'" in err
