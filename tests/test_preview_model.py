@@ -191,7 +191,7 @@ def test_edge_normal_is_the_frictionless_contact_normal() -> None:
     np.testing.assert_allclose(env.edge_normal(), radial, atol=1e-12)
     concave = EdgeFollowEnv(task="step", backend="model", force_noise_std=0.0)
     concave.reset(seed=0)
-    (a, _, m1), (_, _, m2) = _face(concave.contour.pieces[0]), _face(concave.contour.pieces[1])
+    (_, _, m1), (_, _, m2) = _face(concave.contour.pieces[0]), _face(concave.contour.pieces[1])
     corner = np.array(concave.contour.vertex(1))
     centre = corner + 0.0045 * (m1 + m2) / np.linalg.norm(m1 + m2)  # pressed into both faces
     d1, d2 = 0.005 - (centre - corner) @ m1, 0.005 - (centre - corner) @ m2
