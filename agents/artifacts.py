@@ -30,6 +30,9 @@ from typing import Any
 from edgefollow.agents.config import TrainConfig
 from edgefollow.agents.policies import CONFIG_FILE, META_FILE, MODEL_FILE, VECNORMALIZE_FILE
 
+from edgefollow import atomic
+from edgefollow.atomic import atomic_path
+
 CHECKPOINT_DIR = "checkpoints"
 CHECKPOINT_PREFIX = "rl_model"
 INTERRUPT_PREFIX = "interrupted"
@@ -109,12 +112,15 @@ def save_checkpoint(model: Any, directory: pathlib.Path, prefix: str) -> Checkpo
     """Save model, normalization statistics and (off-policy) replay buffer under CheckpointCallback names."""
     directory.mkdir(parents=True, exist_ok=True)
     files = checkpoint_files_for(directory, prefix, int(model.num_timesteps))
-    model.save(str(files.model))
+    with atomic_path(files.model) as temp:
+        model.save(str(temp))
     normalizer = model.get_vec_normalize_env()
     if normalizer is not None:
-        normalizer.save(str(files.vecnormalize))
+        with atomic_path(files.vecnormalize) as temp:
+            normalizer.save(str(temp))
     if getattr(model, "replay_buffer", None) is not None:
-        model.save_replay_buffer(str(files.replay_buffer))
+        with atomic_path(files.replay_buffer) as temp:
+            model.save_replay_buffer(str(temp))
     return files
 
 
@@ -171,7 +177,7 @@ def config_sha256(config: TrainConfig) -> str:
 def write_config(directory: pathlib.Path, config: TrainConfig, **extra: Any) -> None:
     """Write config.yaml and meta.json (provenance plus ``extra``) into ``directory``."""
     directory.mkdir(parents=True, exist_ok=True)
-    (directory / CONFIG_FILE).write_text(config.to_yaml())
+    atomic.write_text(directory / CONFIG_FILE, config.to_yaml())
     meta = {
         "algorithm": config.algo_class_name,
         "config_sha256": config_sha256(config),
@@ -182,9 +188,9 @@ def write_config(directory: pathlib.Path, config: TrainConfig, **extra: Any) -> 
         "seed": config.seed,
         **extra,
     }
-    (directory / META_FILE).write_text(json.dumps(meta, indent=2) + "\n")
+    atomic.write_text(directory / META_FILE, json.dumps(meta, indent=2) + "\n")
 
 
 def write_json(path: pathlib.Path, data: dict[str, Any]) -> None:
     """Pretty JSON with a trailing newline."""
-    path.write_text(json.dumps(data, indent=2) + "\n")
+    atomic.write_text(path, json.dumps(data, indent=2) + "\n")

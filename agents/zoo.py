@@ -18,6 +18,9 @@ from typing import Any
 from edgefollow.agents.policies import CONFIG_FILE, MODEL_FILE, LearnedController, inference_env_config
 from edgefollow.envs.tasks import suggest
 
+from edgefollow import atomic
+from edgefollow.atomic import atomic_path
+
 #: Directory of the committed agents.
 ZOO_DIR = pathlib.Path(__file__).resolve().parent / "zoo"
 #: Agents registered as controllers (each a directory under :data:`ZOO_DIR`).
@@ -158,7 +161,8 @@ def export_to_zoo(run_dir: str | pathlib.Path, name: str, sweep: bool = True, ov
     for file in ZOO_FILES:
         (target / file).unlink(missing_ok=True)  # no stale file of the replaced agent stays behind
         if (source / file).is_file():
-            shutil.copy2(source / file, target / file)
+            with atomic_path(target / file) as temp:
+                shutil.copy2(source / file, temp)
     if sweep:
         controller = LearnedController(target)
         kwargs = {
@@ -172,5 +176,5 @@ def export_to_zoo(run_dir: str | pathlib.Path, name: str, sweep: bool = True, ov
             controller, SWEEP_ENV_IDS, SWEEP_SPEEDS_M_S, kwargs, SWEEP_EPISODES
         )
         summary["paper_tasks_seeds"] = list(range(SWEEP_EPISODES))
-        (target / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        atomic.write_text(target / "summary.json", json.dumps(summary, indent=2) + "\n")
     return target

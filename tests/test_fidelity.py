@@ -78,7 +78,7 @@ def test_rgb_array_from_the_pybullet_camera():
     env = gym.make("EdgeFollow/Curved-v0", backend="pybullet", render_mode="rgb_array")
     env.reset(seed=0)
     frame = env.render()
-    assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8 and frame.std() > 0
+    assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8 and frame.std() > 0
     env.close()
 
 

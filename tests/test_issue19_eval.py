@@ -19,9 +19,6 @@ WRITER = re.compile(
 )
 #: Known writers outside this change (agents/ is another engineer's; reported in issue 19).
 NOT_YET_ATOMIC = {
-    "agents/artifacts.py",
-    "agents/train.py",
-    "agents/zoo.py",
     "envs/puma560.py",  # a URDF cache in the temp folder, already written with mkstemp + os.replace
 }
 
