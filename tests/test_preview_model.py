@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import math
+import pathlib
 
 import gymnasium as gym
 import numpy as np
@@ -223,3 +225,48 @@ def test_batched_geometry_window_equals_the_single_env(task: str) -> None:
         if t1 or tr1:
             break
     assert nonzero > 10
+
+
+def _trace_hash(arrays) -> str:
+    import hashlib
+
+    digest = hashlib.sha256()
+    for a in arrays:
+        digest.update(np.ascontiguousarray(a).tobytes())
+    return digest.hexdigest()[:16]
+
+
+RECORDED = json.loads((pathlib.Path(__file__).parent / "data" / "path_trace_hashes.json").read_text())
+
+
+@pytest.mark.parametrize("key", [k for k in RECORDED if not k.startswith("_")])
+def test_path_window_reproduces_the_former_traces_bit_for_bit(key: str) -> None:
+    """``preview_model="path"`` is the window of the releases before it (hashes recorded at a63e190)."""
+    task, kind, *rest = key.split("/")
+    if kind == "batched":
+        env = gym.make_vec(
+            f"EdgeFollow/{task}-v0",
+            num_envs=16,
+            backend="model",
+            tangential_speed_range=(0.015, 0.12),
+            preview_model="path",
+        )
+        policy = make_controller("fdp", env)
+        obs, _ = env.reset(seed=5)
+        record = [obs]
+        for _ in range(300):
+            obs, reward, *_ = env.step(policy.predict(obs)[0])
+            record += [obs, reward]
+    else:
+        speed, _ = rest
+        env = gym.make(f"EdgeFollow/{task}-v0", backend="model", tangential_speed=float(speed), preview_model="path")
+        policy = make_controller(kind, env)
+        obs, _ = env.reset(seed=3)
+        record = [obs]
+        for _ in range(10000):
+            obs, reward, terminated, truncated, info = env.step(policy.predict(obs)[0])
+            record += [obs, np.array([reward, info["contact_force"]])]
+            if terminated or truncated:
+                break
+    env.close()
+    assert _trace_hash(record) == RECORDED[key]
