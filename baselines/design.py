@@ -17,12 +17,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from numbers import Integral
 
-import control
 import numpy as np
-import scipy.linalg
 from edgefollow.baselines.plants import ArmModel, FloatArray, PlantModel, fdp_plant, fep_plant
 from numpy.typing import ArrayLike
-from scipy.optimize import minimize_scalar
+
+# python-control (~1 s to import) and SciPy (~0.4 s) are imported by the functions that compute a
+# design, so that importing the controllers (and the CLI's usage errors) stays fast.
 
 FEP_WEIGHT_RATIO: float = 45.7
 """ρ_c = Q/R of the FEP design (Yong §4.2)."""
@@ -117,6 +117,8 @@ def preview_shift_matrix(preview_steps: int) -> FloatArray:
 
 def augmented_system(plant: PlantModel, preview_steps: int) -> tuple[FloatArray, FloatArray, FloatArray]:
     """A, B, C of the augmented system z = [x; x_p], e = C z (Yong eqs. 5-6)."""
+    import scipy.linalg
+
     phi_t = preview_shift_matrix(preview_steps)
     m = phi_t.shape[0]
     a = scipy.linalg.block_diag(plant.Phi, phi_t)
@@ -134,6 +136,8 @@ def preview_gains(
     by blocks: S11 from the plant DARE, S12 from the Stein equation of block (1, 2) of eq. (10),
     S12 = (Φ - ΓK)^T S12 Φ̃ - Q H^T H̃. S22 is not needed (and is unbounded for a ramp preview).
     """
+    import control
+
     rho = _check_rho(rho)
     phi, gamma, h = plant.Phi, plant.Gamma, plant.H
     q = rho * CONTROL_WEIGHT
@@ -153,6 +157,8 @@ def kalman_gain(plant: PlantModel, noise_ratio: float) -> tuple[FloatArray, Floa
     Noise model: x(k+1) = Φ x + Γ (u + w), measurement e + v, var(w) = q, var(v) = r, q/r = noise_ratio.
     P solves P = Φ P Φ^T - Φ P H^T (H P H^T + r)^-1 H P Φ^T + q Γ Γ^T; L = P H^T (H P H^T + r)^-1.
     """
+    import scipy.linalg
+
     if not (np.isfinite(noise_ratio) and noise_ratio > 0.0):
         raise ValueError(f"noise_ratio: expected a finite q/r > 0, got {noise_ratio}")
     r = MEASUREMENT_NOISE_VARIANCE_N2
@@ -164,6 +170,8 @@ def kalman_gain(plant: PlantModel, noise_ratio: float) -> tuple[FloatArray, Floa
 
 def fit_noise_ratio(plant: PlantModel, target_gain: ArrayLike) -> float:
     """q/r whose :func:`kalman_gain` is closest (least squares) to ``target_gain``; 1-D search in log10."""
+    from scipy.optimize import minimize_scalar
+
     target = np.asarray(target_gain, dtype=float).ravel()
     if target.shape != (plant.order,):
         raise ValueError(f"target_gain: expected shape ({plant.order},), got {target.shape}")
@@ -266,6 +274,8 @@ def _check_rho(rho: float) -> float:
 
 
 def _check_plant(plant: PlantModel | ArmModel | None, build: Callable[..., PlantModel]) -> PlantModel:
+    import control
+
     if plant is None or isinstance(plant, control.TransferFunction | tuple):
         plant = build(G=plant)  # an identified G(z), validated by plants.arm_model
     if not isinstance(plant, PlantModel):
@@ -278,6 +288,8 @@ def _check_plant(plant: PlantModel | ArmModel | None, build: Callable[..., Plant
 
 
 def _check_controllable(plant: PlantModel) -> None:
+    import control
+
     ctrb = control.ctrb(plant.Phi, plant.Gamma)
     if np.linalg.matrix_rank(ctrb) < plant.order:
         raise ValueError(f"plant: expected (Φ, Γ) controllable (Yong §3), got rank {np.linalg.matrix_rank(ctrb)}")

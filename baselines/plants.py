@@ -16,11 +16,13 @@ G printed in eq. (15), 0.003343, has four significant digits; the Γ printed in 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TypeAlias
+from typing import TYPE_CHECKING, TypeAlias
 
-import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:  # python-control takes ~1 s to import: the functions that need it import it
+    import control
 
 FloatArray = NDArray[np.float64]
 
@@ -60,7 +62,7 @@ STABILITY_MARGIN: float = 1e-9
 """Poles of an identified G must satisfy |p| < 1 - STABILITY_MARGIN."""
 
 
-ArmModel: TypeAlias = control.TransferFunction | tuple[ArrayLike, ArrayLike]
+ArmModel: TypeAlias = "control.TransferFunction | tuple[ArrayLike, ArrayLike]"
 """An identified G(z): a discrete python-control ``TransferFunction`` or ``(num, den)`` in z^-1."""
 
 
@@ -141,6 +143,8 @@ def arm_model(
     """
     if G is None:
         return ARM_NUMERATOR.copy(), ARM_DENOMINATOR.copy()
+    import control
+
     if isinstance(G, control.TransferFunction):
         num, den = _tf_to_inverse_powers(G)
     elif isinstance(G, tuple) and len(G) == 2:
@@ -244,6 +248,8 @@ def cancel_pole_zero(
 
 
 def _plant_from_tf(num: FloatArray, den: FloatArray, period: float) -> PlantModel:
+    import control
+
     phi, gamma, h = observable_canonical_form(num, den)
     ss = control.ss(phi, gamma, h, np.zeros((1, 1)), period)
     return PlantModel(Phi=phi, Gamma=gamma, H=h, period=period, ss=ss)

@@ -189,14 +189,16 @@ def test_training_leaves_no_folder_in_the_system_temp_folder(
 
 
 # ------------------------------------------------------- 15. a fast command line
-def _imported_after(argv: list[str], cwd: pathlib.Path) -> list[str]:
+def _run_cli(argv: list[str], cwd: pathlib.Path) -> tuple[int, list[str]]:
+    """``main(argv)`` in a fresh interpreter: its exit code and the heavy libraries it left imported."""
     code = (
         "import sys\nfrom edgefollow.cli import main\n"
-        f"try:\n    main({argv!r})\nexcept SystemExit:\n    pass\n"
-        f"print('imported:', *(name for name in {HEAVY + ('control', 'scipy')!r} if name in sys.modules))"
+        f"try:\n    code = main({argv!r})\nexcept SystemExit as exc:\n    code = exc.code\n"
+        f"print('exit', code, *(name for name in {HEAVY + ('control', 'scipy')!r} if name in sys.modules))"
     )
     done = subprocess.run([sys.executable, "-c", code], cwd=cwd, capture_output=True, text=True, check=True)
-    return done.stdout.splitlines()[-1].split()[1:]
+    _, exit_code, *imported = done.stdout.splitlines()[-1].split()
+    return int(exit_code), imported
 
 
 @pytest.mark.parametrize(
@@ -209,6 +211,7 @@ def _imported_after(argv: list[str], cwd: pathlib.Path) -> list[str]:
         (["train", "--help"], ()),
         (["train", "--config", "x.yaml", "--out", "{blocked}"], ()),  # a usage error
         (["sysid", "--samples", "5"], ("scipy",)),
+        *(([name, "--help"], ()) for name in ("evaluate", "design", "stability", "render", "stiffness-study")),
     ],
 )
 def test_parsing_the_command_line_imports_no_heavy_library(
@@ -216,7 +219,29 @@ def test_parsing_the_command_line_imports_no_heavy_library(
 ) -> None:
     (tmp_path / "file").write_text("x")
     argv = [arg.format(blocked=tmp_path / "file" / "out") for arg in argv]
-    assert [name for name in _imported_after(argv, tmp_path) if name not in allowed] == []
+    assert [name for name in _run_cli(argv, tmp_path)[1] if name not in allowed] == []
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["evaluate", "--workers", "0"],
+        ["evaluate", "--controllers", "nosuch"],  # checked after parsing, against the registry
+        ["design", "--preview-steps", "-1"],
+        ["stability", "--stiffness", "-5"],
+        ["render", "--speed", "0.9"],  # --controller is required
+        ["render", "--controller", "fdp", "--speed", "0.9"],  # checked after parsing, by EnvConfig
+        ["stiffness-study", "--out", "{blocked}"],
+        ["stiffness-study", "--controllers", "nosuch"],  # checked after parsing
+    ],
+)
+def test_a_usage_error_of_a_heavy_command_exits_2_before_importing_a_heavy_library(
+    argv: list[str], tmp_path: pathlib.Path
+) -> None:
+    """The commands that run python-control, SciPy, PyBullet, torch or matplotlib import none to reject input."""
+    (tmp_path / "file").write_text("x")
+    argv = [arg.format(blocked=tmp_path / "file" / "out") for arg in argv]
+    assert _run_cli(argv, tmp_path) == (2, [])
 
 
 @pytest.mark.parametrize("name", list(cli.COMMANDS))
