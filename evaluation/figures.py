@@ -31,6 +31,8 @@ RMS_FIGURES = {"straight": "Fig. 8", "curved": "Fig. 17"}
 #: Figure geometry (inches) and resolution (dots per inch).
 PANEL_WIDTH_IN, PANEL_HEIGHT_IN, DPI = 6.4, 1.6, 120
 BAR_GROUP_WIDTH = 0.8
+#: Colour map and number of distinct colours of the series (controllers and preview windows).
+SERIES_COLOURMAP, SERIES_COLOURS = "tab20", 20
 #: PNG metadata without the matplotlib version, so that re-runs give identical files.
 PNG_METADATA = {"Software": None}
 
@@ -74,16 +76,21 @@ def row_label(row: Row) -> str:
     return row["controller"] if model == DEFAULT_PREVIEW_MODEL else f"{row['controller']} ({model})"
 
 
+def series_colour(index: int) -> tuple[float, ...]:
+    """A distinct colour for series ``index`` (20 before repeating: the grid has up to 12 series)."""
+    return tuple(plt.get_cmap(SERIES_COLOURMAP)(index % SERIES_COLOURS))
+
+
 def rms_figure(task: str, sweep: Sequence[Row], out: pathlib.Path) -> pathlib.Path:
     """RMS force error vs tangential speed on ``task``, one line per controller (and preview window)."""
     fig, ax = plt.subplots(figsize=(PANEL_WIDTH_IN, 4.0))
-    for label in dict.fromkeys(row_label(r) for r in sweep if r["task"] == task):
+    for i, label in enumerate(dict.fromkeys(row_label(r) for r in sweep if r["task"] == task)):
         rows = [r for r in sweep if r["task"] == task and row_label(r) == label]
         speed = np.array([float(r["tangential_speed_mm_s"]) for r in rows])
         rms = np.array([float(r["rms_force_error_n"]) for r in rows])
         ok = np.array([float(r["success_rate"]) == 1.0 for r in rows])
         style = "o--" if label.endswith(")") else "o-"
-        (line,) = ax.plot(speed[ok], rms[ok], style, ms=4, label=label)
+        (line,) = ax.plot(speed[ok], rms[ok], style, ms=4, label=label, color=series_colour(i))
         ax.plot(speed[~ok], rms[~ok], "o", ms=4, mfc="none", color=line.get_color())
     paper = f" (cf. Yong {RMS_FIGURES[task]})" if task in RMS_FIGURES else ""
     ax.set(xlabel="tangential speed (mm/s)", ylabel="rms force error (N)", title=f"{task}{paper}")
@@ -108,7 +115,8 @@ def tolerable_speed_figure(leaderboard: Sequence[Row], out: pathlib.Path) -> pat
         rows = {r["task"]: r for r in leaderboard if row_label(r) == label}
         controller = next(iter(rows.values()))["controller"]
         top = [float(rows[t]["top_speed_mm_s"]) if t in rows else np.nan for t in tasks]
-        bars = ax.bar(x, top, width, label=label, hatch="///" if label.endswith(")") else None)
+        hatch = "///" if label.endswith(")") else None
+        bars = ax.bar(x, top, width, label=label, hatch=hatch, color=series_colour(i))
         paper = [PAPER_TOP_SPEEDS_MM_S.get((controller, t), np.nan) for t in tasks]
         ax.plot(x, paper, "k_", ms=12, mew=2, label="Yong §5" if i == 0 else None)
         # no failure up to the search maximum: the true limit is at least the bar's height

@@ -15,6 +15,7 @@ env:
   max_normal_speed: 0.1
   min_force: 1.0
   period: 0.028
+  preview_model: geometry
   preview_steps: 5
   preview_stiffness: null
   saturation_steps: 3
@@ -41,6 +42,11 @@ experiment:
   - ppo
   - ppo_residual
   env_options: {}
+  path_controllers:
+  - fep
+  - fdp
+  - ppo_path
+  preview_model: geometry
   preview_steps: 5
   preview_study:
     controllers:

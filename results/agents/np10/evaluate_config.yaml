@@ -15,7 +15,8 @@ env:
   max_normal_speed: 0.1
   min_force: 1.0
   period: 0.028
-  preview_steps: 5
+  preview_model: geometry
+  preview_steps: 10
   preview_stiffness: null
   saturation_steps: 3
   sensor_range: 200.0
@@ -28,15 +29,15 @@ env:
 execution:
   executor: local
   ray_address: null
-  workers: 2
+  workers: null
 experiment:
   backend: pybullet
   controllers:
-  - ppo
-  - sac
-  - ppo_stiffness
+  - ppo_np10
   env_options: {}
-  preview_steps: 5
+  path_controllers: []
+  preview_model: geometry
+  preview_steps: 10
   preview_study:
     controllers:
     - fep
