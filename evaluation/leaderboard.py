@@ -39,14 +39,13 @@ class Schema:
     legacy: tuple[tuple[str, str], ...] = (("preview_model", "path"),)
 
 
+#: The columns that name a setting (controller, task, backend, preview length and window): every table's key.
+SETTING_COLUMNS = ("controller", "task", "backend", "preview_steps", "preview_model")
+
 LEADERBOARD = Schema(
     "leaderboard.csv",
     (
-        "controller",
-        "task",
-        "backend",
-        "preview_steps",
-        "preview_model",
+        *SETTING_COLUMNS,
         "top_speed_mm_s",
         "coarse_top_speed_mm_s",
         "first_failure_mm_s",
@@ -62,17 +61,13 @@ LEADERBOARD = Schema(
         "training_budget",
         *PROVENANCE_COLUMNS,
     ),
-    key=("controller", "task", "backend", "preview_steps", "preview_model"),
+    key=SETTING_COLUMNS,
     numeric=("preview_steps",),
 )
 SWEEP = Schema(
     "speed_sweep.csv",
     (
-        "controller",
-        "task",
-        "backend",
-        "preview_steps",
-        "preview_model",
+        *SETTING_COLUMNS,
         "tangential_speed_mm_s",
         "rms_force_error_n",
         "rms_force_error_std_n",
@@ -82,17 +77,13 @@ SWEEP = Schema(
         "seeds",
         *PROVENANCE_COLUMNS,
     ),
-    key=("controller", "task", "backend", "preview_steps", "preview_model", "tangential_speed_mm_s"),
+    key=(*SETTING_COLUMNS, "tangential_speed_mm_s"),
     numeric=("preview_steps", "tangential_speed_mm_s"),
 )
 PREVIEW_STUDY = Schema(
     "preview_study.csv",
     (
-        "controller",
-        "task",
-        "backend",
-        "preview_steps",
-        "preview_model",
+        *SETTING_COLUMNS,
         "top_speed_mm_s",
         "rms_force_error_n",
         "rms_force_error_std_n",
@@ -107,22 +98,18 @@ PREVIEW_STUDY = Schema(
         "has_maximum_effective_preview",
         *PROVENANCE_COLUMNS,
     ),
-    key=("controller", "task", "backend", "preview_steps", "preview_model"),
+    key=SETTING_COLUMNS,
     numeric=("preview_steps",),
 )
 COMPARISON = Schema(
     "paper_comparison.csv",
     (
-        "controller",
-        "task",
-        "backend",
-        "preview_steps",
-        "preview_model",
+        *SETTING_COLUMNS,
         "top_speed_mm_s",
         "paper_top_speed_mm_s",
         "difference_mm_s",
     ),
-    key=("controller", "task", "backend", "preview_steps", "preview_model"),
+    key=SETTING_COLUMNS,
     numeric=("preview_steps",),
 )
 
