@@ -38,6 +38,8 @@ TASK_IDS = {
     "EdgeFollow/Random-v0": "random",
 }
 ENV_IDS = tuple(TASK_IDS)
+#: Task name -> registered id.
+ENV_ID_OF_TASK = {task: env_id for env_id, task in TASK_IDS.items()}
 #: The paper's three tasks (Yong §5), in the paper's order.
 PAPER_TASKS = ("straight", "step", "curved")
 
@@ -76,10 +78,9 @@ class TaskEntryPoint:
         """Build the env from the merged keyword arguments; refuse a ``task`` other than the id's."""
         task = kwargs.get("task", self.task)
         if task != self.task:
-            ids = {name: env_id for env_id, name in TASK_IDS.items()}
             hint = (
-                f"use gym.make({ids[task]!r}) for the {task!r} task"
-                if task in ids
+                f"use gym.make({ENV_ID_OF_TASK[task]!r}) for the {task!r} task"
+                if task in ENV_ID_OF_TASK
                 else f"the tasks are {TASK_NAMES}.{suggest(str(task), TASK_NAMES)}"
             )
             raise ValueError(
@@ -128,6 +129,7 @@ __all__ = [
     "ENV_IDS",
     "PAPER_TASKS",
     "TASK_IDS",
+    "ENV_ID_OF_TASK",
     "TASK_NAMES",
     "Contour",
     "TaskEntryPoint",

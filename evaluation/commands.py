@@ -209,8 +209,13 @@ def output_folder(base: pathlib.Path, config: EvaluateConfig) -> pathlib.Path:
     return folder
 
 
-def check_saved_model(spec: str, preview_steps: int, env_options: tuple[tuple[str, Any], ...] = ()) -> None:
+def check_saved_model(
+    spec: str, preview_steps: int, env_options: tuple[tuple[str, Any], ...] = (), preview_model: str = "geometry"
+) -> None:
     """Load a saved-model spec once before any job (no-op for other specs), so a bad file fails at once.
+
+    The env is the one the spec's jobs use (its preview length and window), so an agent is checked
+    against the observation it will see.
 
     Raises:
         ValueError: the file cannot be loaded (empty or truncated zip, not a model, wrong layout).
@@ -220,7 +225,7 @@ def check_saved_model(spec: str, preview_steps: int, env_options: tuple[tuple[st
 
     if not is_model_path(spec):
         return
-    env = make_env(Setting(spec, "straight", "model", preview_steps, env_options), TRACE_SPEED_M_S)
+    env = make_env(Setting(spec, "straight", "model", preview_steps, env_options, preview_model), TRACE_SPEED_M_S)
     try:
         load_controller(spec, env)
     except Exception as exc:  # noqa: BLE001 - a broken file fails in many ways; all are a bad argument
@@ -234,15 +239,17 @@ def check_saved_model(spec: str, preview_steps: int, env_options: tuple[tuple[st
 
 
 def check_saved_models(config: EvaluateConfig) -> None:
-    """:func:`check_saved_model` for every controller of ``config`` (main grid and preview study)."""
+    """:func:`check_saved_model` for every controller of ``config`` (main grid, path-window runs, preview study)."""
     options = tuple(sorted(config.env_options.items()))
-    for spec in dict.fromkeys((*config.controllers, *getattr(config, "path_controllers", ()))):
-        check_saved_model(spec, config.preview_steps, options)
+    for spec in config.controllers:
+        check_saved_model(spec, config.preview_steps, options, config.preview_model)
+    for spec in config.path_controllers:
+        check_saved_model(spec, config.preview_steps, options, "path")
     study = config.preview_study
     if study.enabled:
         for spec in dict.fromkeys(study.controllers):
             if spec not in config.controllers:
-                check_saved_model(spec, study.preview_steps[0], options)
+                check_saved_model(spec, study.preview_steps[0], options, config.preview_model)
 
 
 def run(args: argparse.Namespace) -> int:

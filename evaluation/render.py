@@ -9,11 +9,11 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from edgefollow.envs import ENV_ID_OF_TASK
 from edgefollow.envs.config import BACKENDS, EnvConfig
 from edgefollow.envs.tasks import TASK_NAMES
 from edgefollow.evaluation.commands import USAGE_ERROR, check_saved_model
 from edgefollow.evaluation.controllers import check_controller_spec, load_controller
-from edgefollow.evaluation.runner import ENV_ID_OF_TASK
 
 from edgefollow.atomic import atomic_path
 from edgefollow.cli import int_at_least, output_file

@@ -13,15 +13,12 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from edgefollow.envs import TASK_IDS
+from edgefollow.envs import ENV_ID_OF_TASK
 from edgefollow.envs.edge_env import END_MARGIN_M, START_OFFSET_M
 from edgefollow.evaluation.controllers import Policy, load_controller, training_budget
 from edgefollow.evaluation.metrics import EpisodeMetrics, episode_metrics
 
 import edgefollow  # noqa: F401  (registers the env ids)
-
-#: Task name -> registered env id.
-ENV_ID_OF_TASK = {task: env_id for env_id, task in TASK_IDS.items()}
 
 
 @dataclass(frozen=True, order=True)

@@ -119,7 +119,8 @@ def completes(
     controller: str, stiffness: float, speed: float, seeds: tuple[int, ...], scale: float = 1.0, task: str = "straight"
 ) -> tuple[bool, float]:
     """Whether the controller completes ``task`` on every seed, and the mean rms force error (N)."""
-    from edgefollow.evaluation.runner import ENV_ID_OF_TASK, run_episode
+    from edgefollow.envs import ENV_ID_OF_TASK
+    from edgefollow.evaluation.runner import run_episode
 
     env = gym.make(
         ENV_ID_OF_TASK[task],

@@ -249,3 +249,12 @@ def test_the_default_grid_runs_every_controller_with_geometry_and_three_also_wit
     assert {c for c, m in models if m == "geometry"} == set(EvaluateConfig().controllers)
     assert {c for c, m in models if m == "path"} == {"fep", "fdp", "ppo_path"}
     assert {s.setting.preview_model for s in preview} == {"geometry"}
+
+
+def test_saved_models_are_checked_with_the_window_they_will_see(monkeypatch):
+    from edgefollow.evaluation import commands
+
+    seen = []
+    monkeypatch.setattr(commands, "check_saved_model", lambda spec, n_p, options, model: seen.append((spec, model)))
+    commands.check_saved_models(EvaluateConfig())
+    assert ("ppo", "geometry") in seen and ("ppo_path", "path") in seen and ("ppo_path", "geometry") not in seen
