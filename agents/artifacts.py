@@ -108,16 +108,21 @@ def saved_timesteps(model_zip: pathlib.Path) -> int:
         return -1
 
 
+def save_model(model: Any, model_path: pathlib.Path, vecnormalize_path: pathlib.Path) -> None:
+    """The SB3 algorithm and (if any) its ``VecNormalize`` statistics, each written atomically."""
+    with atomic_path(model_path) as temp:
+        model.save(str(temp))
+    normalizer = model.get_vec_normalize_env()
+    if normalizer is not None:
+        with atomic_path(vecnormalize_path) as temp:
+            normalizer.save(str(temp))
+
+
 def save_checkpoint(model: Any, directory: pathlib.Path, prefix: str) -> CheckpointFiles:
     """Save model, normalization statistics and (off-policy) replay buffer under CheckpointCallback names."""
     directory.mkdir(parents=True, exist_ok=True)
     files = checkpoint_files_for(directory, prefix, int(model.num_timesteps))
-    with atomic_path(files.model) as temp:
-        model.save(str(temp))
-    normalizer = model.get_vec_normalize_env()
-    if normalizer is not None:
-        with atomic_path(files.vecnormalize) as temp:
-            normalizer.save(str(temp))
+    save_model(model, files.model, files.vecnormalize)
     if getattr(model, "replay_buffer", None) is not None:
         with atomic_path(files.replay_buffer) as temp:
             model.save_replay_buffer(str(temp))

@@ -33,8 +33,6 @@ from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from tqdm import tqdm
 
-from edgefollow.atomic import atomic_path
-
 LOG = logging.getLogger(__name__)
 #: ``policy_kwargs.activation_fn`` names -> torch modules.
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU, "leaky_relu": torch.nn.LeakyReLU}
@@ -217,12 +215,7 @@ def callbacks(config: TrainConfig, out_dir: pathlib.Path) -> CallbackList:
 
 def save_agent(model: BaseAlgorithm, out_dir: pathlib.Path) -> None:
     """model.zip and vecnormalize.pkl (what :class:`LearnedController` loads)."""
-    with atomic_path(out_dir / MODEL_FILE) as temp:
-        model.save(str(temp))
-    normalizer = model.get_vec_normalize_env()
-    if normalizer is not None:
-        with atomic_path(out_dir / VECNORMALIZE_FILE) as temp:
-            normalizer.save(str(temp))
+    artifacts.save_model(model, out_dir / MODEL_FILE, out_dir / VECNORMALIZE_FILE)
 
 
 def final_summary(config: TrainConfig, out_dir: pathlib.Path, timesteps: int, wall_time_s: float) -> dict[str, Any]:
