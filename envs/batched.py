@@ -53,6 +53,11 @@ class BatchedEdgeModel:
                 f"backend: the batched simulator runs the 'model' backend only, got {config.backend!r}; for "
                 "PyBullet envs use gym.make_vec(..., vectorization_mode='sync') or 'async'"
             )
+        if config.measurement_delay:
+            raise ValueError(
+                f"measurement_delay: the batched simulator has no sensor delay yet, expected 0, got "
+                f"{config.measurement_delay}; use gym.make_vec(..., vectorization_mode='sync') for delayed envs"
+            )
         self.n, self.task, self.cfg = num_envs, task, config
         self.layout = ObservationLayout(config.preview_steps, config.history)
         # Unit stiffness: forces are scaled per env by its (possibly drawn) stiffness self.k.

@@ -12,8 +12,14 @@ from edgefollow.envs.loop import PERIOD_S, STIFFNESS_N_M
 from edgefollow.envs.tasks import is_number as _is_number
 from edgefollow.envs.tasks import suggest
 
-#: Highest commanded tangential speed the benchmark accepts (m/s): the speed search goes to 300 mm/s.
-MAX_TANGENTIAL_SPEED_M_S = 0.3
+#: Highest commanded tangential speed the benchmark accepts (m/s), the speed search's cap: at 500 mm/s the
+#: paper's shortest contour (Straight/Step, 140 mm between the start offset and the end margin) takes 10
+#: control periods (T = 28 ms), so the episode length, not the arm, is the limit (PyBullet's PUMA 560 still
+#: follows a commanded 500 mm/s; a controller passing there is reported as ">= 500").
+MAX_TANGENTIAL_SPEED_M_S = 0.5
+#: Most extra samples of sensor delay the env accepts (``measurement_delay``): a wrist sensor's filter and
+#: bus add one or two periods; ten (280 ms at T = 28 ms) is far beyond any force loop that still works.
+MAX_MEASUREMENT_DELAY = 10
 #: Lowest tangential speed (m/s): at 0.1 mm/s the episode limit on a 150 mm edge is already 3,000 s (10^5 periods).
 MIN_TANGENTIAL_SPEED_M_S = 1.0e-4
 
@@ -89,6 +95,7 @@ class EnvConfig:
     preview_stiffness: float | None = None  # N/m, K_t that scales the preview (default: ``stiffness``)
     friction: float = 0.07  # Coulomb mu, calibrated on the standard controller's straight-edge speed (README)
     force_noise_std: float = 0.1  # N, Gaussian wrist-sensor noise per axis
+    measurement_delay: int = 0  # extra control periods between the force reading and what the controller sees
     history: int = 4  # past force errors and normal velocity commands kept in the observation
     tool_radius: float = 0.005  # m, spherical tool tip
     start: str = "contact"  # "contact" (at the bias force) or "approach" (Yong §2.1)
@@ -150,8 +157,13 @@ class EnvConfig:
                 raise ValueError(f"stiffness_range: expected low <= high, got {self.stiffness_range!r}")
         if self.preview_stiffness is not None:
             _in_range("preview_stiffness", self.preview_stiffness, STIFFNESS_RANGE_N_M, "a stiffness", "N/m")
-        for name in ("preview_steps", "history"):
+        for name in ("preview_steps", "history", "measurement_delay"):
             _count(name, getattr(self, name), minimum=0)
+        if self.measurement_delay > MAX_MEASUREMENT_DELAY:
+            raise ValueError(
+                f"measurement_delay: expected at most {MAX_MEASUREMENT_DELAY} control periods (a sensor pipeline "
+                f"of {MAX_MEASUREMENT_DELAY * self.period * 1e3:.0f} ms), got {self.measurement_delay}"
+            )
         for name in ("contact_loss_steps", "saturation_steps"):
             _count(name, getattr(self, name), minimum=1)
         if self.max_episode_steps is not None:

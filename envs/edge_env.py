@@ -88,7 +88,9 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
     :class:`~edgefollow.envs.contours.Contour` or an (M, 2) polyline in m), and every field of
     :class:`~edgefollow.envs.config.EnvConfig` (``backend``, ``tangential_speed`` m/s, ``preview_steps``,
     ``preview_model`` (``"geometry"``, the default, or ``"path"``; design.md §2),
-    ``bias_force`` N, ``stiffness`` N/m, ``friction``, ``force_noise_std`` N, ``history``, ``start``,
+    ``bias_force`` N, ``stiffness`` N/m, ``friction``, ``force_noise_std`` N, ``measurement_delay`` (extra
+    control periods between the force reading and the controller's observation and frame; default 0; the
+    reward, termination and ``info`` use the current reading), ``history``, ``start``,
     the termination thresholds, ``contour_options`` for the task's contour factory, e.g.
     ``{"corner": "convex"}``). Unknown arguments raise ``TypeError`` with a suggestion.
 
@@ -180,6 +182,9 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         force = self._sense(self.law.force(self.contour, *self._origin, 0.0, 0.0, self._hint)[:2])
         if cfg.start == "approach":
             force = self._approach()
+        # The sensor pipeline's extra delay: before the episode the reading was steady (design.md §1).
+        depth = cfg.measurement_delay + 1
+        self._readings = deque([(self._measured, force)] * depth, maxlen=depth)
         # _errors holds e(k), e(k-1), ..., e(k-h); _commands holds v_n(k-1), ..., v_n(k-h).
         self._errors = deque([self._error(force)] * (cfg.history + 1), maxlen=cfg.history + 1)
         self._commands = deque([0.0] * cfg.history, maxlen=cfg.history)
@@ -210,11 +215,12 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         nx, ny = self._frame
         tx, ty = -ny, nx  # t = rot90(n), Yong §2.2
         force = self._advance(-v_n * nx + self.speed * tx, -v_n * ny + self.speed * ty)  # design.md §1 step 3
-        self._frame = constraint_frame(*self._measured, self._frame, cfg.min_force)
-        self._errors.appendleft(self._error(force))
+        seen_vector, seen = self._delayed(force)
+        self._frame = constraint_frame(*seen_vector, self._frame, cfg.min_force)
+        self._errors.appendleft(self._error(seen))
         self._commands.appendleft(v_n)
         self.steps += 1
-        obs = self._observation(force)
+        obs = self._observation(seen)
         reason = self._termination(force, a)
         reward_force = REWARD_FORCE_WEIGHT * math.exp(-(((force - cfg.bias_force) / REWARD_FORCE_SCALE_N) ** 2))
         reward_effort = REWARD_EFFORT_WEIGHT * (1.0 - a * a)
@@ -278,6 +284,19 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         self._measured = (min(max(fx, -lim), lim), min(max(fy, -lim), lim))
         self._last_force = math.hypot(*self._measured)
         return self._last_force
+
+    def _delayed(self, force: float) -> tuple[tuple[float, float], float]:
+        """The reading the controller sees: ``measurement_delay`` periods old (the current one without delay).
+
+        The delay is the sensor pipeline's (filter, bus): it delays what the controller observes, the force
+        error and its history, and the force-estimated constraint frame. The reward, the termination checks
+        and ``info`` use the current reading: they describe the physical contact, not what the controller
+        knew. The approach (``start="approach"``) runs on the current reading.
+        """
+        if not self.config.measurement_delay:
+            return self._measured, force
+        self._readings.append((self._measured, force))
+        return self._readings[0]
 
     def _normal(self) -> float:
         """A standard normal draw from the episode's generator (drawn in blocks for speed)."""

@@ -17,7 +17,7 @@ from typing import Any
 
 import yaml
 from edgefollow.agents.config import describe_value
-from edgefollow.envs.config import PREVIEW_MODELS, EnvConfig
+from edgefollow.envs.config import MAX_TANGENTIAL_SPEED_M_S, PREVIEW_MODELS, EnvConfig
 from edgefollow.envs.tasks import TASK_NAMES, is_number, suggest
 
 #: Classical controllers of the baselines registry: the paper's, then Kazerooni's compliance controller.
@@ -41,6 +41,14 @@ STUDY_PREVIEW_STEPS = tuple(range(21))
 #: The preview study runs on fewer seeds to fit the 15-minute budget on the PyBullet backend.
 STUDY_SEEDS = (0, 1, 2)
 EXECUTORS = ("local", "ray")
+#: Training seeds of every zoo agent in the grid (agents/zoo/<name>/seed<k>/), aggregated per row.
+TRAINING_SEEDS = (0, 1, 2, 3, 4)
+#: The reference of the probability of improvement: the paper's best controller.
+REFERENCE_CONTROLLER = "fdp"
+#: Low speeds a controller must also complete (m/s): a loop that only works fast is not "fine" at 2 mm/s.
+LOW_SPEEDS_M_S = (0.002, 0.005)
+#: Coarse speeds evaluated above the first failure, to find passes there (learned controllers).
+PROBE_ABOVE = 3
 #: Rounding slack (in grid steps) when checking that search speeds lie on the grid.
 GRID_TOLERANCE = 1e-6
 
@@ -52,7 +60,9 @@ class SearchGrid:
     start_m_s: float = 0.010  # first coarse speed
     coarse_step_m_s: float = 0.010  # coarse scan step
     resolution_m_s: float = 0.001  # bisection resolution (1 mm/s)
-    maximum_m_s: float = 0.300  # highest speed searched (300 mm/s; env limit)
+    maximum_m_s: float = MAX_TANGENTIAL_SPEED_M_S  # the cap, 500 mm/s: see MAX_TANGENTIAL_SPEED_M_S
+    low_speeds_m_s: tuple[float, ...] = LOW_SPEEDS_M_S  # must pass too (a failure there: tolerable speed 0)
+    probe_above: int = PROBE_ABOVE  # coarse speeds run above the first failure (non-monotone results)
 
 
 @dataclass(frozen=True)
@@ -85,6 +95,11 @@ class EvaluateConfig:
         search: The tolerable-speed search grid.
         preview_study: The preview-length study.
         env_options: Extra env keyword arguments for every run (e.g. ``friction``).
+        training_seeds: Training seeds of the zoo agents named without a seed (``"ppo"``): each runs as
+            ``"ppo@k"`` for every k, and the leaderboard row aggregates them (IQM, bootstrap interval,
+            probability of improvement; :mod:`edgefollow.evaluation.statistics`). () runs the bare name
+            (seed 0) as one agent. A name with a seed (``"ppo@3"``) is always one agent.
+        reference_controller: The controller the probability of improvement is taken against ("fdp").
     """
 
     controllers: tuple[str, ...] = CLASSICAL_CONTROLLERS + DEFAULT_LEARNED
@@ -100,6 +115,8 @@ class EvaluateConfig:
     search: SearchGrid = SearchGrid()
     preview_study: PreviewStudy = PreviewStudy()
     env_options: dict[str, Any] = field(default_factory=dict)
+    training_seeds: tuple[int, ...] = TRAINING_SEEDS
+    reference_controller: str = REFERENCE_CONTROLLER
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first invalid field."""
@@ -109,7 +126,13 @@ class EvaluateConfig:
             empty = not values and not (name == "controllers" and self.path_controllers)
             if empty or len(set(values)) != len(values):
                 raise ValueError(f"{name}: expected a non-empty list without duplicates, got {list(values)}")
-        for name, seeds in (("seeds", self.seeds), ("preview_study.seeds", self.preview_study.seeds)):
+        if len(set(self.training_seeds)) != len(self.training_seeds):
+            raise ValueError(f"training_seeds: expected a list without duplicates, got {list(self.training_seeds)}")
+        for name, seeds in (
+            ("seeds", self.seeds),
+            ("preview_study.seeds", self.preview_study.seeds),
+            ("training_seeds", self.training_seeds),
+        ):
             if not all(isinstance(s, numbers.Integral) and not isinstance(s, bool) and s >= 0 for s in seeds):
                 raise ValueError(f"{name}: expected non-negative integers, got {list(seeds)}")
         from edgefollow.evaluation.controllers import check_controller_spec
@@ -139,7 +162,8 @@ class EvaluateConfig:
         for key in ("tangential_speed", "seed", "preview_steps", "preview_model", "backend"):
             if key in self.env_options:
                 raise ValueError(f"env_options: {key!r} is set by the evaluation (its own field), remove it")
-        for speed in (self.trace_speed_m_s, *self.sweep_speeds_m_s, self.search.maximum_m_s):
+        search = self.search
+        for speed in (self.trace_speed_m_s, *self.sweep_speeds_m_s, search.maximum_m_s, *search.low_speeds_m_s):
             EnvConfig.from_kwargs({**env_kwargs, "tangential_speed": speed})
         _check_grid(self.search)
 
@@ -173,6 +197,38 @@ def with_controllers(config: EvaluateConfig, names: tuple[str, ...]) -> Evaluate
         controllers=tuple(n for n in names if n not in path_only),
         path_controllers=tuple(n for n in names if n in config.path_controllers),
     )
+
+
+def seeded_agents(config: EvaluateConfig, specs: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
+    """Zoo agents of ``specs`` that run over ``config.training_seeds``: name -> ("name@k", ...).
+
+    A spec is expanded when it is the bare name of a zoo agent (not a path, not ``module:factory``, no
+    ``@seed``) and ``training_seeds`` is not empty.
+
+    Raises:
+        ValueError: the zoo lacks some of the training seeds of an agent.
+    """
+    if not config.training_seeds:
+        return {}
+    try:
+        from edgefollow.agents.zoo import zoo_agents, zoo_seeds
+    except ImportError:  # no agents package: nothing to expand
+        return {}
+    present = set(zoo_agents())
+    out = {}
+    for spec in dict.fromkeys(specs):
+        if spec in present:
+            have = zoo_seeds(spec)
+            missing = [k for k in config.training_seeds if k not in have]
+            if missing:
+                raise ValueError(
+                    f"training_seeds: the zoo agent {spec!r} has seeds {list(have)}, expected all of "
+                    f"{list(config.training_seeds)} (missing {missing}); train them with "
+                    f"'edgefollow train --config configs/agents/{spec}.yaml --seeds ...' or pass training_seeds "
+                    f"{[k for k in config.training_seeds if k in have]}"
+                )
+            out[spec] = tuple(f"{spec}@{k}" for k in config.training_seeds)
+    return out
 
 
 def quick_config() -> EvaluateConfig:
@@ -274,6 +330,15 @@ def _check_type(name: str, value: Any, declared: str) -> None:
 def _check_grid(grid: SearchGrid) -> None:
     if not (0 < grid.resolution_m_s <= grid.coarse_step_m_s and grid.start_m_s <= grid.maximum_m_s):
         raise ValueError(f"search: expected 0 < resolution <= coarse_step and start <= maximum, got {grid}")
+    if not (isinstance(grid.probe_above, int) and not isinstance(grid.probe_above, bool) and grid.probe_above >= 0):
+        raise ValueError(f"search.probe_above: expected an integer >= 0, got {grid.probe_above!r}")
+    for speed in grid.low_speeds_m_s:
+        steps = speed / grid.resolution_m_s
+        if not (0 < speed < grid.start_m_s and abs(steps - round(steps)) <= GRID_TOLERANCE):
+            raise ValueError(
+                f"search.low_speeds_m_s: expected multiples of resolution_m_s {grid.resolution_m_s} below "
+                f"start_m_s {grid.start_m_s}, got {speed}"
+            )
     for name in ("start_m_s", "coarse_step_m_s", "maximum_m_s"):
         steps = getattr(grid, name) / grid.resolution_m_s
         if abs(steps - round(steps)) > GRID_TOLERANCE:

@@ -117,20 +117,37 @@ def tolerable_speed_figure(leaderboard: Sequence[Row], out: pathlib.Path) -> pat
         top = [float(rows[t]["top_speed_mm_s"]) if t in rows else np.nan for t in tasks]
         hatch = "///" if label.endswith(")") else None
         bars = ax.bar(x, top, width, label=label, hatch=hatch, color=series_colour(i))
+        low = [_float(rows[t].get("top_speed_ci_low_mm_s")) if t in rows else np.nan for t in tasks]
+        high = [_float(rows[t].get("top_speed_ci_high_mm_s")) if t in rows else np.nan for t in tasks]
+        if not np.all(np.isnan(low)):  # an agent over training seeds: IQM and its 95 % interval
+            err = np.array([np.subtract(top, low), np.subtract(high, top)])
+            ax.errorbar(x, top, yerr=err, fmt="none", ecolor="k", elinewidth=0.8, capsize=2)
         paper = [PAPER_TOP_SPEEDS_MM_S.get((controller, t), np.nan) for t in tasks]
         ax.plot(x, paper, "k_", ms=12, mew=2, label="Yong §5" if i == 0 else None)
-        # no failure up to the search maximum: the true limit is at least the bar's height
-        capped = [t in rows and not rows[t]["first_failure_mm_s"] for t in tasks]
-        labels = [("≥" if c else "") + ("" if np.isnan(v) else f"{v:.0f}") for v, c in zip(top, capped, strict=True)]
+        labels = [_bar_label(rows[t]) if t in rows else "" for t in tasks]
         ax.bar_label(bars, labels=labels, fontsize=6)
     ax.set_xticks(np.arange(len(tasks)), tasks)
     ax.set(
         ylabel="tolerable speed (mm/s)",
-        title="Tolerable tangential speed (bars: ours, hatched: path preview window; black: paper)",
+        title="Tolerable tangential speed (bars: ours, hatched: path preview window; black: paper)\n"
+        "agents: IQM over training seeds with 95 % bootstrap interval; ≥: censored at the cap; "
+        "0*: fails a low speed; ~: not monotone",
     )
     ax.legend(fontsize=6, ncols=3)
     fig.tight_layout()
     return save_figure(fig, out / "tolerable_speed.png")
+
+
+def _float(text: str | None) -> float:
+    return float(text) if text else np.nan
+
+
+def _bar_label(row: Row) -> str:
+    """The bar's value: "≥" when censored at the cap, "*" after a low-speed failure, "~" when not monotone."""
+    capped = row.get("at_cap", "")
+    censored = capped == "yes" or ("/" in capped and not capped.startswith("0/"))
+    mark = ("*" if row.get("low_speed_failure_mm_s") else "") + ("~" if row.get("monotone") == "no" else "")
+    return ("≥" if censored else "") + f"{float(row['top_speed_mm_s']):.0f}" + mark
 
 
 def preview_figure(rows: Sequence[Row], out: pathlib.Path) -> pathlib.Path:

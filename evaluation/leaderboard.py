@@ -42,27 +42,65 @@ class Schema:
 #: The columns that name a setting (controller, task, backend, preview length and window): every table's key.
 SETTING_COLUMNS = ("controller", "task", "backend", "preview_steps", "preview_model")
 
+#: The tolerable-speed columns of a leaderboard row (:class:`~edgefollow.evaluation.speed.SpeedResult`):
+#: ``top_speed_mm_s`` the tolerable speed (0 after a low-speed failure; an IQM over training seeds for an
+#: agent), ``at_cap`` whether it is censored by the search's cap ("k/n" seeds for an agent),
+#: ``low_speed_failure_mm_s`` the lowest failing low speed, ``search_speed_mm_s`` what the scan above the
+#: low speeds found, ``failure_reason`` the commonest termination there, ``highest_pass_mm_s`` the highest
+#: passing speed evaluated (above the tolerable speed when not monotone).
+SPEED_COLUMNS = (
+    "top_speed_mm_s",
+    "at_cap",
+    "low_speed_failure_mm_s",
+    "search_speed_mm_s",
+    "coarse_top_speed_mm_s",
+    "first_failure_mm_s",
+    "failure_reason",
+    "monotone",
+    "highest_pass_mm_s",
+)
+#: An agent over training seeds: the 95 % interval of its IQM speed, and P(agent > reference) with its interval.
+INTERVAL_COLUMNS = (
+    "top_speed_ci_low_mm_s",
+    "top_speed_ci_high_mm_s",
+    "reference",
+    "prob_improvement",
+    "prob_improvement_ci_low",
+    "prob_improvement_ci_high",
+)
 LEADERBOARD = Schema(
     "leaderboard.csv",
     (
         *SETTING_COLUMNS,
-        "top_speed_mm_s",
-        "coarse_top_speed_mm_s",
-        "first_failure_mm_s",
-        "monotone",
+        *SPEED_COLUMNS,
+        *INTERVAL_COLUMNS,
         "rms_force_error_n",
         "rms_force_error_std_n",
+        "rms_ci_low_n",
+        "rms_ci_high_n",
         "peak_force_error_n",
         "success_rate_at_trace",
         "mean_abs_normal_velocity_m_s",
         "trace_speed_mm_s",
         "n_seeds",
         "seeds",
+        "training_seeds",
         "training_budget",
         *PROVENANCE_COLUMNS,
     ),
     key=SETTING_COLUMNS,
     numeric=("preview_steps",),
+)
+#: One row per training seed of the agents aggregated in the leaderboard (``agent`` = its zoo name).
+LEADERBOARD_SEEDS = Schema(
+    "leaderboard_seeds.csv",
+    (
+        "agent",
+        "training_seed",
+        *(c for c in LEADERBOARD.columns if c not in (*INTERVAL_COLUMNS, "rms_ci_low_n", "rms_ci_high_n")),
+    ),
+    key=("agent", "training_seed", *SETTING_COLUMNS),
+    numeric=("training_seed", "preview_steps"),
 )
 SWEEP = Schema(
     "speed_sweep.csv",
@@ -75,6 +113,7 @@ SWEEP = Schema(
         "success_rate",
         "n_seeds",
         "seeds",
+        "training_seeds",
         *PROVENANCE_COLUMNS,
     ),
     key=(*SETTING_COLUMNS, "tangential_speed_mm_s"),
@@ -191,7 +230,7 @@ def paper_comparison(leaderboard: Sequence[Row]) -> list[Row]:
     rows = []
     for row in leaderboard:
         paper = PAPER_TOP_SPEEDS_MM_S.get((row["controller"], row["task"]))
-        if paper is None or not row.get("top_speed_mm_s"):
+        if paper is None or not row.get("top_speed_mm_s") or row.get("training_seeds"):
             continue
         ours = float(row["top_speed_mm_s"])
         rows.append(
@@ -205,22 +244,74 @@ def paper_comparison(leaderboard: Sequence[Row]) -> list[Row]:
     return sorted(rows, key=lambda row: sort_key(COMPARISON, row))
 
 
-#: Leaderboard columns shown in the README table, with their headers.
+#: Leaderboard columns shown in the README table, with their headers ("speed" and "improvement" are
+#: composed from several CSV columns: :func:`speed_cell`, :func:`improvement_cell`).
 MARKDOWN_COLUMNS = (
     ("controller", "controller"), ("task", "task"), ("backend", "backend"), ("preview_steps", "N_p"),
     ("preview_model", "preview"),
-    ("top_speed_mm_s", "tolerable speed (mm/s)"), ("rms_force_error_n", "rms force error @20 mm/s (N)"),
-    ("rms_force_error_std_n", "± std (N)"), ("peak_force_error_n", "peak |e| @20 mm/s (N)"),
-    ("n_seeds", "seeds"), ("training_budget", "training budget"),
+    ("speed", "tolerable speed (mm/s)"), ("improvement", "P(> fdp)"),
+    ("rms", "rms force error @20 mm/s (N)"),
+    ("rms_force_error_std_n", "± std (N)"), ("peak_force_error_n", "peak \\|e\\| @20 mm/s (N)"),
+    ("n_seeds", "seeds"), ("n_training_seeds", "training seeds"), ("training_budget", "training budget"),
 )  # fmt: skip
+
+
+def speed_cell(row: Row) -> str:
+    """The tolerable speed as the README shows it: its interval, "≥" when censored, low-speed failures, passes above.
+
+    "131.0 [118.0, 140.0]" (an agent's IQM over training seeds and its 95 % interval), "≥ 500" (no failure
+    up to the cap; for an agent: some seeds at the cap), "0 (fails at 2)" (a low speed failed; the scan above
+    it found ``search_speed_mm_s``), "85; passes at 110" (not monotone).
+    """
+    top = row.get("top_speed_mm_s", "")
+    if not top:
+        return ""
+    capped = row.get("at_cap", "")
+    censored = capped == "yes" or ("/" in capped and not capped.startswith("0/"))
+    text = ("≥ " if censored else "") + top
+    if row.get("top_speed_ci_low_mm_s"):
+        text += f" [{row['top_speed_ci_low_mm_s']}, {row['top_speed_ci_high_mm_s']}]"
+    if row.get("low_speed_failure_mm_s"):
+        scan = row.get("search_speed_mm_s")
+        text += f" (fails at {row['low_speed_failure_mm_s']}" + (f"; {scan} above it)" if scan else ")")
+    highest = row.get("highest_pass_mm_s", "")
+    if row.get("monotone") == "no" and highest and float(highest) > float(top) and not row.get("training_seeds"):
+        text += f"; passes at {highest}"
+    elif row.get("monotone") == "no" and row.get("training_seeds"):
+        text += "; not monotone"
+    return text
+
+
+def improvement_cell(row: Row) -> str:
+    """P(agent > reference) with its interval ("" for single agents and classical controllers)."""
+    if not row.get("prob_improvement"):
+        return ""
+    return f"{row['prob_improvement']} [{row['prob_improvement_ci_low']}, {row['prob_improvement_ci_high']}]"
+
+
+def rms_cell(row: Row) -> str:
+    """The rms force error, with its interval for an agent over training seeds."""
+    rms = row.get("rms_force_error_n", "")
+    return f"{rms} [{row['rms_ci_low_n']}, {row['rms_ci_high_n']}]" if row.get("rms_ci_low_n") else rms
+
+
+def _display(row: Row) -> Row:
+    seeds = row.get("training_seeds", "")
+    return {
+        **row,
+        "speed": speed_cell(row),
+        "improvement": improvement_cell(row),
+        "rms": rms_cell(row),
+        "n_training_seeds": str(len(seeds.split(";"))) if seeds else "",
+    }
 
 
 def markdown_table(rows: Sequence[Row], columns: Sequence[tuple[str, str]] = MARKDOWN_COLUMNS) -> str:
     """A GitHub Markdown table of ``rows`` (``|`` in values escaped)."""
-    header = "| " + " | ".join(_cell(title) for _, title in columns) + " |"
-    text = ("controller", "task", "backend", "preview_model")
+    header = "| " + " | ".join(title for _, title in columns) + " |"
+    text = ("controller", "task", "backend", "preview_model", "speed", "improvement", "rms")
     rule = "|" + "|".join("---" if c in text else "---:" for c, _ in columns) + "|"
-    body = ["| " + " | ".join(_cell(row.get(c, "")) for c, _ in columns) + " |" for row in rows]
+    body = ["| " + " | ".join(_cell(_display(row).get(c, "")) for c, _ in columns) + " |" for row in rows]
     return "\n".join([header, rule, *body]) + "\n"
 
 

@@ -1,6 +1,7 @@
 """Write an evaluation's results: CSV tables (merged by key), the resolved config and the figures.
 
-Files under ``out`` (default ``results/``): ``leaderboard.csv``, ``speed_sweep.csv``,
+Files under ``out`` (default ``results/``): ``leaderboard.csv``, ``leaderboard_seeds.csv`` (the training
+seeds of the agents aggregated in the leaderboard), ``speed_sweep.csv``,
 ``preview_study.csv``, ``paper_comparison.csv``, ``leaderboard.md``, ``evaluate_config.yaml`` and
 ``figures/*.png``. Tables are merged with earlier runs (rows of the same key are replaced); figures
 and the comparison are drawn from the merged tables.
@@ -14,10 +15,10 @@ from typing import Any
 from edgefollow.envs.config import EnvConfig
 from edgefollow.evaluation import leaderboard
 from edgefollow.evaluation.config import config_sha256, config_yaml
-from edgefollow.evaluation.leaderboard import COMPARISON, LEADERBOARD, PREVIEW_STUDY, SWEEP, Row
+from edgefollow.evaluation.leaderboard import COMPARISON, LEADERBOARD, LEADERBOARD_SEEDS, PREVIEW_STUDY, SWEEP, Row
 from edgefollow.evaluation.provenance import provenance
 from edgefollow.evaluation.sweep import EvaluationResults
-from edgefollow.evaluation.tables import leaderboard_rows, mm_s, preview_rows, sweep_rows, traces
+from edgefollow.evaluation.tables import leaderboard_rows, mm_s, preview_rows, seed_rows, sweep_rows, traces
 
 from edgefollow import atomic
 
@@ -39,6 +40,9 @@ def write_results(
         LEADERBOARD.name: leaderboard.upsert(out / LEADERBOARD.name, LEADERBOARD, leaderboard_rows(results, stamp)),
         SWEEP.name: leaderboard.upsert(out / SWEEP.name, SWEEP, sweep_rows(results, stamp)),
     }
+    seeds = seed_rows(results, stamp)
+    if seeds:
+        tables[LEADERBOARD_SEEDS.name] = leaderboard.upsert(out / LEADERBOARD_SEEDS.name, LEADERBOARD_SEEDS, seeds)
     if results.preview:
         tables[PREVIEW_STUDY.name] = leaderboard.upsert(
             out / PREVIEW_STUDY.name, PREVIEW_STUDY, preview_rows(results, stamp)

@@ -1,25 +1,32 @@
 """Tolerable tangential speed: the search procedure (Yong §5, design.md §3).
 
 Definition. The tolerable speed of a controller on a task is the highest tangential speed v_d, on a
-grid of ``resolution`` (1 mm/s) up to ``maximum`` (300 mm/s), at which the controller completes the
+grid of ``resolution`` (1 mm/s) up to ``maximum`` (500 mm/s), at which the controller completes the
 contour on *every* seed of the fixed evaluation seed set (default seeds 0-4, each env reset seeded
 explicitly) without a termination: no contact loss, no excessive force, no actuator saturation, no
-leaving the workspace, and no time-out. The thresholds are the env's (documented) defaults.
+leaving the workspace, and no time-out. The thresholds are the env's (documented) defaults. A
+controller must also complete every one of the ``low`` speeds (2 and 5 mm/s): one that fails there
+has tolerable speed 0, whatever it does above, and the failure is reported (``low_speed_failure``).
 
 Procedure.
 
-1. Coarse scan: v = ``start``, ``start + coarse_step``, ... (10, 20, ... mm/s; ``maximum`` is always
+1. Low speeds: every speed of ``low`` is run (they are not skipped when a higher speed passes).
+2. Coarse scan: v = ``start``, ``start + coarse_step``, ... (10, 20, ... mm/s; ``maximum`` is always
    the last point) until the first speed at which some seed fails. If none fails, the tolerable speed
-   is ``maximum``.
-2. Bisection at ``resolution`` inside the bracket (last passing coarse speed, first failing one);
+   is ``maximum`` and the result is *censored*: ``at_cap`` (written "≥ 500" in tables and figures).
+3. Bisection at ``resolution`` inside the bracket (last passing coarse speed, first failing one);
    below ``start`` the lower end is 0 (a speed that trivially "passes"). With lo passing and hi failing,
    test mid = (lo + hi) // 2 and keep the half that still has a passing lower end and failing upper end,
    until hi - lo = 1 grid step; the tolerable speed is lo (0 if even one step fails).
+4. Probe above the failure: the ``probe_above`` coarse speeds after the first failing one are run too.
+   A learned controller is not always monotone in speed; a pass there is reported (``highest_pass``,
+   ``monotone`` = False) rather than hidden.
 
 The bisection assumes that, inside the bracket, failure is monotone in speed (once it fails at v, it
 fails above v). Every evaluated speed is kept; ``monotone`` reports whether the evaluated results are
-consistent with that assumption (no pass above a failure); the coarse result is reported beside the
-refined one. Results already known (e.g. from the rms sweep, which uses coarse-grid speeds) are reused.
+consistent with that assumption (no pass above a failure, the low speeds included); the coarse result
+is reported beside the refined one. Results already known (e.g. from the rms sweep, which uses
+coarse-grid speeds) are reused.
 
 Speeds are integer multiples of ``resolution`` internally (grid index k, v = k * resolution in m/s) so
 that the search never compares floats.
@@ -46,6 +53,8 @@ class SpeedGrid:
     step: int
     maximum: int
     resolution: float
+    low: tuple[int, ...] = ()
+    probe_above: int = 0
 
     @classmethod
     def from_config(cls, grid: SearchGrid) -> SpeedGrid:
@@ -55,6 +64,8 @@ class SpeedGrid:
             step=_index(grid.coarse_step_m_s, grid.resolution_m_s, "coarse_step_m_s"),
             maximum=_index(grid.maximum_m_s, grid.resolution_m_s, "maximum_m_s"),
             resolution=grid.resolution_m_s,
+            low=tuple(sorted(_index(v, grid.resolution_m_s, "low_speeds_m_s") for v in grid.low_speeds_m_s)),
+            probe_above=grid.probe_above,
         )
 
     def speed(self, index: int) -> float:
@@ -77,11 +88,16 @@ class SpeedResult:
     """Outcome of one search (speeds in m/s).
 
     Attributes:
-        top_speed: Tolerable speed after bisection (0 if nothing passed).
+        top_speed: The tolerable speed: after bisection, 0 if nothing passed or a low speed failed.
         coarse_top_speed: Last passing coarse speed (0 if the first failed).
         first_failure: First failing coarse speed (None if every coarse speed passed).
         monotone: False if some evaluated speed passed above a failing one.
         evaluated: (speed, passed) of every evaluated grid speed, ascending.
+        low_speed_failure: The lowest failing low speed (None if all passed, or none was run).
+        search_speed: The coarse scan's and bisection's result alone (= ``top_speed`` unless a low
+            speed failed).
+        at_cap: Every coarse speed passed: the tolerable speed is at least the cap (censored).
+        highest_pass: The highest evaluated speed that passed (above ``top_speed`` if not monotone).
     """
 
     top_speed: float
@@ -89,12 +105,20 @@ class SpeedResult:
     first_failure: float | None
     monotone: bool
     evaluated: tuple[tuple[float, bool], ...]
+    low_speed_failure: float | None = None
+    search_speed: float | None = None
+    at_cap: bool = False
+    highest_pass: float = 0.0
 
 
 def next_index(grid: SpeedGrid, known: Mapping[int, bool]) -> int | None:
     """The next grid index to evaluate given ``known`` (index -> passed), or None when done."""
+    for k in grid.low:
+        if k not in known:
+            return k
     lo, hi = 0, None
-    for k in grid.coarse():
+    coarse = grid.coarse()
+    for k in coarse:
         if k not in known:
             return k
         if not known[k]:
@@ -103,11 +127,15 @@ def next_index(grid: SpeedGrid, known: Mapping[int, bool]) -> int | None:
         lo = k
     if hi is None:
         return None
+    bracket = hi
     while hi - lo > 1:
         mid = (lo + hi) // 2
         if mid not in known:
             return mid
         lo, hi = (mid, hi) if known[mid] else (lo, mid)
+    for k in [c for c in coarse if c > bracket][: grid.probe_above]:
+        if k not in known:
+            return k
     return None
 
 
@@ -122,12 +150,17 @@ def search_result(grid: SpeedGrid, known: Mapping[int, bool]) -> SpeedResult:
     top = coarse_top if first_fail is None else _bisected(coarse_top, first_fail, known)
     lowest_fail = min((k for k, ok in known.items() if not ok), default=None)
     monotone = lowest_fail is None or not any(ok and k > lowest_fail for k, ok in known.items())
+    low_fail = min((k for k in grid.low if not known[k]), default=None)
     return SpeedResult(
-        top_speed=grid.speed(top),
+        top_speed=grid.speed(0 if low_fail is not None else top),
         coarse_top_speed=grid.speed(coarse_top),
         first_failure=None if first_fail is None else grid.speed(first_fail),
         monotone=monotone,
         evaluated=tuple((grid.speed(k), known[k]) for k in sorted(known)),
+        low_speed_failure=None if low_fail is None else grid.speed(low_fail),
+        search_speed=grid.speed(top),
+        at_cap=low_fail is None and first_fail is None,
+        highest_pass=grid.speed(max((k for k, ok in known.items() if ok), default=0)),
     )
 
 
@@ -143,6 +176,7 @@ def search_speeds(
     grid: SpeedGrid,
     evaluate: Callable[[list[tuple[Key, float]]], Sequence[bool]],
     known: Mapping[Key, Mapping[int, bool]] | None = None,
+    grid_of: Mapping[Key, SpeedGrid] | None = None,
 ) -> dict[Key, SpeedResult]:
     """Run the searches of all ``keys`` together, one wave of evaluations per round.
 
@@ -152,15 +186,17 @@ def search_speeds(
         evaluate: Called with a wave of (key, speed in m/s); returns, in order, whether every seed
             completed at that speed. The waves let an executor run all searches in parallel.
         known: Results already available per key (grid index -> passed), e.g. from the sweep.
+        grid_of: A key's own grid where it differs from ``grid`` (same resolution; e.g. without low speeds).
 
     Returns:
         The result of every key.
     """
+    grids = {key: (grid_of or {}).get(key, grid) for key in keys}
     state = {key: dict(known.get(key, {})) if known else {} for key in keys}
     while True:
-        wave = [(key, k) for key in keys if (k := next_index(grid, state[key])) is not None]
+        wave = [(key, k) for key in keys if (k := next_index(grids[key], state[key])) is not None]
         if not wave:
-            return {key: search_result(grid, state[key]) for key in keys}
+            return {key: search_result(grids[key], state[key]) for key in keys}
         outcomes = evaluate([(key, grid.speed(k)) for key, k in wave])
         for (key, k), passed in zip(wave, outcomes, strict=True):
             state[key][k] = bool(passed)

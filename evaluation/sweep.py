@@ -1,18 +1,20 @@
 """The evaluation grid: rms-vs-speed sweeps, tolerable-speed searches and the preview study, run as waves.
 
-Wave 0 runs, for every leaderboard setting, the sweep speeds (10-100 mm/s, which are also coarse-scan
-points of the speed search) and the trace speed (20 mm/s), and, for every preview-study setting, the
-trace speed. The speed searches then continue from those known results, one wave per search round
-(:func:`edgefollow.evaluation.speed.search_speeds`), so that every wave keeps all workers busy.
+Wave 0 runs, for every leaderboard setting, the low speeds (2 and 5 mm/s, which a controller must pass),
+the sweep speeds (10-100 mm/s, which are also coarse-scan points of the speed search) and the trace speed
+(20 mm/s), and, for every preview-study setting, the trace speed. The speed searches then continue from
+those known results, one wave per search round (:func:`edgefollow.evaluation.speed.search_speeds`), so
+that every wave keeps all workers busy.
 A job is never run twice: results are cached by job.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from edgefollow.evaluation.config import EvaluateConfig
+from edgefollow.evaluation.config import EvaluateConfig, seeded_agents
 from edgefollow.evaluation.executors import Executor
 from edgefollow.evaluation.metrics import all_completed
 from edgefollow.evaluation.runner import EpisodeJob, JobResult, Setting
@@ -38,6 +40,8 @@ class EvaluationResults:
         preview: Preview-study studies (controller x task x N_p).
         jobs: Result of every job run.
         speeds: Tolerable-speed search result of every study.
+        seeded: Zoo agents run over training seeds: name -> the specs of its seeds ("ppo@0", ...); their
+            studies are in ``main`` under those specs and aggregate into one row per setting.
     """
 
     config: EvaluateConfig
@@ -45,6 +49,7 @@ class EvaluationResults:
     preview: tuple[Study, ...]
     jobs: dict[EpisodeJob, JobResult]
     speeds: dict[Study, SpeedResult]
+    seeded: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     @property
     def env_steps(self) -> int:
@@ -76,15 +81,28 @@ def job_of(study: Study, speed: float, trace_speed: float) -> EpisodeJob:
     return EpisodeJob(study.setting, speed, study.seeds, keep_trace=speed == round(trace_speed, SPEED_DECIMALS))
 
 
-def studies(config: EvaluateConfig) -> tuple[tuple[Study, ...], tuple[Study, ...]]:
-    """(leaderboard studies, preview-study studies) of ``config``, in config order."""
+def studies(
+    config: EvaluateConfig, seeded: dict[str, tuple[str, ...]] | None = None
+) -> tuple[tuple[Study, ...], tuple[Study, ...]]:
+    """(leaderboard studies, preview-study studies) of ``config``, in config order.
+
+    ``seeded`` (default: :func:`~edgefollow.evaluation.config.seeded_agents`): zoo agents whose leaderboard
+    studies run once per training seed, under the specs ``"name@k"``.
+    """
     options = tuple(sorted(config.env_options.items()))
+    if seeded is None:
+        seeded = seeded_agents(config, (*config.controllers, *config.path_controllers))
 
     def study(controller: str, task: str, preview_steps: int, seeds: tuple[int, ...], model: str) -> Study:
         return Study(Setting(controller, task, config.backend, preview_steps, options, model), seeds)
 
     models = [(c, config.preview_model) for c in config.controllers] + [(c, "path") for c in config.path_controllers]
-    main = tuple(study(c, t, config.preview_steps, config.seeds, m) for c, m in models for t in config.tasks)
+    main = tuple(
+        study(spec, t, config.preview_steps, config.seeds, m)
+        for c, m in models
+        for t in config.tasks
+        for spec in seeded.get(c, (c,))
+    )
     ps = config.preview_study
     preview = (
         tuple(
@@ -102,10 +120,13 @@ def studies(config: EvaluateConfig) -> tuple[tuple[Study, ...], tuple[Study, ...
 def run_evaluation(config: EvaluateConfig, executor: Executor) -> EvaluationResults:
     """Run the whole grid of ``config`` on ``executor``."""
     grid = SpeedGrid.from_config(config.search)
-    main, preview = studies(config)
+    seeded = seeded_agents(config, (*config.controllers, *config.path_controllers))
+    main, preview = studies(config, seeded)
     cache = JobCache(executor)
     trace = config.trace_speed_m_s
-    first = [job_of(s, v, trace) for s in main for v in sorted({*config.sweep_speeds_m_s, trace})]
+    # The low speeds' long episodes first: the first wave is then balanced over the workers.
+    speeds = sorted({*config.search.low_speeds_m_s, *config.sweep_speeds_m_s, trace})
+    first = [job_of(s, v, trace) for s in main for v in speeds]
     cache.run(first + [job_of(s, trace, trace) for s in preview])
     keys = list(dict.fromkeys(main + preview))
 
@@ -113,8 +134,13 @@ def run_evaluation(config: EvaluateConfig, executor: Executor) -> EvaluationResu
         results = cache.run([job_of(study, speed, trace) for study, speed in wave])
         return [all_completed(r.episodes) for r in results]
 
-    speeds = search_speeds(keys, grid, evaluate, _known(cache.results, grid))
-    return EvaluationResults(config, main, preview, dict(cache.results), speeds)
+    # The preview study's searches start at the coarse scan: the low speeds are a leaderboard check
+    # (84 more N_p settings at 2 and 5 mm/s would double the default run's time).
+    study_grid = dataclasses.replace(grid, low=())
+    in_main = set(main)
+    grid_of = {key: grid if key in in_main else study_grid for key in keys}
+    speeds = search_speeds(keys, grid, evaluate, _known(cache.results, grid), grid_of=grid_of)
+    return EvaluationResults(config, main, preview, dict(cache.results), speeds, seeded)
 
 
 def _known(results: dict[EpisodeJob, JobResult], grid: SpeedGrid) -> dict[Study, dict[int, bool]]:

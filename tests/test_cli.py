@@ -88,7 +88,7 @@ def test_bad_arguments_are_usage_errors(argv: list[str], message: str, tmp_path:
     ("argv", "message"),
     [
         (["render", "--controller", "fep", "--backend", "model", "--speed", "-1"], "tangential_speed: expected"),
-        (["render", "--controller", "fep", "--backend", "model", "--speed", "0.9"], "in [0.0001, 0.3] m/s"),
+        (["render", "--controller", "fep", "--backend", "model", "--speed", "0.9"], "in [0.0001, 0.5] m/s"),
         (["evaluate", "--quick", "--seeds", "3-1"], "--seeds: expected ranges low-high with low <= high"),
         (["stiffness-study", "--quick", "--controllers", "standrad"], "Did you mean 'standard'"),
         (["train", "--config", CONFIG, "--resume", "{tmp}/none.zip"], "resume: no checkpoint at"),

@@ -53,7 +53,7 @@ def _slot(width: float) -> list[list[float]]:
         ({"workspace_margin": 20.0}, r"workspace_margin: expected a distance in \[0\.0001, 0\.5\] m"),
         ({"sensor_range": 1e6}, r"sensor_range: expected a force in \[1, 10000\] N"),
         ({"period": 28.0}, r"period: expected a control period in \[0\.0001, 0\.1\] s, got 28\.0 \(SI units"),
-        ({"tangential_speed": 1e-6}, r"tangential_speed: expected a tangential speed in \[0\.0001, 0\.3\] m/s"),
+        ({"tangential_speed": 1e-6}, r"tangential_speed: expected a tangential speed in \[0\.0001, 0\.5\] m/s"),
     ],
 )
 def test_physical_arguments_outside_their_plausible_range_raise(kwargs, match):

@@ -126,7 +126,7 @@ def test_experiment_yaml_matches_the_defaults(name, expected):
         ({"preview_study": {"seeds": [-3]}}, "preview_study.seeds: expected non-negative integers"),
         ({"trace_seed": 9}, "trace_seed"),
         ({"search": {"start_m_s": 0.0105}}, "multiple of resolution"),
-        ({"search": {"maximum_m_s": 0.5}}, "tangential speed"),
+        ({"search": {"maximum_m_s": 0.6}}, "tangential speed"),
         ({"env_options": {"frction": 0.1}}, "Did you mean 'friction'"),
         ({"env_options": {"tangential_speed": 0.1}}, "set by the evaluation"),
         ({"preview_study": {"enabled": True, "sedes": [0]}}, "Did you mean 'seeds'"),

@@ -122,7 +122,7 @@ def test_markdown_table():
 def test_leaderboard_markdown_reads_the_csv(tmp_path):
     path = tmp_path / "leaderboard.csv"
     lb.upsert(path, LEADERBOARD, [row()])
-    assert "| fdp | step | model | 5 | geometry | 59 | 1.7157 |" in lb.leaderboard_markdown(path)
+    assert "| fdp | step | model | 5 | geometry | 59 |  | 1.7157 |" in lb.leaderboard_markdown(path)
 
 
 def test_paper_comparison():
@@ -163,3 +163,48 @@ def test_rows_written_before_the_preview_model_column_are_read_as_the_path_windo
     rows = lb.upsert(path, LEADERBOARD, [row(speed="61")])
     assert [(r["preview_model"], r["top_speed_mm_s"]) for r in rows] == [("geometry", "61"), ("path", "59")]
     assert lb.paper_comparison(rows)[0]["preview_model"] == "geometry"
+
+
+@pytest.mark.parametrize(
+    ("cells", "shown"),
+    [
+        ({"top_speed_mm_s": "62", "at_cap": "no", "monotone": "yes"}, "62"),
+        ({"top_speed_mm_s": "500", "at_cap": "yes", "monotone": "yes"}, "≥ 500"),
+        (
+            {
+                "top_speed_mm_s": "0",
+                "at_cap": "no",
+                "low_speed_failure_mm_s": "2",
+                "search_speed_mm_s": "60",
+                "monotone": "no",
+                "highest_pass_mm_s": "60",
+            },
+            "0 (fails at 2; 60 above it); passes at 60",
+        ),
+        ({"top_speed_mm_s": "85", "at_cap": "no", "monotone": "no", "highest_pass_mm_s": "110"}, "85; passes at 110"),
+        (
+            {
+                "top_speed_mm_s": "131.7",
+                "at_cap": "0/5",
+                "monotone": "yes",
+                "top_speed_ci_low_mm_s": "118.0",
+                "top_speed_ci_high_mm_s": "140.0",
+                "training_seeds": "0;1;2;3;4",
+            },
+            "131.7 [118.0, 140.0]",
+        ),
+        (
+            {
+                "top_speed_mm_s": "420.0",
+                "at_cap": "2/5",
+                "monotone": "yes",
+                "top_speed_ci_low_mm_s": "300.0",
+                "top_speed_ci_high_mm_s": "500.0",
+                "training_seeds": "0;1;2;3;4",
+            },
+            "≥ 420.0 [300.0, 500.0]",
+        ),
+    ],
+)
+def test_the_speed_cell_says_what_is_censored_failed_or_not_monotone(cells, shown):
+    assert lb.speed_cell(cells) == shown

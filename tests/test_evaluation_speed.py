@@ -19,26 +19,29 @@ def threshold(limit):
 
 
 @pytest.mark.parametrize(
-    ("limit", "top", "coarse", "first_failure"),
+    ("limit", "top", "coarse", "first_failure", "low_failure", "search"),
     [
-        (0.047, 0.047, 0.040, 0.050),
-        (0.050, 0.050, 0.050, 0.060),
-        (0.0005, 0.0, 0.0, 0.010),
-        (0.003, 0.003, 0.0, 0.010),
-        (0.0095, 0.009, 0.0, 0.010),
-        (0.299, 0.299, 0.290, 0.300),
-        (1.0, 0.300, 0.300, None),
+        (0.047, 0.047, 0.040, 0.050, None, 0.047),
+        (0.050, 0.050, 0.050, 0.060, None, 0.050),
+        (0.0005, 0.0, 0.0, 0.010, 0.002, 0.0),
+        (0.003, 0.0, 0.0, 0.010, 0.005, 0.003),  # passes 2 mm/s, fails 5 mm/s: not a tolerable 3 mm/s
+        (0.0095, 0.009, 0.0, 0.010, None, 0.009),
+        (0.499, 0.499, 0.490, 0.500, None, 0.499),
+        (1.0, 0.500, 0.500, None, None, 0.500),
     ],
 )
-def test_search_finds_the_known_limit(limit, top, coarse, first_failure):
+def test_search_finds_the_known_limit(limit, top, coarse, first_failure, low_failure, search):
     result = search_speeds(["c"], GRID, threshold(limit))["c"]
     assert result.top_speed == pytest.approx(top)
     assert result.coarse_top_speed == pytest.approx(coarse)
     assert result.first_failure == (None if first_failure is None else pytest.approx(first_failure))
+    assert result.low_speed_failure == (None if low_failure is None else pytest.approx(low_failure))
+    assert result.search_speed == pytest.approx(search)
+    assert result.at_cap == (first_failure is None)
     assert result.monotone
 
 
-def test_search_evaluates_coarse_then_bisects():
+def test_search_runs_low_speeds_then_coarse_then_bisects_then_probes_above():
     calls = []
 
     def evaluate(wave):
@@ -46,7 +49,35 @@ def test_search_evaluates_coarse_then_bisects():
         return threshold(LIMIT_M_S)(wave)
 
     search_speeds(["c"], GRID, evaluate)
-    assert calls == [10, 20, 30, 40, 50, 45, 47, 48]
+    assert calls == [2, 5, 10, 20, 30, 40, 50, 45, 47, 48, 60, 70, 80]
+
+
+def test_the_low_speed_rule_fails_a_controller_that_fails_at_2_mm_s():
+    """A loop that only works fast (fails at 2 mm/s, passes 10-60 mm/s) has tolerable speed 0, reported."""
+    result = search_speeds(["c"], GRID, lambda w: [0.009 < v <= 0.060 for _, v in w])["c"]
+    assert result.top_speed == 0.0 and result.low_speed_failure == pytest.approx(0.002)
+    assert result.search_speed == pytest.approx(0.060)  # what the scan above the low speeds found
+    assert not result.monotone  # passes above a failure
+    assert not result.at_cap
+
+
+def test_a_pass_above_the_first_failure_is_found_and_reported():
+    passes = {2, 5, 10, 20, 30, 50, 60}  # fails at 40, passes at 50 and 60 again
+    result = search_speeds(["c"], GRID, lambda w: [round(v * 1000) in passes for _, v in w])["c"]
+    assert result.top_speed == pytest.approx(0.030) and result.first_failure == pytest.approx(0.040)
+    assert not result.monotone and result.highest_pass == pytest.approx(0.060)
+    no_probe = SpeedGrid.from_config(SearchGrid(probe_above=0))
+    hidden = search_speeds(["c"], no_probe, lambda w: [round(v * 1000) in passes for _, v in w])["c"]
+    assert hidden.monotone  # without the probe the pass at 50 mm/s would not be seen
+
+
+def test_the_cap_is_where_the_episode_length_is_the_limit():
+    from edgefollow.envs.config import MAX_TANGENTIAL_SPEED_M_S, EnvConfig
+    from edgefollow.envs.edge_env import END_MARGIN_M, START_OFFSET_M
+
+    assert SearchGrid().maximum_m_s == MAX_TANGENTIAL_SPEED_M_S == 0.5
+    followable = 0.15 - START_OFFSET_M - END_MARGIN_M  # Straight and Step
+    assert followable / MAX_TANGENTIAL_SPEED_M_S / EnvConfig().period == pytest.approx(10.0)
 
 
 def test_searches_run_in_waves_and_reuse_known_results():
@@ -56,25 +87,37 @@ def test_searches_run_in_waves_and_reuse_known_results():
         waves.append(len(wave))
         return [speed <= (0.047 if key == "a" else 0.023) + 1e-12 for key, speed in wave]
 
-    known = {"a": {GRID.index(v): v <= 0.047 for v in (0.01, 0.02, 0.03, 0.04, 0.05, 0.06)}}
+    known = {"a": {GRID.index(v): v <= 0.047 for v in (0.002, 0.005, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06)}}
     results = search_speeds(["a", "b"], GRID, evaluate, known)
     assert results["a"].top_speed == pytest.approx(0.047)
     assert results["b"].top_speed == pytest.approx(0.023)
     assert waves[0] == 2  # both searches advance together
-    assert sum(waves) == 3 + 7  # a: 45, 47, 48 only; b: 10, 20, 30, 25, 22, 23, 24
+    assert sum(waves) == 5 + 12  # a: 45, 47, 48, probes 70, 80; b: 2, 5, 10, 20, 30, 25, 22, 23, 24, 40, 50, 60
 
 
 def test_non_monotone_results_are_flagged():
-    passes = {10, 20, 30, 50}  # fails at 40 but passes again at 50
+    passes = {2, 5, 10, 20, 30, 50}  # fails at 40 but passes again at 50
     result = search_speeds(["c"], GRID, lambda w: [round(v * 1000) in passes for _, v in w])["c"]
     assert result.top_speed == pytest.approx(0.030) and result.first_failure == pytest.approx(0.040)
-    known = {GRID.index(v): ok for v, ok in result.evaluated}
-    known[GRID.index(0.050)] = True
-    assert not search_result(GRID, known).monotone
+    assert not result.monotone and result.highest_pass == pytest.approx(0.050)
+
+
+def test_a_preview_study_grid_without_low_speeds():
+    import dataclasses
+
+    no_low = dataclasses.replace(GRID, low=())
+    calls = []
+
+    def evaluate(wave):
+        calls.extend((key, round(speed * 1000)) for key, speed in wave)
+        return threshold(LIMIT_M_S)(wave)
+
+    search_speeds(["main", "study"], GRID, evaluate, grid_of={"study": no_low})
+    assert ("main", 2) in calls and ("study", 2) not in calls and ("study", 10) in calls
 
 
 def test_grid_checks_and_conversions():
-    assert GRID.coarse()[:3] == [10, 20, 30] and GRID.coarse()[-1] == 300
+    assert GRID.coarse()[:3] == [10, 20, 30] and GRID.coarse()[-1] == 500 and GRID.low == (2, 5)
     assert GRID.speed(47) == 0.047 and GRID.index(0.047) == 47 and GRID.index(0.0475) is None
     odd = SpeedGrid.from_config(SearchGrid(start_m_s=0.01, coarse_step_m_s=0.02, maximum_m_s=0.1))
     assert odd.coarse() == [10, 30, 50, 70, 90, 100]
@@ -82,7 +125,13 @@ def test_grid_checks_and_conversions():
         SpeedGrid.from_config(SearchGrid(start_m_s=0.0105))
     with pytest.raises(ValueError, match="not finished"):
         search_result(GRID, {})
-    assert next_index(GRID, {}) == 10
+    assert next_index(GRID, {}) == 2 and next_index(GRID, {2: True, 5: True}) == 10
+    with pytest.raises(ValueError, match="low_speeds_m_s"):
+        EvaluateConfig(search=SearchGrid(low_speeds_m_s=(0.0025,))).validate()
+    with pytest.raises(ValueError, match="low_speeds_m_s"):
+        EvaluateConfig(search=SearchGrid(low_speeds_m_s=(0.02,))).validate()
+    with pytest.raises(ValueError, match="probe_above"):
+        EvaluateConfig(search=SearchGrid(probe_above=-1)).validate()
 
 
 def fake_run_job(job):

@@ -14,7 +14,9 @@ search:
   start_m_s: 0.010
   coarse_step_m_s: 0.010
   resolution_m_s: 0.001
-  maximum_m_s: 0.300
+  maximum_m_s: 0.500      # the cap: the shortest paper contour in 10 control periods; "≥ 500" if reached
+  low_speeds_m_s: [0.002, 0.005]  # must be passed too (else tolerable speed 0, reported)
+  probe_above: 3          # coarse speeds run above the first failure (non-monotone results are reported)
 preview_study:
   enabled: true
   controllers: [fep, fdp]
@@ -22,3 +24,5 @@ preview_study:
   preview_steps: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
   seeds: [0, 1, 2]        # fewer seeds: keeps the full run within 15 min on PyBullet
 env_options: {}           # extra env kwargs for every run, e.g. {friction: 0.1}
+training_seeds: [0, 1, 2, 3, 4]  # zoo agents named without @seed run once per training seed (IQM + interval)
+reference_controller: fdp # the probability of improvement is over this controller

@@ -14,6 +14,8 @@ search:
   coarse_step_m_s: 0.020
   resolution_m_s: 0.001
   maximum_m_s: 0.120
+  low_speeds_m_s: [0.002, 0.005]
+  probe_above: 3
 preview_study:
   enabled: true
   controllers: [fdp]
@@ -21,3 +23,5 @@ preview_study:
   preview_steps: [0, 5]
   seeds: [0]
 env_options: {}
+training_seeds: [0, 1, 2, 3, 4]
+reference_controller: fdp
