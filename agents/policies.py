@@ -120,6 +120,9 @@ class LearnedController:
         self.preview_model: str = inference_env_config(self.config).preview_model  # the window it was trained on
         self.size = 2 + self.preview_steps + 2 * self.history
         self.training_budget = f"{int(self.model.num_timesteps)} env steps"
+        from edgefollow.agents.inference import numpy_actor
+
+        self._forward = numpy_actor(self.model)  # None: SB3's predict for every action
         self.base = None
         if self.config.residual:
             base_env = env_config or inference_env_config(self.config)
@@ -149,7 +152,10 @@ class LearnedController:
                 f"with preview_steps={self.preview_steps}, history={self.history}), got {obs.shape}"
             )
         normalized = self.normalizer.normalize_obs(batch) if self.normalizer is not None else batch
-        actions, _ = self.model.predict(normalized, deterministic=deterministic)
+        if deterministic and self._forward is not None:  # the actor in NumPy (agents/inference.py)
+            actions = self._forward(normalized)
+        else:
+            actions, _ = self.model.predict(normalized, deterministic=deterministic)
         actions = np.clip(np.asarray(actions, dtype=np.float32).reshape(len(batch), -1), -1.0, 1.0)
         if self.base is not None:
             base, _ = self.base.predict(batch, episode_start=episode_start)

@@ -34,6 +34,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "evaluate": ("edgefollow.evaluation.commands", "evaluate controllers: leaderboard, sweeps, figures"),
     "stiffness-study": ("edgefollow.evaluation.stiffness_report", "environment-stiffness robustness study (Kazerooni)"),
+    "robustness": (
+        "edgefollow.evaluation.robustness_report",
+        "robustness suite: every controller under one perturbation at a time",
+    ),
     "render": ("edgefollow.evaluation.render", "render an episode of a controller to a GIF"),
     "train": ("edgefollow.agents.commands", "train a PPO/SAC agent from a YAML config"),
 }

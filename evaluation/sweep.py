@@ -119,9 +119,24 @@ def studies(
 
 def run_evaluation(config: EvaluateConfig, executor: Executor) -> EvaluationResults:
     """Run the whole grid of ``config`` on ``executor``."""
-    grid = SpeedGrid.from_config(config.search)
     seeded = seeded_agents(config, (*config.controllers, *config.path_controllers))
     main, preview = studies(config, seeded)
+    return run_studies(config, main, preview, seeded, executor)
+
+
+def run_studies(
+    config: EvaluateConfig,
+    main: tuple[Study, ...],
+    preview: tuple[Study, ...],
+    seeded: dict[str, tuple[str, ...]],
+    executor: Executor,
+) -> EvaluationResults:
+    """Run ``main`` (low speeds, sweep speeds, trace speed, then the full search) and ``preview`` studies.
+
+    ``config`` gives the speeds (search grid, sweep, trace); the studies may be any settings (the
+    robustness suite passes its perturbed ones).
+    """
+    grid = SpeedGrid.from_config(config.search)
     cache = JobCache(executor)
     trace = config.trace_speed_m_s
     # The low speeds' long episodes first: the first wave is then balanced over the workers.

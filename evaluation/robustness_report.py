@@ -1,0 +1,163 @@
+"""``edgefollow robustness``: the robustness suite (``evaluation/robustness.py``) into ``results/``.
+
+Writes ``robustness.csv`` (one row per perturbation, controller and task; merged by key with earlier
+runs), ``robustness.md`` ("where each controller breaks", then the full table), ``robustness_config.json``
+and ``figures/robustness.png``. An interrupted run keeps its finished jobs (``.robustness_jobs.jsonl``)
+and the same command resumes from them.
+
+Examples::
+
+    edgefollow robustness                                  # every controller, Curved, model backend
+    edgefollow robustness --controllers standard fdp ppo --axes stiffness measurement_delay
+    edgefollow robustness --quick                          # 2 controllers, 2 axes, into results/quick/
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import pathlib
+import sys
+import time
+from typing import Any
+
+from edgefollow.envs.config import BACKENDS
+from edgefollow.envs.tasks import TASK_NAMES
+from edgefollow.evaluation.config import EXECUTORS
+
+from edgefollow.cli import int_at_least, output_dir
+
+DEFAULT_OUT = pathlib.Path("results")
+QUICK_OUT = DEFAULT_OUT / "quick"
+JOBS_FILE = ".robustness_jobs.jsonl"
+MARKDOWN_FILE = "robustness.md"
+CONFIG_FILE = "robustness_config.json"
+USAGE_ERROR, INTERRUPTED = 2, 130
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``robustness`` subcommand."""
+    from edgefollow.evaluation.robustness import AXIS_NAMES
+
+    p = subparsers.add_parser(
+        "robustness",
+        help="robustness suite: every controller under one perturbation at a time",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--controllers", nargs="+", metavar="SPEC", help="controllers (default: every classical and zoo one)")
+    p.add_argument("--tasks", nargs="+", metavar="TASK", help=f"tasks from {', '.join(TASK_NAMES)} (default: curved)")
+    p.add_argument("--axes", nargs="+", metavar="AXIS", help=f"perturbed arguments from {', '.join(AXIS_NAMES)}")
+    p.add_argument("--backend", choices=BACKENDS, help="env backend (default: model)")
+    p.add_argument("--seeds", help="evaluation seeds, e.g. 0-2 (default 0-2)")
+    p.add_argument("--training-seeds", help="training seeds of the zoo agents, e.g. 0-4 (default 0-4)")
+    p.add_argument("--quick", action="store_true", help="standard and fdp, two axes, one seed, into results/quick/")
+    p.add_argument("--executor", choices=EXECUTORS, default="local", help="local processes or Ray")
+    p.add_argument("--ray-address", help="address of a running Ray cluster (default: start one locally)")
+    p.add_argument("--workers", type=int_at_least(1, "number of worker processes"), help="local worker processes")
+    p.add_argument("--out", type=output_dir, help="output directory (default results/, with --quick results/quick/)")
+    p.add_argument("--resume", action=argparse.BooleanOptionalAction, default=True, help="resume an interrupted run")
+    p.add_argument("--skip-figures", action="store_true", help="write the tables only")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def build_config(args: argparse.Namespace) -> Any:
+    """The suite's config from the defaults (or ``--quick``) and the given options."""
+    from edgefollow.evaluation.commands import _names, parse_seeds
+    from edgefollow.evaluation.robustness import RobustnessConfig
+
+    config = (
+        RobustnessConfig(controllers=("standard", "fdp"), axes=("stiffness", "measurement_delay"), seeds=(0,))
+        if args.quick
+        else RobustnessConfig()
+    )
+    changes: dict[str, Any] = {
+        "controllers": _names("--controllers", args.controllers),
+        "tasks": _names("--tasks", args.tasks),
+        "axes": _names("--axes", args.axes),
+        "backend": args.backend,
+        "seeds": _seeds("--seeds", args.seeds, parse_seeds),
+        "training_seeds": _seeds("--training-seeds", args.training_seeds, parse_seeds),
+    }
+    config = dataclasses.replace(config, **{k: v for k, v in changes.items() if v is not None})
+    config.validate()
+    return config
+
+
+def _seeds(option: str, text: str | None, parse: Any) -> tuple[int, ...] | None:
+    if text is None:
+        return None
+    try:
+        return tuple(parse(text))
+    except ValueError as exc:
+        raise ValueError(str(exc).replace("--seeds", option, 1)) from None
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the suite described by ``args``; return the exit code."""
+    try:
+        config = build_config(args)
+    except (ValueError, TypeError) as exc:
+        print(f"edgefollow robustness: {exc}", file=sys.stderr)
+        return USAGE_ERROR
+    out = args.out or (QUICK_OUT if args.quick else DEFAULT_OUT)
+    try:
+        return write(config, out, args)
+    except KeyboardInterrupt:
+        print(f"edgefollow robustness: interrupted; finished jobs are kept in {out / JOBS_FILE}", file=sys.stderr)
+        return INTERRUPTED
+    except ImportError as exc:
+        print(f"edgefollow robustness: {exc}", file=sys.stderr)
+        return USAGE_ERROR
+
+
+def write(config: Any, out: pathlib.Path, args: argparse.Namespace) -> int:
+    """Run the suite and write its files under ``out``."""
+    from edgefollow.evaluation import executors, robustness
+    from edgefollow.evaluation.leaderboard import upsert
+    from edgefollow.evaluation.provenance import provenance
+
+    from edgefollow import atomic
+
+    digest = robustness.config_sha256(config)
+    store = executors.JobStore(out / JOBS_FILE, digest, resume=args.resume)
+    if store.resumed:
+        print(f"resuming: {store.resumed} finished jobs from {store.path}", file=sys.stderr)
+    start = time.perf_counter()
+    with executors.make_executor(args.executor, args.workers, not args.no_progress, args.ray_address, store) as ex:
+        results = robustness.run_suite(config, ex)
+    elapsed = time.perf_counter() - start
+    rows = robustness.suite_rows(results, config, provenance(digest))
+    merged = upsert(out / robustness.ROBUSTNESS.name, robustness.ROBUSTNESS, rows)
+    atomic.write_text(out / CONFIG_FILE, json.dumps(config.to_dict(), indent=2, sort_keys=True, default=repr) + "\n")
+    text = markdown(merged)
+    atomic.write_text(out / MARKDOWN_FILE, text)
+    if not args.skip_figures:
+        robustness.robustness_figure(merged, out / "figures")
+    store.remove()
+    episodes = sum(len(job.seeds) for job in results.jobs)
+    print(text)
+    print(f"{episodes} episodes ({results.env_steps} env steps): {elapsed:.1f} s; wrote {out}/{robustness.ROBUSTNESS.name}")
+    return 0
+
+
+def markdown(rows: list[dict[str, str]]) -> str:
+    """``robustness.md``: where each controller breaks, then every row."""
+    from edgefollow.evaluation import robustness
+    from edgefollow.evaluation.leaderboard import markdown_table
+
+    columns = (
+        ("perturbation", "perturbation"), ("value", "value"), ("unit", "unit"), ("controller", "controller"),
+        ("task", "task"), ("speed", "tolerable speed (mm/s)"), ("ratio_to_nominal", "× nominal"),
+        ("failure_reason", "failure"), ("rms_force_error_n", "rms @20 mm/s (N)"),
+    )  # fmt: skip
+    return (
+        "# Robustness: where each controller breaks\n\n"
+        f"Per axis: the harshest perturbation's tolerable speed as a fraction of the nominal one; \"breaks\" "
+        f"below {robustness.BREAK_RATIO} or on a low-speed failure.\n\n"
+        + robustness.breaks_markdown(rows)
+        + "\n## Every perturbation\n\n"
+        + markdown_table(rows, columns)
+    )
