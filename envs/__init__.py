@@ -28,7 +28,15 @@ from typing import Any
 import gymnasium as gym
 from edgefollow.envs.contours import Contour
 from edgefollow.envs.observation import ObservationLayout, split_observation
-from edgefollow.envs.tasks import TASK_NAMES, make_contour, polyline_contour, random_contour, suggest
+from edgefollow.envs.tasks import (
+    ALL_TASK_NAMES,
+    TASK_NAMES,
+    make_contour,
+    polyline_contour,
+    random_contour,
+    suggest,
+)
+from edgefollow.envs.test_split import TEST_SPLIT, TEST_SPLIT_NAMES, TEST_SPLIT_VERSION, TEST_TASK, split_contour
 
 #: Registered id -> task name.
 TASK_IDS = {
@@ -36,12 +44,15 @@ TASK_IDS = {
     "EdgeFollow/Step-v0": "step",
     "EdgeFollow/Curved-v0": "curved",
     "EdgeFollow/Random-v0": "random",
+    "EdgeFollow/Test-v0": "test",
 }
 ENV_IDS = tuple(TASK_IDS)
 #: Task name -> registered id.
 ENV_ID_OF_TASK = {task: env_id for env_id, task in TASK_IDS.items()}
 #: The paper's three tasks (Yong §5), in the paper's order.
 PAPER_TASKS = ("straight", "step", "curved")
+#: The id of the public test split (contours outside Random's support; envs/test_split.py).
+TEST_ENV_ID = ENV_ID_OF_TASK[TEST_TASK]
 
 
 class TaskEntryPoint:
@@ -65,6 +76,10 @@ class TaskEntryPoint:
             from edgefollow.envs.vector import EdgeFollowVectorEnv
 
             return EdgeFollowVectorEnv
+        if self.task == TEST_TASK:
+            from edgefollow.envs.test_split_env import TestSplitEnv
+
+            return TestSplitEnv
         from edgefollow.envs.edge_env import EdgeFollowEnv
 
         return EdgeFollowEnv
@@ -81,7 +96,7 @@ class TaskEntryPoint:
             hint = (
                 f"use gym.make({ENV_ID_OF_TASK[task]!r}) for the {task!r} task"
                 if task in ENV_ID_OF_TASK
-                else f"the tasks are {TASK_NAMES}.{suggest(str(task), TASK_NAMES)}"
+                else f"the tasks are {ALL_TASK_NAMES}.{suggest(str(task), ALL_TASK_NAMES)}"
             )
             raise ValueError(
                 f"task: {self.env_id} is the {self.task!r} task, got task={task!r}; leave task out, or {hint}"
@@ -94,7 +109,24 @@ class TaskEntryPoint:
                 UserWarning,
                 stacklevel=3,  # the caller of gym.make_vec
             )
+        if self.vector and self.task == TEST_TASK:
+            return self.target(**_split_vector_kwargs(self.env_id, kwargs))
         return self.target(**kwargs)
+
+
+def _split_vector_kwargs(env_id: str, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The batched env's arguments for one named contour of the test split (the batch runs one contour)."""
+    options = dict(kwargs.get("contour_options") or {})
+    if "name" not in options or kwargs.get("contour") is not None:
+        raise ValueError(
+            f"contour_options: gym.make_vec({env_id!r}) runs one contour of the test split, expected "
+            f"contour_options={{'name': ...}} (one of {TEST_SPLIT_NAMES}) and no contour, got "
+            f"contour_options={kwargs.get('contour_options')!r}; for the whole split use gym.make({env_id!r}), "
+            "whose reset(seed=s) runs contour s % N"
+        )
+    contour = make_contour(TEST_TASK, None, options)
+    rest = {k: v for k, v in kwargs.items() if k not in ("task", "contour", "contour_options")}
+    return {**rest, "task": "straight", "contour": contour}
 
 
 #: Entry-point name in this module -> creator (``entry_point="edgefollow.envs:<name>"``).
@@ -131,6 +163,11 @@ __all__ = [
     "TASK_IDS",
     "ENV_ID_OF_TASK",
     "TASK_NAMES",
+    "ALL_TASK_NAMES",
+    "TEST_ENV_ID",
+    "TEST_SPLIT",
+    "TEST_SPLIT_NAMES",
+    "TEST_SPLIT_VERSION",
     "Contour",
     "TaskEntryPoint",
     "ObservationLayout",
@@ -138,5 +175,6 @@ __all__ = [
     "polyline_contour",
     "random_contour",
     "register_envs",
+    "split_contour",
     "split_observation",
 ]

@@ -22,6 +22,7 @@ from edgefollow.envs.contours import (
     straight_contour,
     tool_pocket,
 )
+from edgefollow.envs.test_split import TEST_TASK, split_contour
 
 #: Where Random contours may go, as (cx, cy, r_min, r_max) in plane coordinates (m): an annulus around the
 #: PUMA 560's base. The PyBullet backend puts the plane origin at world (0.20, -0.52) m (its
@@ -265,8 +266,12 @@ TASKS: dict[str, Callable[..., Contour]] = {
     "straight": straight_contour,
     "step": step_contour,
     "curved": curved_contour,
+    TEST_TASK: split_contour,
 }
+#: The tasks the evaluation grid and the env's ``task`` argument take (the paper's three and Random).
 TASK_NAMES = ("straight", "step", "curved", "random")
+#: Every task with a contour, including the public test split (``"test"``, ``EdgeFollow/Test-v0``; envs/test_split.py).
+ALL_TASK_NAMES = (*TASK_NAMES, TEST_TASK)
 
 
 def suggest(name: str, options: Sequence[str]) -> str:
@@ -276,15 +281,19 @@ def suggest(name: str, options: Sequence[str]) -> str:
 
 
 def make_contour(task: str, rng: np.random.Generator | None = None, options: dict[str, Any] | None = None) -> Contour:
-    """Build the contour of ``task`` (one of :data:`TASK_NAMES`) with factory ``options``.
+    """Build the contour of ``task`` (one of :data:`ALL_TASK_NAMES`) with factory ``options``.
+
+    The test split's (``"test"``) option is ``name`` (one of ``TEST_SPLIT_NAMES``; its first contour without one).
 
     Raises:
         TypeError: an option the task's factory does not take (with a "did you mean").
         ValueError: an unknown task, an invalid option value, or a contour beyond the arm's reach.
     """
     options = dict(options or {})
-    if task not in TASK_NAMES:
-        raise ValueError(f"task: expected one of {TASK_NAMES}, got {task!r}.{suggest(str(task), TASK_NAMES)}")
+    if task not in ALL_TASK_NAMES:
+        raise ValueError(
+            f"task: expected one of {ALL_TASK_NAMES}, got {task!r}.{suggest(str(task), ALL_TASK_NAMES)}"
+        )
     names = contour_option_names(task)
     for key in options:
         if key not in names:
