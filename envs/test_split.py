@@ -37,9 +37,10 @@ TEST_TASK = "test"
 SPLIT_TOOL_RADIUS_M = 0.005
 #: m, straight lead-in (the tool starts in contact there) and exit of every contour, as Random's.
 LEAD_IN_M, EXIT_M = 0.04, 0.03
-#: Decimal places (of m and rad) of the geometry hashed by :func:`contour_sha256` (1e-12: far below rounding
-#: differences that matter, far above those of libm's last bit).
-HASH_DECIMALS = 12
+#: Decimal places of the geometry (m, rad) hashed by :func:`contour_sha256`: 1 nm and 1 nrad, far below any
+#: difference a controller feels and far above the last-bit differences of another platform's libm (which,
+#: at 1e-12, would flip a rounding of one of the split's ~400 numbers with a probability of a few percent).
+HASH_DECIMALS = 9
 
 
 def _deg(angle: float) -> float:
@@ -151,7 +152,9 @@ TEST_SPLIT: tuple[SplitEntry, ...] = (
     SplitEntry("sharp_convex", "sharp corners", "convex corners of 90° and 60° (Random: <= 45°)", sharp_convex),
     SplitEntry("sharp_concave", "sharp corners", "concave corners of 60° and 80° (Random: <= 45°)", sharp_concave),
     SplitEntry("small_radius", "small radii", "arcs of radius 8–12 mm (Random: >= 20 mm)", small_radius),
-    SplitEntry("wave", "smooth periodic", "8 tangent arcs of 15 mm radius sweeping 100° (Random: >= 20 mm, <= 90°)", wave),
+    SplitEntry(
+        "wave", "smooth periodic", "4 periods of tangent 15 mm arcs sweeping 100° (Random: >= 20 mm, <= 90°)", wave
+    ),
     SplitEntry("zigzag", "corner runs", "12 corners of 40°, 10 mm apart (Random: runs >= 15 mm)", zigzag),
     SplitEntry(
         "castellated", "corner runs", "16 corners of 70°, 8–12 mm apart (Random: <= 45°, >= 15 mm)", castellated
@@ -270,4 +273,3 @@ def draw_test_split(path: str | pathlib.Path = "results/figures/test_split.png")
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
-
