@@ -74,7 +74,7 @@ def wave() -> Contour:
     b = ChainBuilder().line(LEAD_IN_M).arc(WAVE_RADIUS_M, WAVE_SWEEP_RAD / 2)
     for k in range(2 * WAVE_PERIODS - 1):
         b.arc(WAVE_RADIUS_M, WAVE_SWEEP_RAD * (-1.0 if k % 2 == 0 else 1.0))
-    return b.arc(WAVE_RADIUS_M, -WAVE_SWEEP_RAD / 2).line(EXIT_M).build("wave")
+    return b.arc(WAVE_RADIUS_M, WAVE_SWEEP_RAD / 2).line(EXIT_M).build("wave")
 
 
 #: Zigzag: corner angle (rad), run between corners (m) and number of corners.
@@ -239,7 +239,7 @@ FIGURE_COLUMNS = 4
 def draw_test_split(path: str | pathlib.Path = "results/figures/test_split.png") -> pathlib.Path:
     """Draw every contour of the split (small multiples, one per name, the workpiece side shaded) to ``path``.
 
-    ``python -c "from edgefollow.envs.test_split import draw_test_split; draw_test_split()"``
+    ``python -m edgefollow.envs.test_split`` (the README figure; a path argument writes elsewhere).
     """
     import matplotlib
 
@@ -273,3 +273,9 @@ def draw_test_split(path: str | pathlib.Path = "results/figures/test_split.png")
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+if __name__ == "__main__":  # python -m edgefollow.envs.test_split [path]: the README's figure
+    import sys
+
+    print(draw_test_split(*sys.argv[1:2]))

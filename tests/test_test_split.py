@@ -25,7 +25,7 @@ SPLIT_V0_SHA256 = {
     "sharp_convex": "c197edbd76db821cef476db0482451f0e7e4115a722a95cc63e56f1df96e0ac5",
     "sharp_concave": "3efb7f85260e206e3d303aea5a48f64e8d32c6aaceb6a7e5f0da3cb80b159042",
     "small_radius": "d59a6bb3c5ee9a1e648df340429d4f02ca97e0ebdf0aaf21942dd5145a4a1bff",
-    "wave": "bda17bff5733b9461aaa134b534de14bbce690fe8be4c674a1ec39da335b7df3",
+    "wave": "c67e7d3cb290c85c82ee6d65ee317c16317eee4e78dfd08266bec66893ef273a",
     "zigzag": "4600b77fb6695c43cbe0f5c54d24cd9360d78ecd7f0bec0ce1fa4face52f3324",
     "castellated": "609421abbca3b3e6b917100427f1696fc67d1ae8b6dfded4ba4a52c050066d02",
     "mixed": "a618fa6cee98cda97e9a38b9fb34b2e7f904caed2e3ee5e18b4090213236fda5",
