@@ -232,19 +232,18 @@ def split_index(seed: Any, previous: int | None) -> int:
     return 0 if previous is None else (previous + 1) % len(TEST_SPLIT)
 
 
-#: Columns of the split figure's small multiples.
-FIGURE_COLUMNS = 4
+#: Columns of the split figure's small multiples, and its resolution (dots per inch).
+FIGURE_COLUMNS, FIGURE_DPI = 4, 110
 
 
 def draw_test_split(path: str | pathlib.Path = "results/figures/test_split.png") -> pathlib.Path:
     """Draw every contour of the split (small multiples, one per name, the workpiece side shaded) to ``path``.
 
-    ``python -m edgefollow.envs.test_split`` (the README figure; a path argument writes elsewhere).
+    ``python -c "from edgefollow.envs.test_split import draw_test_split; draw_test_split()"`` (the README's).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from edgefollow.atomic import atomic_path
 
     rows = math.ceil(len(TEST_SPLIT) / FIGURE_COLUMNS)
     fig, axes = plt.subplots(rows, FIGURE_COLUMNS, figsize=(3.2 * FIGURE_COLUMNS, 3.0 * rows), squeeze=False)
@@ -269,13 +268,8 @@ def draw_test_split(path: str | pathlib.Path = "results/figures/test_split.png")
     )
     fig.tight_layout()
     out = pathlib.Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
+    with atomic_path(out) as temp:  # no matplotlib version in the PNG: re-runs give identical files
+        fig.savefig(temp, dpi=FIGURE_DPI, metadata={"Software": None})
     plt.close(fig)
     return out
 
-
-if __name__ == "__main__":  # python -m edgefollow.envs.test_split [path]: the README's figure
-    import sys
-
-    print(draw_test_split(*sys.argv[1:2]))

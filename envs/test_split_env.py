@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from edgefollow.envs.contours import Contour
 from edgefollow.envs.edge_env import EdgeFollowEnv
 from edgefollow.envs.tasks import make_contour, user_contour
 from edgefollow.envs.test_split import TEST_SPLIT_NAMES, TEST_TASK, split_contour, split_index
@@ -39,7 +40,7 @@ class TestSplitEnv(EdgeFollowEnv):
         super().__init__(task="straight", contour=first, **kwargs)
         self.task = TEST_TASK
         cfg = self.config
-        self._split = [self.contour] + [
+        self._split: list[Contour] = [first] + [
             user_contour(split_contour(name), cfg.tool_radius, cfg.max_speed * cfg.period) for name in names[1:]
         ]
         self._split_index: int | None = None
