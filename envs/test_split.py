@@ -78,11 +78,11 @@ def wave() -> Contour:
 
 
 #: Zigzag: corner angle (rad), run between corners (m) and number of corners.
-ZIGZAG_CORNER_RAD, ZIGZAG_RUN_M, ZIGZAG_CORNERS = _deg(40.0), 0.010, 12
+ZIGZAG_CORNER_RAD, ZIGZAG_RUN_M, ZIGZAG_CORNERS = _deg(40.0), 0.010, 12  # 12 runs between 13 corners
 
 
 def zigzag() -> Contour:
-    """Corners of ±40° only 10 mm apart (Random's runs are at least 15 mm), convex and concave in turn."""
+    """Corners of ±40° (±20° first and last) 10 mm apart (Random's: 15 mm or more), convex and concave in turn."""
     b = ChainBuilder().line(LEAD_IN_M + 0.01).corner(ZIGZAG_CORNER_RAD / 2)
     for k in range(ZIGZAG_CORNERS - 1):
         b.line(ZIGZAG_RUN_M).corner(ZIGZAG_CORNER_RAD * (-1.0 if k % 2 == 0 else 1.0))
@@ -155,7 +155,7 @@ TEST_SPLIT: tuple[SplitEntry, ...] = (
     SplitEntry(
         "wave", "smooth periodic", "4 periods of tangent 15 mm arcs sweeping 100° (Random: >= 20 mm, <= 90°)", wave
     ),
-    SplitEntry("zigzag", "corner runs", "12 corners of 40°, 10 mm apart (Random: runs >= 15 mm)", zigzag),
+    SplitEntry("zigzag", "corner runs", "11 corners of 40° (20° at the ends), 10 mm apart (Random: >= 15 mm)", zigzag),
     SplitEntry(
         "castellated", "corner runs", "16 corners of 70°, 8–12 mm apart (Random: <= 45°, >= 15 mm)", castellated
     ),

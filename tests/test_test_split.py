@@ -18,6 +18,7 @@ from edgefollow.envs.test_split import (
     split_contour,
     split_contours,
 )
+from edgefollow.envs.vector import EdgeFollowSB3VecEnv
 
 #: SHA-256 of every contour's name and geometry (contour_sha256): the split v0 is fixed. A change here is a
 #: new split version (TEST_SPLIT_VERSION), never an edit of v0.
@@ -203,3 +204,10 @@ def test_the_standard_controller_completes_every_contour_at_10_mm_s_on_pybullet(
 def test_draw_test_split(tmp_path):
     path = draw_test_split(tmp_path / "split.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_sb3_vecenv_runs_a_named_contour():
+    venv = EdgeFollowSB3VecEnv(2, "straight", contour=split_contour("castellated"), seed=0, tangential_speed=0.01)
+    obs = venv.reset()
+    assert obs.shape == (2, 15)
+    assert contour_sha256(venv.model.bank.contours[0]) == SPLIT_V0_SHA256["castellated"]

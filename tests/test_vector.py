@@ -3,7 +3,7 @@
 import gymnasium as gym
 import numpy as np
 import pytest
-from edgefollow.envs import ENV_IDS
+from edgefollow.envs import ENV_IDS, TEST_ENV_ID
 from edgefollow.envs.bank import ContourBank
 from edgefollow.envs.contact import ContactLaw
 from edgefollow.envs.edge_env import EdgeFollowEnv
@@ -100,7 +100,8 @@ def test_make_vec_uses_the_batched_backend():
         gym.make_vec("EdgeFollow/Curved-v0", num_envs=2, backend="pybullet")
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+# The batched env runs the tasks of TASK_NAMES; Test-v0's named contours: tests/test_test_split.py.
+@pytest.mark.parametrize("env_id", [env_id for env_id in ENV_IDS if env_id != TEST_ENV_ID])
 def test_sb3_vecenv_autoresets(env_id):
     venv = EdgeFollowSB3VecEnv(4, env_id, seed=0, tangential_speed=0.1)
     obs = venv.reset()
