@@ -2,6 +2,10 @@
 
 ``ENV_IDS`` is the tuple of registered ids that tests and the leaderboard iterate over.
 
+``EdgeFollow/Test-v0`` (task ``"test"``) is the public test split (:mod:`edgefollow.envs.test_split`,
+``TEST_SPLIT_NAMES``, version ``TEST_SPLIT_VERSION``): ``contour_options={"name": ...}`` fixes one contour;
+without a name ``reset(seed=s)`` runs contour ``s % N``. Its ``gym.make_vec`` (batched) runs one named contour.
+
 Each id fixes its task: ``gym.make("EdgeFollow/Straight-v0", task="curved")`` is a ``ValueError`` that names
 the id for that task (``EdgeFollow/Curved-v0``) rather than silently running another contour.
 
@@ -122,7 +126,7 @@ def _split_vector_kwargs(env_id: str, kwargs: dict[str, Any]) -> dict[str, Any]:
             f"contour_options: gym.make_vec({env_id!r}) runs one contour of the test split, expected "
             f"contour_options={{'name': ...}} (one of {TEST_SPLIT_NAMES}) and no contour, got "
             f"contour_options={kwargs.get('contour_options')!r}; for the whole split use gym.make({env_id!r}), "
-            "whose reset(seed=s) runs contour s % N"
+            "whose reset(seed=s) runs contour s % N, or gym.make_vec(..., vectorization_mode='async')"
         )
     contour = make_contour(TEST_TASK, None, options)
     rest = {k: v for k, v in kwargs.items() if k not in ("task", "contour", "contour_options")}
