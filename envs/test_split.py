@@ -159,7 +159,13 @@ TEST_SPLIT: tuple[SplitEntry, ...] = (
     SplitEntry(
         "castellated", "corner runs", "16 corners of 70°, 8–12 mm apart (Random: <= 45°, >= 15 mm)", castellated
     ),
-    SplitEntry("mixed", "mixed", "seeded corners of 50–75°, radii 8–15 mm, runs 6–14 mm", mixed, MIXED_SEED),
+    SplitEntry(
+        "mixed",
+        "mixed",
+        "6 corners of 54–64°, 6 arcs of 8.8–13.8 mm sweeping 33–113°, runs of 6–14 mm",
+        mixed,
+        MIXED_SEED,
+    ),
 )
 #: The contours' names, in split order.
 TEST_SPLIT_NAMES = tuple(entry.name for entry in TEST_SPLIT)
@@ -272,4 +278,3 @@ def draw_test_split(path: str | pathlib.Path = "results/figures/test_split.png")
         fig.savefig(temp, dpi=FIGURE_DPI, metadata={"Software": None})
     plt.close(fig)
     return out
-
