@@ -34,6 +34,15 @@ def _activation(module: Any) -> Callable[[np.ndarray], np.ndarray] | None:
     return None
 
 
+def _linear(weight: np.ndarray, bias: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    w, b = weight.astype(np.float32).T.copy(), bias.astype(np.float32).copy()
+
+    def linear(x: np.ndarray) -> np.ndarray:
+        return x @ w + b
+
+    return linear
+
+
 def _layers(modules: Any) -> list[Callable[[np.ndarray], np.ndarray]] | None:
     """NumPy versions of a Sequential of Linear layers and known activations (None if any is unknown)."""
     import torch
@@ -41,9 +50,7 @@ def _layers(modules: Any) -> list[Callable[[np.ndarray], np.ndarray]] | None:
     out: list[Callable[[np.ndarray], np.ndarray]] = []
     for module in modules:
         if isinstance(module, torch.nn.Linear):
-            weight = module.weight.detach().numpy().astype(np.float32).T.copy()
-            bias = module.bias.detach().numpy().astype(np.float32).copy()
-            out.append(lambda x, w=weight, b=bias: x @ w + b)
+            out.append(_linear(module.weight.detach().numpy(), module.bias.detach().numpy()))
         else:
             act = _activation(module)
             if act is None:
@@ -68,13 +75,13 @@ def numpy_actor(model: Any) -> Forward | None:
     if isinstance(model, PPO):
         if getattr(policy, "squash_output", False) or not _flat_features(policy.pi_features_extractor):
             return None
-        layers = _layers([*policy.mlp_extractor.policy_net, policy.action_net])
-        if layers is None:
+        ppo_layers = _layers([*policy.mlp_extractor.policy_net, policy.action_net])
+        if ppo_layers is None:
             return None
 
         def ppo(obs: np.ndarray) -> np.ndarray:
             x = np.asarray(obs, dtype=np.float32)
-            for layer in layers:
+            for layer in ppo_layers:
                 x = layer(x)
             return np.clip(x, low, high)
 
@@ -83,13 +90,13 @@ def numpy_actor(model: Any) -> Forward | None:
         actor = policy.actor
         if not _flat_features(actor.features_extractor) or getattr(actor, "use_sde", False):
             return None
-        layers = _layers([*actor.latent_pi, actor.mu])
-        if layers is None:
+        sac_layers = _layers([*actor.latent_pi, actor.mu])
+        if sac_layers is None:
             return None
 
         def sac(obs: np.ndarray) -> np.ndarray:
             x = np.asarray(obs, dtype=np.float32)
-            for layer in layers:
+            for layer in sac_layers:
                 x = layer(x)
             squashed = np.tanh(x)
             return low + (np.float32(0.5) * (squashed + np.float32(1.0)) * (high - low))  # SB3 unscale_action

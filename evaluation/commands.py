@@ -29,9 +29,11 @@ from edgefollow.envs.tasks import TASK_NAMES
 from edgefollow.evaluation.config import (
     EXECUTORS,
     MIN_SEEDS_FOR_TOLERABLE_SPEED,
+    PROTOCOLS,
     TRACE_SPEED_M_S,
     EvaluateConfig,
     config_sha256,
+    expand_tasks,
     load_config,
     quick_config,
     with_controllers,
@@ -68,7 +70,12 @@ def register(subparsers: Any) -> None:
         metavar="SPEC",
         help="registry names, SB3 .zip paths or module:factory (comma or space separated)",
     )
-    p.add_argument("--tasks", nargs="+", metavar="TASK", help=f"tasks from {', '.join(TASK_NAMES)}")
+    p.add_argument(
+        "--tasks",
+        nargs="+",
+        metavar="TASK",
+        help=f"tasks from {', '.join(TASK_NAMES)}, test (every contour of the test split) or test:<contour>",
+    )
     p.add_argument("--backend", choices=BACKENDS, help="env backend (default: pybullet; with --quick: model)")
     p.add_argument("--seeds", help="evaluation seeds, e.g. 0-4 or 0,1,2 (default 0-4)")
     p.add_argument("--preview-steps", type=int, help="N_p of the leaderboard runs (default 5)")
@@ -97,6 +104,13 @@ def register(subparsers: Any) -> None:
         action=argparse.BooleanOptionalAction,
         default=True,
         help="take the finished jobs of an interrupted run of the same config from the output folder (default: on)",
+    )
+    p.add_argument(
+        "--protocol",
+        choices=PROTOCOLS,
+        default="default",
+        help="default: the grid above; full: the leaderboard, every zoo agent, the test split and the robustness "
+        "suite into --out (default results/), one experiment folder each",
     )
     p.add_argument("--skip-figures", action="store_true", help="write the tables only")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -157,7 +171,7 @@ def build_config(args: argparse.Namespace) -> EvaluateConfig:
     if controllers is not None:  # the named controllers keep their path-window runs (config.with_controllers)
         config = with_controllers(config, controllers)
     changes: dict[str, Any] = {
-        "tasks": _names("--tasks", args.tasks),
+        "tasks": expand_tasks(tasks) if (tasks := _names("--tasks", args.tasks)) else None,
         "backend": args.backend,
         "seeds": parse_seeds(args.seeds) if args.seeds else None,
         "preview_steps": args.preview_steps,
@@ -252,8 +266,14 @@ def check_saved_models(config: EvaluateConfig) -> None:
                 check_saved_model(spec, study.preview_steps[0], options, config.preview_model)
 
 
+#: Options that choose an experiment, which the full protocol fixes itself.
+EXPERIMENT_OPTIONS = ("config", "controllers", "tasks", "backend", "seeds", "preview_steps", "quick", "preview_study")
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the evaluation described by ``args``; return the exit code (130 when interrupted)."""
+    if args.protocol == "full":
+        return run_full_protocol(args)
     store = None
     try:
         try:
@@ -308,4 +328,65 @@ def _evaluate(args: argparse.Namespace, config: EvaluateConfig, out: pathlib.Pat
         f"{episodes} episodes ({results.env_steps} env steps) in {len(results.jobs)} jobs: {elapsed:.1f} s; "
         f"{time.perf_counter() - start:.1f} s with output; wrote {len(written)} files to {out}/"
     )
+    return 0
+
+
+def run_full_protocol(args: argparse.Namespace) -> int:
+    """``--protocol full``: every stage of the full protocol, then the robustness suite.
+
+    The stages are :func:`~edgefollow.evaluation.config.full_protocol`'s, each into its own folder under
+    ``--out``; the wall time of each is printed.
+    """
+    given = [
+        f"--{name.replace('_', '-')}" for name in EXPERIMENT_OPTIONS if getattr(args, name, None) not in (None, False)
+    ]
+    if given:
+        print(
+            f"edgefollow evaluate: --protocol full fixes its own experiments; expected none of {', '.join(given)}",
+            file=sys.stderr,
+        )
+        return USAGE_ERROR
+    from edgefollow.evaluation.config import full_protocol
+    from edgefollow.evaluation.executors import JOBS_FILE, JobStore
+
+    base = args.out or DEFAULT_OUT
+    times = []
+    for number, stage in enumerate(full_protocol(), 1):
+        out = output_folder(base / stage.folder, stage.config)
+        print(f"== stage {number}: {stage.name} -> {out}/", file=sys.stderr)
+        start = time.perf_counter()
+        try:
+            check_saved_models(stage.config)
+            stage.config.validate()
+        except (ValueError, TypeError, OSError) as exc:
+            print(f"edgefollow evaluate: stage {stage.name!r}: {exc}", file=sys.stderr)
+            return USAGE_ERROR
+        store = JobStore(out / JOBS_FILE, config_sha256(stage.config), resume=args.resume)
+        stage_args = argparse.Namespace(**{**vars(args), "skip_figures": args.skip_figures or not stage.figures})
+        try:
+            code = _evaluate(stage_args, stage.config, out, store)
+        except KeyboardInterrupt:
+            print(
+                f"edgefollow evaluate: interrupted in stage {stage.name!r}; the same command resumes", file=sys.stderr
+            )
+            return INTERRUPTED
+        if code:
+            return code
+        times.append((stage.name, time.perf_counter() - start))
+    from edgefollow.evaluation import robustness_report
+
+    start = time.perf_counter()
+    robust = argparse.Namespace(
+        controllers=None, tasks=None, axes=None, backend=None, seeds=None, training_seeds=None, quick=False,
+        executor=args.executor, ray_address=args.ray_address, workers=args.workers, out=base, resume=args.resume,
+        skip_figures=args.skip_figures, no_progress=args.no_progress,
+    )  # fmt: skip
+    print(f"== stage {len(times) + 1}: robustness suite -> {base}/", file=sys.stderr)
+    code = robustness_report.run(robust)
+    if code:
+        return code
+    times.append(("robustness suite", time.perf_counter() - start))
+    for name, seconds in times:
+        print(f"{name}: {seconds / 60:.1f} min")
+    print(f"full protocol: {sum(t for _, t in times) / 60:.1f} min")
     return 0

@@ -19,6 +19,7 @@ import yaml
 from edgefollow.agents.config import describe_value
 from edgefollow.envs.config import MAX_TANGENTIAL_SPEED_M_S, PREVIEW_MODELS, EnvConfig
 from edgefollow.envs.tasks import TASK_NAMES, is_number, suggest
+from edgefollow.envs.test_split import TEST_SPLIT_NAMES, TEST_TASK
 
 #: Classical controllers of the baselines registry: the paper's, then Kazerooni's compliance controller.
 CLASSICAL_CONTROLLERS = ("standard", "fep", "fdp", "fep_nopreview", "fdp_nopreview", "compliance")
@@ -41,6 +42,12 @@ STUDY_PREVIEW_STEPS = tuple(range(21))
 #: The preview study runs on fewer seeds to fit the 15-minute budget on the PyBullet backend.
 STUDY_SEEDS = (0, 1, 2)
 EXECUTORS = ("local", "ray")
+#: A contour of the public test split as an evaluation task: "test:<name>" (EdgeFollow/Test-v0 with
+#: ``contour_options={"name": <name>}``); ``--tasks test`` means all of them.
+TEST_TASK_PREFIX = f"{TEST_TASK}:"
+TEST_TASKS = tuple(f"{TEST_TASK_PREFIX}{name}" for name in TEST_SPLIT_NAMES)
+#: Every task an evaluation accepts: the catalogue's, then the test split's contours.
+EVAL_TASKS = (*TASK_NAMES, *TEST_TASKS)
 #: Training seeds of every zoo agent in the grid (agents/zoo/<name>/seed<k>/), aggregated per row.
 TRAINING_SEEDS = (0, 1, 2, 3, 4)
 #: The reference of the probability of improvement: the paper's best controller.
@@ -82,7 +89,7 @@ class EvaluateConfig:
 
     Attributes:
         controllers: Registry names, SB3 ``.zip`` paths or ``module:factory`` specs.
-        tasks: Task names (``edgefollow.envs.TASK_NAMES``).
+        tasks: Task names (``edgefollow.envs.TASK_NAMES``) or test-split contours ("test:wave", :data:`TEST_TASKS`).
         backend: Env backend ("model" or "pybullet").
         preview_steps: N_p of the main (leaderboard) runs.
         preview_model: The preview window of every controller's runs ("geometry", the paper's; or "path").
@@ -120,8 +127,8 @@ class EvaluateConfig:
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first invalid field."""
-        _names("tasks", self.tasks, TASK_NAMES)
-        _names("preview_study.tasks", self.preview_study.tasks, TASK_NAMES)
+        _names("tasks", self.tasks, EVAL_TASKS)
+        _names("preview_study.tasks", self.preview_study.tasks, EVAL_TASKS)
         for name, values in (("controllers", self.controllers), ("seeds", self.seeds)):
             empty = not values and not (name == "controllers" and self.path_controllers)
             if empty or len(set(values)) != len(values):
@@ -199,6 +206,11 @@ def with_controllers(config: EvaluateConfig, names: tuple[str, ...]) -> Evaluate
     )
 
 
+def expand_tasks(names: tuple[str, ...]) -> tuple[str, ...]:
+    """``"test"`` -> every contour of the test split ("test:sharp_convex", ...); other names unchanged."""
+    return tuple(dict.fromkeys(t for name in names for t in (TEST_TASKS if name == TEST_TASK else (name,))))
+
+
 def seeded_agents(config: EvaluateConfig, specs: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
     """Zoo agents of ``specs`` that run over ``config.training_seeds``: name -> ("name@k", ...).
 
@@ -229,6 +241,72 @@ def seeded_agents(config: EvaluateConfig, specs: tuple[str, ...]) -> dict[str, t
                 )
             out[spec] = tuple(f"{spec}@{k}" for k in config.training_seeds)
     return out
+
+
+#: ``edgefollow evaluate --protocol``: the main command's grid, or everything below.
+PROTOCOLS = ("default", "full")
+#: The test split's evaluation: the planar model (7 contours + Random x 19 agents would take hours on
+#: PyBullet), every classical controller and the N_p = 5 agents, over their training seeds.
+TEST_SPLIT_CONTROLLERS = ("standard", "fep", "fdp", "compliance", "ppo", "ppo_residual", "sac", "ppo_stiffness")
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One experiment of the full protocol: its name, config and output folder (relative to ``--out``)."""
+
+    name: str
+    config: EvaluateConfig
+    folder: str
+    figures: bool = True
+
+
+def full_protocol() -> tuple[Stage, ...]:
+    """The full protocol's evaluation stages (the robustness suite follows them, evaluation/robustness.py).
+
+    1. the leaderboard (the default grid, PyBullet) into the output folder itself;
+    2. every other zoo agent on the paper's tasks at its own preview length (PyBullet), one folder each
+       under ``agents/`` (N_p = 0, 10, then the other N_p = 5 agents);
+    3. the generalization study: Random (the train split) beside every test-split contour, into
+       ``test_split/`` (model backend).
+    """
+    paper = ("straight", "step", "curved")
+    off = PreviewStudy(enabled=False)
+    return (
+        Stage("leaderboard", EvaluateConfig(), "."),
+        Stage(
+            "agents, N_p = 0",
+            EvaluateConfig(controllers=("ppo_nopreview",), path_controllers=(), tasks=paper, preview_steps=0,
+                           preview_study=off),
+            "agents/nopreview",
+            figures=False,
+        ),
+        Stage(
+            "agents, N_p = 10",
+            EvaluateConfig(controllers=("ppo_np10",), path_controllers=(), tasks=paper, preview_steps=10,
+                           preview_study=off),
+            "agents/np10",
+            figures=False,
+        ),
+        Stage(
+            "agents, N_p = 5",
+            EvaluateConfig(controllers=("ppo", "sac", "ppo_stiffness"), path_controllers=("ppo_path",), tasks=paper,
+                           preview_study=off),
+            "agents/np5",
+            figures=False,
+        ),
+        Stage(
+            "test split",
+            EvaluateConfig(
+                controllers=TEST_SPLIT_CONTROLLERS,
+                path_controllers=("fdp", "ppo_path"),
+                tasks=("random", *TEST_TASKS),
+                backend="model",
+                sweep_speeds_m_s=(),
+                preview_study=off,
+            ),
+            "test_split",
+        ),
+    )  # fmt: skip
 
 
 def quick_config() -> EvaluateConfig:

@@ -67,7 +67,7 @@ def trace_figure(
     paper = f" (cf. Yong {TRACE_FIGURES[task]})" if task in TRACE_FIGURES else ""
     fig.suptitle(f"Force error e = f - f_d, {task}, {speed_mm_s} mm/s{paper}", fontsize=10)
     fig.tight_layout()
-    return save_figure(fig, out / f"traces_{task}.png")
+    return save_figure(fig, out / f"traces_{task.replace(':', '_')}.png")
 
 
 def row_label(row: Row) -> str:
@@ -97,7 +97,7 @@ def rms_figure(task: str, sweep: Sequence[Row], out: pathlib.Path) -> pathlib.Pa
     ax.set_yscale("log")
     ax.legend(fontsize=8, title="hollow: not all seeds completed", title_fontsize=7)
     fig.tight_layout()
-    return save_figure(fig, out / f"rms_vs_speed_{task}.png")
+    return save_figure(fig, out / f"rms_vs_speed_{task.replace(':', '_')}.png")
 
 
 def tolerable_speed_figure(leaderboard: Sequence[Row], out: pathlib.Path) -> pathlib.Path:

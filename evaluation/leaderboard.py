@@ -15,8 +15,7 @@ import pathlib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-from edgefollow.envs.tasks import TASK_NAMES
-from edgefollow.evaluation.config import CLASSICAL_CONTROLLERS
+from edgefollow.evaluation.config import CLASSICAL_CONTROLLERS, EVAL_TASKS
 from edgefollow.evaluation.provenance import PROVENANCE_COLUMNS
 
 from edgefollow import atomic
@@ -181,7 +180,7 @@ def sort_key(schema: Schema, row: Row) -> tuple:
         if column in schema.numeric:
             parts.append((0, float(value) if value else 0.0, ""))
         elif column in ("controller", "task"):
-            order = CLASSICAL_CONTROLLERS if column == "controller" else TASK_NAMES
+            order = CLASSICAL_CONTROLLERS if column == "controller" else EVAL_TASKS
             parts.append((order.index(value) if value in order else len(order), 0.0, value))
         else:
             parts.append((0, 0.0, value))

@@ -2,7 +2,8 @@
 
 Files under ``out`` (default ``results/``): ``leaderboard.csv``, ``leaderboard_seeds.csv`` (the training
 seeds of the agents aggregated in the leaderboard), ``speed_sweep.csv``,
-``preview_study.csv``, ``paper_comparison.csv``, ``leaderboard.md``, ``evaluate_config.yaml`` and
+``preview_study.csv``, ``paper_comparison.csv``, ``generalization.csv`` (when Random and the test split
+are both in the folder), ``leaderboard.md``, ``evaluate_config.yaml`` and
 ``figures/*.png``. Tables are merged with earlier runs (rows of the same key are replaced); figures
 and the comparison are drawn from the merged tables.
 """
@@ -15,6 +16,7 @@ from typing import Any
 from edgefollow.envs.config import EnvConfig
 from edgefollow.evaluation import leaderboard
 from edgefollow.evaluation.config import config_sha256, config_yaml
+from edgefollow.evaluation.generalization import GENERALIZATION, generalization_markdown, generalization_rows
 from edgefollow.evaluation.leaderboard import COMPARISON, LEADERBOARD, LEADERBOARD_SEEDS, PREVIEW_STUDY, SWEEP, Row
 from edgefollow.evaluation.provenance import provenance
 from edgefollow.evaluation.sweep import EvaluationResults
@@ -47,9 +49,16 @@ def write_results(
         tables[PREVIEW_STUDY.name] = leaderboard.upsert(
             out / PREVIEW_STUDY.name, PREVIEW_STUDY, preview_rows(results, stamp)
         )
+    gap = generalization_rows(tables[LEADERBOARD.name], tables.get(LEADERBOARD_SEEDS.name, []))
+    if gap:  # Random and the test split in the same folder: the generalization gap beside them
+        tables[GENERALIZATION.name] = leaderboard.upsert(out / GENERALIZATION.name, GENERALIZATION, gap)
     comparison = leaderboard.paper_comparison(tables[LEADERBOARD.name])
     atomic.write_text(out / COMPARISON.name, leaderboard.render_csv(COMPARISON, comparison))
-    atomic.write_text(out / MARKDOWN_FILE, leaderboard.markdown_table(tables[LEADERBOARD.name]))
+    markdown = leaderboard.markdown_table(tables[LEADERBOARD.name])
+    if GENERALIZATION.name in tables:
+        markdown += "\n## Generalization: train split (Random) vs test split\n\n"
+        markdown += generalization_markdown(tables[GENERALIZATION.name])
+    atomic.write_text(out / MARKDOWN_FILE, markdown)
     written.update({name: out / name for name in (*tables, COMPARISON.name, MARKDOWN_FILE)})
     if draw_figures:
         written.update(draw(results, tables, out / FIGURES_DIR))

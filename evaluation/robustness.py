@@ -113,7 +113,9 @@ class RobustnessConfig:
 
         for name in self.axes:
             if name not in AXIS_NAMES:
-                raise ValueError(f"axes: expected names from {AXIS_NAMES}, got {name!r}.{suggest(str(name), AXIS_NAMES)}")
+                raise ValueError(
+                    f"axes: expected names from {AXIS_NAMES}, got {name!r}.{suggest(str(name), AXIS_NAMES)}"
+                )
         self.evaluate_config().validate()
 
     def evaluate_config(self) -> EvaluateConfig:

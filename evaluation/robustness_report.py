@@ -46,7 +46,9 @@ def register(subparsers: Any) -> None:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--controllers", nargs="+", metavar="SPEC", help="controllers (default: every classical and zoo one)")
+    p.add_argument(
+        "--controllers", nargs="+", metavar="SPEC", help="controllers (default: every classical and zoo one)"
+    )
     p.add_argument("--tasks", nargs="+", metavar="TASK", help=f"tasks from {', '.join(TASK_NAMES)} (default: curved)")
     p.add_argument("--axes", nargs="+", metavar="AXIS", help=f"perturbed arguments from {', '.join(AXIS_NAMES)}")
     p.add_argument("--backend", choices=BACKENDS, help="env backend (default: model)")
@@ -139,7 +141,10 @@ def write(config: Any, out: pathlib.Path, args: argparse.Namespace) -> int:
     store.remove()
     episodes = sum(len(job.seeds) for job in results.jobs)
     print(text)
-    print(f"{episodes} episodes ({results.env_steps} env steps): {elapsed:.1f} s; wrote {out}/{robustness.ROBUSTNESS.name}")
+    print(
+        f"{episodes} episodes ({results.env_steps} env steps): {elapsed:.1f} s; "
+        f"wrote {out}/{robustness.ROBUSTNESS.name}"
+    )
     return 0
 
 
@@ -155,7 +160,7 @@ def markdown(rows: list[dict[str, str]]) -> str:
     )  # fmt: skip
     return (
         "# Robustness: where each controller breaks\n\n"
-        f"Per axis: the harshest perturbation's tolerable speed as a fraction of the nominal one; \"breaks\" "
+        f'Per axis: the harshest perturbation\'s tolerable speed as a fraction of the nominal one; "breaks" '
         f"below {robustness.BREAK_RATIO} or on a low-speed failure.\n\n"
         + robustness.breaks_markdown(rows)
         + "\n## Every perturbation\n\n"

@@ -61,10 +61,18 @@ class JobResult:
     training_budget: str = ""
 
 
+def env_of_task(task: str) -> tuple[str, dict[str, Any]]:
+    """(env id, extra env kwargs) of an evaluation task: a catalogue task, or "test:<name>" of the test split."""
+    kind, _, name = task.partition(":")
+    return ENV_ID_OF_TASK[kind], ({"contour_options": {"name": name}} if name else {})
+
+
 def make_env(setting: Setting, tangential_speed: float) -> gym.Env:
     """The env of ``setting`` at ``tangential_speed`` (m/s)."""
+    env_id, extra = env_of_task(setting.task)
     return gym.make(
-        ENV_ID_OF_TASK[setting.task],
+        env_id,
+        **extra,
         backend=setting.backend,
         tangential_speed=tangential_speed,
         preview_steps=setting.preview_steps,

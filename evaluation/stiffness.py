@@ -10,7 +10,9 @@ would). Two results per (controller, E):
   compliance controller the exact root-locus limit of Kazerooni's characteristic equation
   1 + E G'(z) c H(z) = 0 and the sufficient small-gain bound (27) |c h G'| < 1/E;
 * the **simulation**: whether the controller completes the straight edge at 20 mm/s on every seed (an
-  unstable loop diverges into contact loss, excessive force or saturation), and the tolerable speed.
+  unstable loop diverges into contact loss, excessive force or saturation). The tolerable speed against
+  the stiffness is the ``stiffness`` axis of the robustness suite (:mod:`edgefollow.evaluation.robustness`,
+  the same grid), not a second copy here.
 
 The stability map repeats the simulation for gain scales c (the controller's output scaled by c; for
 the compliance controller h itself) and marks where the exact and the sufficient bounds lie.
@@ -37,8 +39,6 @@ LINEAR_CONTROLLERS = ("standard", "fep", "fdp", "fep_nopreview", "fdp_nopreview"
 STUDY_SPEED_M_S = 0.020  # m/s, the speed of the stability check (Yong's trace speed)
 STUDY_SEEDS = (0, 1, 2)
 STUDY_BACKEND = "model"  # the loop's stability does not depend on the arm model; see README
-#: Speeds (m/s) scanned for the tolerable speed at each stiffness (coarse: 10 mm/s steps).
-SPEED_SCAN_M_S = tuple(round(0.010 * k, 3) for k in range(1, 31))
 
 
 @dataclass(frozen=True)
@@ -136,13 +136,3 @@ def completes(
     finally:
         env.close()
     return all(e.completed for e in episodes), float(np.mean([e.rms_force_error for e in episodes]))
-
-
-def top_speed(controller: str, stiffness: float, seeds: tuple[int, ...], task: str) -> float:
-    """Highest speed of SPEED_SCAN_M_S (m/s) below the first failing one (0 if the slowest fails)."""
-    best = 0.0
-    for speed in SPEED_SCAN_M_S:
-        if not completes(controller, stiffness, speed, seeds, task=task)[0]:
-            break
-        best = speed
-    return best

@@ -25,7 +25,6 @@ from edgefollow.evaluation.provenance import PROVENANCE_COLUMNS
 from edgefollow.evaluation.stiffness import (
     GAIN_SCALES,
     MAP_CONTROLLERS,
-    SPEED_SCAN_M_S,
     STIFFNESS_GRID_N_M,
     STUDY_BACKEND,
     STUDY_CONTROLLERS,
@@ -33,7 +32,6 @@ from edgefollow.evaluation.stiffness import (
     STUDY_SPEED_M_S,
     completes,
     predict,
-    top_speed,
 )
 
 from edgefollow.cli import output_dir
@@ -46,8 +44,6 @@ STUDY_COLUMNS = (
     "sufficient_bound_scale",
     "stable_in_simulation",
     "rms_force_error_n",
-    "top_speed_straight_mm_s",
-    "top_speed_curved_mm_s",
     "n_seeds",
     "seeds",
     *PROVENANCE_COLUMNS,
@@ -76,7 +72,7 @@ MAP = Schema(
 def study_rows(
     controllers: tuple[str, ...], grid: tuple[float, ...], seeds: tuple[int, ...], bar: Any = None
 ) -> list[dict[str, Any]]:
-    """One row per (controller, stiffness): prediction, simulated stability, rms and tolerable speeds.
+    """One row per (controller, stiffness): prediction, simulated stability and rms (speeds: the robustness suite).
 
     ``bar``: a tqdm bar advanced by one per row (None: no progress).
     """
@@ -94,8 +90,6 @@ def study_rows(
                     "sufficient_bound_scale": pred.sufficient,
                     "stable_in_simulation": stable,
                     "rms_force_error_n": rms,
-                    "top_speed_straight_mm_s": 1e3 * top_speed(controller, stiffness, seeds, "straight"),
-                    "top_speed_curved_mm_s": 1e3 * top_speed(controller, stiffness, seeds, "curved"),
                     "n_seeds": len(seeds),
                     "seeds": _seeds(seeds),
                 }
@@ -148,7 +142,6 @@ def study_config(controllers: tuple[str, ...], grid: tuple[float, ...], seeds: t
         "stiffness_grid_n_m": list(grid),
         "seeds": list(seeds),
         "speed_m_s": STUDY_SPEED_M_S,
-        "speed_scan_m_s": list(SPEED_SCAN_M_S),
         "backend": STUDY_BACKEND,
         "map": None if quick else {"controllers": list(MAP_CONTROLLERS), "gain_scales": list(GAIN_SCALES)},
         "env": env,
@@ -231,29 +224,6 @@ def figure_map(rows: list[dict[str, Any]], path: pathlib.Path) -> None:
     save_figure(fig, path)
 
 
-def figure_speed(rows: list[dict[str, Any]], path: pathlib.Path) -> None:
-    """Tolerable speed on Straight and Curved against the environment stiffness, per controller."""
-    from edgefollow.evaluation.figures import plt, save_figure
-
-    order = [c for c in STUDY_CONTROLLERS if any(r["controller"] == c for r in rows)]
-    order += sorted({r["controller"] for r in rows} - set(order))
-    fig, axes = plt.subplots(1, 2, figsize=(9.6, 3.8), sharey=True)
-    for ax, column, title in zip(
-        axes, ("top_speed_straight_mm_s", "top_speed_curved_mm_s"), ("Straight", "Curved"), strict=True
-    ):
-        for controller in order:
-            mine = [r for r in rows if r["controller"] == controller]
-            ax.plot([r["stiffness_n_m"] for r in mine], [r[column] for r in mine], "o-", label=controller)
-        ax.axvline(STIFFNESS_N_M, color="grey", linewidth=0.8)
-        ax.set_xscale("log")
-        ax.set_title(f"{title} (designed for 13,850 N/m)")
-        ax.set_xlabel("environment stiffness E (N/m)")
-    axes[0].set_ylabel("tolerable speed (mm/s, 10 mm/s scan)")
-    axes[0].legend(fontsize=7)
-    fig.tight_layout()
-    save_figure(fig, path)
-
-
 def register(subparsers: Any) -> None:
     """Add the ``stiffness-study`` subcommand."""
     parser = subparsers.add_parser("stiffness-study", help="environment-stiffness robustness study (Kazerooni)")
@@ -269,7 +239,7 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the study and write stiffness_study.csv, stability_map.csv and three figures under ``--out``."""
+    """Run the study and write stiffness_study.csv, stability_map.csv and two figures under ``--out``."""
     from edgefollow.evaluation.provenance import provenance
     from tqdm import tqdm
 
@@ -289,7 +259,7 @@ def run(args: argparse.Namespace) -> int:
     with tqdm(total=points, unit="point", desc="stiffness study", disable=args.no_progress, dynamic_ncols=True) as bar:
         rows = [{**row, **stamp} for row in study_rows(controllers, grid, seeds, bar)]
         stability = [{**row, **stamp} for row in map_rows(mapped, grid, GAIN_SCALES, bar)] if mapped else []
-    figure_speed(merge(out, STUDY, rows), figures / "stiffness_speed.png")
+    merge(out, STUDY, rows)
     figure_bounds(figures / "stiffness_bounds_fig5.png")
     if stability:
         figure_map(merge(out, MAP, stability), figures / "stability_map.png")

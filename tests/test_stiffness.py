@@ -33,7 +33,7 @@ def test_rows_and_csv(tmp_path):
     merge(tmp_path, STUDY, rows)  # the study's writer (leaderboard.upsert with the project's float format)
     text = (tmp_path / STUDY.name).read_text()
     assert text.splitlines()[0] == ",".join(STUDY_COLUMNS)
-    assert rows[0]["top_speed_straight_mm_s"] == pytest.approx(60.0)  # 10 mm/s scan below the 62 mm/s limit
+    assert rows[0]["stable_in_simulation"] is True and "top_speed_straight_mm_s" not in rows[0]  # speeds: robustness
 
 
 def test_quick_cli(tmp_path, capsys):
