@@ -112,3 +112,31 @@ def test_leaderboard_aggregates_an_agent_over_its_training_seeds(monkeypatch):
     assert sweep_rows[0]["training_seeds"] == "0;1;2"
     assert "| synthetic | curved |" in markdown_table(rows) and "100.0 [90.0, 110.0]" in markdown_table(rows)
     assert [label for label, _ in tables.traces(results)["curved"]] == ["fdp", "synthetic"]
+
+
+def test_generalization_rows_put_random_beside_the_test_split():
+    from edgefollow.evaluation.generalization import generalization_markdown, generalization_rows
+
+    def lb_row(controller, task, speed, **extra):
+        return {"controller": controller, "task": task, "backend": "model", "preview_steps": "5",
+                "preview_model": "geometry", "top_speed_mm_s": speed, **extra}  # fmt: skip
+
+    leaderboard = [
+        lb_row("fdp", "random", "20"),
+        lb_row("fdp", "test:wave", "30"),
+        lb_row("fdp", "test:zigzag", "10"),
+        lb_row("fdp", "curved", "46"),
+        lb_row("agent", "random", "60.0", training_seeds="0;1"),
+        lb_row("agent", "test:wave", "40.0", training_seeds="0;1"),
+        lb_row("standard", "curved", "30"),  # no Random, no test split: no row
+    ]
+    seeds = [
+        {**lb_row("x", "test:wave", speed), "agent": "agent", "training_seed": str(k)}
+        for k, speed in enumerate(("30", "50"))
+    ]
+    rows = generalization_rows(leaderboard, seeds)
+    assert [r["controller"] for r in rows] == ["fdp", "agent"]
+    fdp, agent = rows
+    assert (fdp["test_top_speed_mm_s"], fdp["hardest_contour"], fdp["gap"]) == ("20.0", "zigzag", "1.00")
+    assert (agent["test_top_speed_mm_s"], agent["test_top_speed_ci_low_mm_s"], agent["gap"]) == ("40.0", "30.0", "0.67")
+    assert "| fdp | model | geometry | 20 | 20.0 [10.0, 30.0] | zigzag (10) | 1.00 |" in generalization_markdown(rows)
