@@ -4,7 +4,8 @@ Layout of a run directory ``OUT``::
 
     OUT/model.zip, OUT/vecnormalize.pkl      the final agent (what LearnedController loads)
     OUT/config.yaml                          the resolved TrainConfig
-    OUT/meta.json                            versions, git commit, date, config hash, timesteps, wall time
+    OUT/meta.json                            versions, git commit, date, config hash, seed, torch threads,
+                                             the command line, timesteps, wall time
     OUT/summary.json                         final evaluation (training budget and metrics)
     OUT/checkpoints/<prefix>_<N>_steps.zip   periodic / Ctrl-C checkpoints with their
     OUT/checkpoints/<prefix>_vecnormalize_<N>_steps.pkl and (SAC) <prefix>_replay_buffer_<N>_steps.pkl
@@ -191,6 +192,7 @@ def write_config(directory: pathlib.Path, config: TrainConfig, **extra: Any) -> 
         "versions": package_versions(),
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "seed": config.seed,
+        "torch_threads": config.torch_threads,
         **extra,
     }
     atomic.write_text(directory / META_FILE, json.dumps(meta, indent=2) + "\n")
@@ -199,3 +201,46 @@ def write_config(directory: pathlib.Path, config: TrainConfig, **extra: Any) -> 
 def write_json(path: pathlib.Path, data: dict[str, Any]) -> None:
     """Pretty JSON with a trailing newline."""
     atomic.write_text(path, json.dumps(data, indent=2) + "\n")
+
+
+def saved_arrays(directory: pathlib.Path) -> dict[str, Any]:
+    """Every tensor an agent folder saves, as NumPy arrays by name (to compare two trainings exactly).
+
+    ``<file>.pth/<key>`` for each tensor of each ``.pth`` in model.zip (policy parameters, optimizer state,
+    SAC's entropy coefficient) and ``vecnormalize/<obs_rms|ret_rms>.<mean|var|count>`` for the statistics.
+    """
+    import io
+    import pickle
+
+    import numpy as np
+    import torch
+
+    arrays: dict[str, Any] = {}
+    with zipfile.ZipFile(directory / MODEL_FILE) as archive:
+        for member in sorted(name for name in archive.namelist() if name.endswith(".pth")):
+            state = torch.load(io.BytesIO(archive.read(member)), map_location="cpu", weights_only=False)
+            _flatten(state, member, arrays)
+    if (directory / VECNORMALIZE_FILE).is_file():
+        with (directory / VECNORMALIZE_FILE).open("rb") as handle:
+            normalizer = pickle.load(handle)
+        for stats in ("obs_rms", "ret_rms"):
+            for field in ("mean", "var", "count"):
+                arrays[f"vecnormalize/{stats}.{field}"] = np.asarray(getattr(getattr(normalizer, stats), field))
+    return arrays
+
+
+def _flatten(value: Any, prefix: str, into: dict[str, Any]) -> None:
+    """Tensors and numbers of a (nested) state dict into ``into``, keyed by their path."""
+    import numpy as np
+    import torch
+
+    if isinstance(value, torch.Tensor):
+        into[prefix] = value.detach().cpu().numpy()
+    elif isinstance(value, dict):
+        for key, item in value.items():
+            _flatten(item, f"{prefix}/{key}", into)
+    elif isinstance(value, list | tuple):
+        for index, item in enumerate(value):
+            _flatten(item, f"{prefix}/{index}", into)
+    elif isinstance(value, int | float | bool):
+        into[prefix] = np.asarray(value)

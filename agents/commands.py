@@ -3,12 +3,20 @@
 Usage::
 
     edgefollow train --config configs/agents/ppo.yaml [key=value ...] [--resume PATH] [--out DIR]
+    edgefollow train --config configs/agents/ppo.yaml --seeds 0-4 [--executor local|ray] [--workers N]
+                     [--ray-address ADDRESS] [--out-root DIR] [key=value ...]
 
 Overrides are ``key=value`` with dotted keys into mappings (``hyperparams.learning_rate=1.0e-4``,
 ``env_kwargs.preview_steps=10``, ``policy_kwargs.net_arch=[64,64]``), values parsed as YAML.
 ``--resume`` takes a checkpoint ``.zip`` or a run directory, which continues from its newest
 checkpoint (periodic, Ctrl-C or the final model.zip, whichever has trained the most steps); without
 ``--out`` the resumed run goes on in that run directory.
+
+``--seeds`` trains one run per training seed (``0-4``, ``0,2,7``), each into ``runs/<config>_seed<k>``
+(or ``--out-root/<config>/seed<k>``) with its output in ``train.log`` there, in parallel: on ``--workers``
+local processes (default: one per CPU) or as Ray tasks (``--executor ray``: a local Ray, or the cluster at
+``--ray-address``; ``pip install -e ".[ray]"``). A seed that fails is reported and the others go on (exit
+code 1 if any failed). The same config and seed give the same agent whatever the executor.
 """
 
 from __future__ import annotations
@@ -17,17 +25,23 @@ import argparse
 import json
 import logging
 import pathlib
+import shlex
 import sys
+import time
 from typing import Any
 
-from edgefollow.cli import output_dir
+from edgefollow.cli import int_at_least, output_dir
 
 #: Exit code after Ctrl-C (128 + SIGINT), as shells report it.
 EXIT_INTERRUPTED = 130
 #: Exit code for an invalid config or override.
 EXIT_CONFIG_ERROR = 2
+#: Exit code when some seeds of ``--seeds`` failed (the others are saved).
+EXIT_SEED_FAILED = 1
 #: Default parent of run directories: runs/<config name>_seed<seed>.
 RUNS_DIR = pathlib.Path("runs")
+#: Options that only apply with ``--seeds``.
+SEEDS_ONLY = ("executor", "workers", "ray_address")
 
 
 def register(subparsers: Any) -> None:
@@ -46,7 +60,25 @@ def register(subparsers: Any) -> None:
     parser.add_argument(
         "--out", type=output_dir, help="run directory (default: that of --resume, else runs/<config>_seed<seed>)"
     )
+    parser.add_argument("--seeds", type=_seeds, help="train these seeds in parallel (0-4, 0,2,7); see below")
+    parser.add_argument("--executor", choices=("local", "ray"), help="with --seeds: local processes (default) or Ray")
+    parser.add_argument(
+        "--workers", type=int_at_least(1, "worker count"), help="with --seeds: local processes (default: CPUs)"
+    )
+    parser.add_argument("--ray-address", help="with --executor ray: the cluster's address (default: a local Ray)")
+    parser.add_argument(
+        "--out-root", type=output_dir, help="run folders OUT_ROOT/<config>/seed<k> (default: runs/<config>_seed<k>)"
+    )
     parser.set_defaults(func=run)
+
+
+def _seeds(text: str) -> tuple[int, ...]:
+    from edgefollow.agents.seeds import parse_seeds
+
+    try:
+        return parse_seeds(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -54,6 +86,13 @@ def run(args: argparse.Namespace) -> int:
     from edgefollow.agents.config import load_config
 
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        _check_options(args)
+    except ValueError as exc:
+        print(f"edgefollow train: {exc}", file=sys.stderr)
+        return EXIT_CONFIG_ERROR
+    if args.seeds is not None:
+        return run_seeds(args)
     try:
         config = load_config(args.config, args.overrides)
         if args.resume is not None:  # checked before training starts
@@ -63,8 +102,8 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_CONFIG_ERROR
     from edgefollow.agents.train import train
 
-    out = args.out or _run_dir(args.resume) or RUNS_DIR / f"{pathlib.Path(args.config).stem}_seed{config.seed}"
-    result = train(config, out, resume=args.resume)
+    out = args.out or _run_dir(args.resume) or _default_out(args.config, config.seed, args.out_root)
+    result = train(config, out, resume=args.resume, command=_command(args, out))
     if result.interrupted:
         print(
             f"interrupted after {result.timesteps} steps; checkpoint in {out}/checkpoints "
@@ -75,6 +114,69 @@ def run(args: argparse.Namespace) -> int:
     print(json.dumps(result.summary, indent=2))
     print(f"saved agent to {out}")
     return 0
+
+
+def run_seeds(args: argparse.Namespace) -> int:
+    """``--seeds``: one run per seed on the executor; prints one line per seed; returns the exit code."""
+    from edgefollow.agents import seeds
+
+    try:
+        jobs = seeds.seed_jobs(args.config, args.overrides, args.seeds, args.out_root)
+        seeds.check_executor(args.executor or "local")
+    except (ValueError, FileNotFoundError, ImportError) as exc:
+        print(f"edgefollow train: {exc}", file=sys.stderr)
+        return EXIT_CONFIG_ERROR
+    where = f"Ray ({args.ray_address or 'local'})" if args.executor == "ray" else "local processes"
+    print(f"training seeds {list(args.seeds)} of {args.config} on {where}; logs in each run's {seeds.LOG_FILE}")
+    start = time.perf_counter()
+    try:
+        outcomes = seeds.train_seeds(jobs, args.executor or "local", args.workers, args.ray_address)
+    except KeyboardInterrupt:
+        print("interrupted; finished seeds are saved, the others have their periodic checkpoints", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    for outcome in outcomes:
+        status = "ok" if outcome.ok else "FAILED"
+        print(f"seed {outcome.job.seed}: {status}, {outcome.timesteps} steps, {outcome.wall_time_s:.0f} s, "
+              f"{outcome.job.out_dir}")  # fmt: skip
+        if not outcome.ok:
+            print(f"  {outcome.error}".replace("\n", "\n  "), file=sys.stderr)
+    failed = [outcome.job.seed for outcome in outcomes if not outcome.ok]
+    print(f"{len(outcomes) - len(failed)} of {len(outcomes)} seeds trained in {time.perf_counter() - start:.0f} s")
+    if failed:
+        print(f"edgefollow train: seeds {failed} failed (see above and their {seeds.LOG_FILE})", file=sys.stderr)
+        return EXIT_SEED_FAILED
+    return 0
+
+
+def _check_options(args: argparse.Namespace) -> None:
+    """Raise ``ValueError`` for options that do not go together."""
+    if args.seeds is None:
+        given = [f"--{name.replace('_', '-')}" for name in SEEDS_ONLY if getattr(args, name) is not None]
+        if given:
+            raise ValueError(f"{', '.join(given)}: expected with --seeds (e.g. --seeds 0-4), got no --seeds")
+        return
+    for option, value in (("--resume", args.resume), ("--out", args.out)):
+        if value is not None:
+            hint = "; use --out-root DIR (runs go to DIR/<config>/seed<k>)" if option == "--out" else ""
+            raise ValueError(f"{option}: expected a single-seed run, got --seeds{hint}")
+    if args.ray_address is not None and args.executor != "ray":
+        raise ValueError(f"--ray-address: expected with --executor ray, got --executor {args.executor or 'local'}")
+    if args.workers is not None and args.executor == "ray":
+        raise ValueError("--workers: expected with --executor local (Ray places its tasks itself), got --executor ray")
+
+
+def _default_out(config_path: pathlib.Path, seed: int, out_root: pathlib.Path | None) -> pathlib.Path:
+    from edgefollow.agents.seeds import run_dir
+
+    return run_dir(pathlib.Path(config_path), seed, out_root)
+
+
+def _command(args: argparse.Namespace, out: pathlib.Path) -> str:
+    """The command line of this run (recorded in meta.json), with its run folder."""
+    argv = ["edgefollow", "train", "--config", str(args.config), *args.overrides, "--out", str(out)]
+    if args.resume is not None:
+        argv += ["--resume", str(args.resume)]
+    return shlex.join(argv)
 
 
 def _run_dir(resume: pathlib.Path | None) -> pathlib.Path | None:

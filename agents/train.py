@@ -232,14 +232,24 @@ def final_summary(config: TrainConfig, out_dir: pathlib.Path, timesteps: int, wa
     return summary
 
 
-def train(config: TrainConfig, out_dir: str | pathlib.Path, resume: str | pathlib.Path | None = None) -> TrainResult:
-    """Train, save and evaluate; see the module docstring."""
+def train(
+    config: TrainConfig,
+    out_dir: str | pathlib.Path,
+    resume: str | pathlib.Path | None = None,
+    command: str | None = None,
+) -> TrainResult:
+    """Train, save and evaluate; see the module docstring.
+
+    ``command`` (the command line that retrains this run, e.g. ``edgefollow train --config C seed=3``) is
+    recorded in meta.json. Training is reproducible: the same config (and seed) gives the same parameters
+    and normalization statistics on CPU, in any process (``torch_threads`` threads).
+    """
     out = pathlib.Path(out_dir)
     torch.set_num_threads(config.torch_threads)
     # Resolved before config.yaml/meta.json are rewritten: ``resume`` may be ``out`` itself.
     checkpoint = artifacts.checkpoint_files(resume) if resume is not None else None
     resumed_from = str(checkpoint.model) if checkpoint is not None else None
-    artifacts.write_config(out, config, resumed_from=resumed_from)
+    artifacts.write_config(out, config, resumed_from=resumed_from, command=command)
     if checkpoint is not None:
         LOG.info("resuming from %s", checkpoint.model)
         model = resume_model(config, checkpoint, out)
@@ -266,7 +276,7 @@ def train(config: TrainConfig, out_dir: str | pathlib.Path, resume: str | pathli
                 item.close()
     wall = time.perf_counter() - start
     timesteps = int(model.num_timesteps)
-    artifacts.write_config(out, config, resumed_from=resumed_from, timesteps=timesteps,
+    artifacts.write_config(out, config, resumed_from=resumed_from, command=command, timesteps=timesteps,
                            wall_time_s=round(wall, 1), interrupted=interrupted)  # fmt: skip
     model.get_env().close()  # type: ignore[union-attr]
     if interrupted:

@@ -1,7 +1,17 @@
-"""The committed agents (``agents/zoo/<name>/``) and their registration as benchmark controllers.
+"""The committed agents (``agents/zoo/<name>/seed<k>/``) and their registration as benchmark controllers.
+
+Layout: one folder per training config, one subfolder per training seed::
+
+    agents/zoo/ppo/seed0/  model.zip  vecnormalize.pkl  config.yaml  meta.json  summary.json
+    agents/zoo/ppo/seed1/  ...
+
+An agent is named ``"<name>@<k>"`` (``"ppo@3"``: seed 3); the bare name ``"ppo"`` is seed 0
+(:data:`DEFAULT_SEED`), and so is the path ``agents/zoo/ppo``. :func:`zoo_seeds` lists the seeds present
+for a name (what an evaluation over training seeds iterates over).
 
 ``register_learned_controllers()`` adds the agents of :data:`ZOO_NAMES` ("ppo", "ppo_np10", ...) to
-:func:`edgefollow.baselines.registry.make_controller`. A factory ``factory(env)`` returns a
+:func:`edgefollow.baselines.registry.make_controller`, as ``"ppo"`` and ``"ppo@<k>"`` for every seed
+present. A factory ``factory(env)`` returns a
 :class:`~edgefollow.agents.policies.LearnedController` after checking that the env produces the
 observation the agent was trained on: same preview length N_p, history h and (for N_p > 0) preview
 window ``preview_model`` ("ppo_path" is the PPO of the path window), same control period
@@ -13,9 +23,18 @@ or pick the agent trained for that N_p, e.g. "ppo_np10" for N_p = 10).
 from __future__ import annotations
 
 import pathlib
+import re
 from typing import Any
 
-from edgefollow.agents.policies import CONFIG_FILE, MODEL_FILE, LearnedController, inference_env_config
+from edgefollow.agents.config import TrainConfig
+from edgefollow.agents.policies import (
+    CONFIG_FILE,
+    META_FILE,
+    MODEL_FILE,
+    SUMMARY_FILE,
+    LearnedController,
+    inference_env_config,
+)
 from edgefollow.envs.tasks import suggest
 
 from edgefollow import atomic
@@ -25,33 +44,121 @@ from edgefollow.atomic import atomic_path
 ZOO_DIR = pathlib.Path(__file__).resolve().parent / "zoo"
 #: Agents registered as controllers (each a directory under :data:`ZOO_DIR`).
 ZOO_NAMES = ("ppo", "ppo_np10", "ppo_nopreview", "ppo_residual", "sac", "ppo_stiffness", "ppo_path")
+#: The training seed a bare name ("ppo") and a name folder (``agents/zoo/ppo``) stand for.
+DEFAULT_SEED = 0
+#: ``"<name>@<seed>"`` picks a training seed.
+SEED_SEPARATOR = "@"
+#: Folder of training seed k inside a name folder: ``seed<k>``.
+SEED_DIR_PREFIX = "seed"
 #: Relative tolerance when comparing the env's period and actuator limit with the agent's.
 MATCH_RTOL = 1e-9
+_SEED_DIR_RE = re.compile(rf"^{SEED_DIR_PREFIX}(0|[1-9][0-9]*)$")
+
+
+def is_agent_dir(path: str | pathlib.Path) -> bool:
+    """True if ``path`` is a saved agent: a run folder (model.zip and config.yaml) or a zoo name folder.
+
+    A name folder (``agents/zoo/ppo``, seed subfolders) counts if its seed-0 agent does; loaders resolve
+    it with :func:`agent_dir`.
+    """
+    path = pathlib.Path(path)
+    if _has_agent(path):
+        return True
+    return path.is_dir() and _has_agent(seed_dir(path, DEFAULT_SEED))
+
+
+def _has_agent(directory: pathlib.Path) -> bool:
+    return (directory / MODEL_FILE).is_file() and (directory / CONFIG_FILE).is_file()
+
+
+def seed_dir(name_dir: pathlib.Path, seed: int) -> pathlib.Path:
+    """The folder of training seed ``seed`` inside a name folder: ``name_dir/seed<k>``."""
+    return name_dir / f"{SEED_DIR_PREFIX}{seed}"
+
+
+def folder_seeds(name_dir: pathlib.Path) -> tuple[int, ...]:
+    """Training seeds saved in a name folder (its ``seed<k>`` subfolders holding an agent), ascending."""
+    if not name_dir.is_dir():
+        return ()
+    found = (_SEED_DIR_RE.match(child.name) for child in name_dir.iterdir() if _has_agent(child))
+    return tuple(sorted(int(match[1]) for match in found if match is not None))
 
 
 def zoo_agents() -> tuple[str, ...]:
-    """Names of the agents present in :data:`ZOO_DIR` (directories with model.zip and config.yaml)."""
+    """Names of the agents present in :data:`ZOO_DIR` (a folder with at least one seed), sorted."""
     if not ZOO_DIR.is_dir():
         return ()
-    return tuple(
-        sorted(d.name for d in ZOO_DIR.iterdir() if (d / MODEL_FILE).is_file() and (d / CONFIG_FILE).is_file())
-    )
+    return tuple(sorted(d.name for d in ZOO_DIR.iterdir() if folder_seeds(d)))
+
+
+def zoo_seeds(name: str) -> tuple[int, ...]:
+    """Training seeds in the zoo for the agent ``name`` ("ppo" -> (0, 1, 2, 3, 4)), ascending.
+
+    Raises:
+        ValueError: ``name`` is not in the zoo (with a "did you mean").
+    """
+    seeds = folder_seeds(ZOO_DIR / name) if name and SEED_SEPARATOR not in name else ()
+    if not seeds:
+        names = zoo_agents()
+        raise ValueError(f"zoo_seeds: expected an agent of the zoo {names}, got {name!r}.{suggest(str(name), names)}")
+    return seeds
+
+
+def parse_agent_name(name: str) -> tuple[str, int]:
+    """``"ppo@3"`` -> ``("ppo", 3)``; ``"ppo"`` -> ``("ppo", 0)`` (:data:`DEFAULT_SEED`).
+
+    Raises:
+        ValueError: the part after ``@`` is not a seed (a non-negative integer).
+    """
+    base, separator, seed = name.partition(SEED_SEPARATOR)
+    if not separator:
+        return name, DEFAULT_SEED
+    if not base or not seed.isdigit():
+        raise ValueError(f"agent: expected '<name>' or '<name>@<seed>' (e.g. 'ppo@3'), got {name!r}")
+    return base, int(seed)
+
+
+def zoo_agent_dir(name: str) -> pathlib.Path:
+    """The folder of the zoo agent ``name`` ("ppo" = seed 0, "ppo@3" = seed 3).
+
+    Raises:
+        FileNotFoundError: no such agent or seed; the message names the agents or seeds that exist.
+        ValueError: a malformed ``@`` suffix.
+    """
+    base, seed = parse_agent_name(name)
+    seeds = folder_seeds(ZOO_DIR / base)
+    if not seeds:
+        names = zoo_agents()
+        raise FileNotFoundError(
+            f"agent: expected a zoo name {names} (optionally '@<seed>') or a model directory, got {name!r}."
+            f"{suggest(base, names)}"
+        )
+    if seed not in seeds:
+        raise FileNotFoundError(
+            f"agent {name!r}: the zoo has seeds {seeds} of {base!r} ({ZOO_DIR / base}), not seed {seed}; "
+            f"use one of {', '.join(repr(f'{base}{SEED_SEPARATOR}{k}') for k in seeds)}"
+        )
+    return seed_dir(ZOO_DIR / base, seed)
 
 
 def agent_dir(name_or_path: str | pathlib.Path) -> pathlib.Path:
-    """A zoo name ("ppo") or a path to a model directory (or its model.zip) -> the directory."""
+    """A zoo name ("ppo", "ppo@3") or a path to a model directory (or its model.zip) -> the directory.
+
+    A name folder with seed subfolders (``agents/zoo/ppo``) resolves to its seed 0.
+    """
     path = pathlib.Path(name_or_path)
     if path.suffix == ".zip" and path.is_file():
         return path.parent
     if path.is_dir():
+        if not _has_agent(path) and folder_seeds(path):
+            if DEFAULT_SEED not in folder_seeds(path):
+                raise FileNotFoundError(
+                    f"agent: {str(path)!r} holds seeds {folder_seeds(path)} but no seed {DEFAULT_SEED}; "
+                    f"pass one of them, e.g. {str(seed_dir(path, folder_seeds(path)[0]))!r}"
+                )
+            return seed_dir(path, DEFAULT_SEED)
         return path
-    if (ZOO_DIR / str(name_or_path)).is_dir():
-        return ZOO_DIR / str(name_or_path)
-    names = zoo_agents()
-    raise FileNotFoundError(
-        f"agent: expected a zoo name {names} or a model directory, got {str(name_or_path)!r}."
-        f"{suggest(str(name_or_path), names)}"
-    )
+    return zoo_agent_dir(str(name_or_path))
 
 
 def load_agent(name_or_path: str | pathlib.Path, env: Any = None) -> LearnedController:
@@ -103,15 +210,33 @@ def controller_factory(name: str) -> Any:
 def register_learned_controllers(names: tuple[str, ...] = ZOO_NAMES) -> tuple[str, ...]:
     """Register the zoo agents with ``edgefollow.baselines`` (idempotent); returns the names registered.
 
-    Agents whose directory is missing are skipped (they have not been trained/committed).
+    Each agent ``name`` is registered as ``"<name>@<k>"`` for every seed k present and, if seed 0 is
+    present, as ``name`` (seed 0). Agents whose folder is missing are skipped (not trained/committed).
     """
     from edgefollow.baselines.registry import register_controller
 
-    available = set(zoo_agents())
-    registered = tuple(name for name in names if name in available)
+    registered: list[str] = []
+    for name in names:
+        seeds = folder_seeds(ZOO_DIR / name)
+        registered += [name] if DEFAULT_SEED in seeds else []
+        registered += [f"{name}{SEED_SEPARATOR}{seed}" for seed in seeds]
     for name in registered:
         register_controller(name, controller_factory(name), overwrite=True)
-    return registered
+    return tuple(registered)
+
+
+def check_agent_seed(name: str) -> None:
+    """Raise ``ValueError`` naming the seeds present if ``"<name>@<k>"`` is a zoo agent without seed k.
+
+    Names of no zoo agent pass (the registry's own error, with its "did you mean", applies to them).
+    """
+    base, _, _ = name.partition(SEED_SEPARATOR)
+    if SEED_SEPARATOR not in name or not folder_seeds(ZOO_DIR / base):
+        return
+    try:
+        zoo_agent_dir(name)
+    except FileNotFoundError as exc:
+        raise ValueError(str(exc)) from None
 
 
 #: Files copied from a run directory into the zoo (checkpoints, logs and evaluations stay behind).
@@ -123,39 +248,49 @@ SWEEP_SPEEDS_M_S = (0.020, 0.030, 0.050, 0.070, 0.100)
 SWEEP_EPISODES = 3
 
 
-def export_to_zoo(run_dir: str | pathlib.Path, name: str, sweep: bool = True, overwrite: bool = False) -> pathlib.Path:
-    """Copy a trained agent into ``agents/zoo/<name>/``; add the paper-task sweep to its summary.json.
+def export_to_zoo(
+    run_dir: str | pathlib.Path,
+    name: str,
+    seed: int | None = None,
+    sweep: bool = True,
+    overwrite: bool = False,
+    command: str | None = None,
+) -> pathlib.Path:
+    """Copy a trained agent into ``agents/zoo/<name>/seed<k>/``; add the paper-task sweep to its summary.json.
 
     Args:
         run_dir: A run directory of ``edgefollow train`` (with model.zip and config.yaml).
         name: The zoo name (a folder under :data:`ZOO_DIR`).
+        seed: The training seed k (default: the run's ``seed``); it must be the run's ``seed``.
         sweep: Evaluate the paper tasks at :data:`SWEEP_SPEEDS_M_S` into summary.json.
-        overwrite: Replace an agent already in the zoo under ``name`` (the committed agents are
+        overwrite: Replace an agent already in the zoo under ``name`` and ``seed`` (the committed agents are
             what the leaderboard was made with; without it an existing agent raises).
+        command: The command line that trained the run, recorded in meta.json if the run did not record it
+            (runs of ``edgefollow train`` before it did).
 
     Returns:
         The zoo folder of the agent.
 
     Raises:
         FileNotFoundError: ``run_dir`` has no model.zip or config.yaml.
-        FileExistsError: ``name`` is already in the zoo and ``overwrite`` is False.
+        FileExistsError: ``name`` with ``seed`` is already in the zoo and ``overwrite`` is False.
+        ValueError: ``seed`` is not the seed the run was trained with, or ``name`` contains ``@``.
     """
-    import json
     import shutil
 
-    from edgefollow.agents.rollouts import speed_sweep
-
-    source, target = pathlib.Path(run_dir), ZOO_DIR / name
+    source = pathlib.Path(run_dir)
     missing = [file for file in (MODEL_FILE, CONFIG_FILE) if not (source / file).is_file()]
     if missing:
         raise FileNotFoundError(
             f"run_dir: expected a run directory of edgefollow train with {' and '.join(missing)}, got {str(source)!r}"
         )
+    seed = _export_seed(source, name, seed)
+    target = seed_dir(ZOO_DIR / name, seed)
     existing = [file for file in ZOO_FILES if (target / file).exists()]
     if existing and not overwrite:
         raise FileExistsError(
-            f"export_to_zoo(name={name!r}): expected a name not in the zoo, found the agent {str(target)!r} "
-            f"({', '.join(existing)}); pass overwrite=True to replace it, or choose another name"
+            f"export_to_zoo(name={name!r}, seed={seed}): expected a seed not in the zoo, found the agent "
+            f"{str(target)!r} ({', '.join(existing)}); pass overwrite=True to replace it, or choose another name"
         )
     target.mkdir(parents=True, exist_ok=True)
     for file in ZOO_FILES:
@@ -163,18 +298,63 @@ def export_to_zoo(run_dir: str | pathlib.Path, name: str, sweep: bool = True, ov
         if (source / file).is_file():
             with atomic_path(target / file) as temp:
                 shutil.copy2(source / file, temp)
+    _complete_meta(target, name, seed, command)
     if sweep:
-        controller = LearnedController(target)
-        kwargs = {
-            "backend": "model",
-            "preview_steps": controller.preview_steps,
-            "history": controller.history,
-            "preview_model": inference_env_config(controller.config).preview_model,
-        }
-        summary = json.loads((target / "summary.json").read_text())
-        summary["paper_tasks_model_backend"] = speed_sweep(
-            controller, SWEEP_ENV_IDS, SWEEP_SPEEDS_M_S, kwargs, SWEEP_EPISODES
-        )
-        summary["paper_tasks_seeds"] = list(range(SWEEP_EPISODES))
-        atomic.write_text(target / "summary.json", json.dumps(summary, indent=2) + "\n")
+        _write_sweep(target)
     return target
+
+
+def _export_seed(source: pathlib.Path, name: str, seed: int | None) -> int:
+    """The seed folder of an export: the run's training seed (``seed``, if given, must equal it)."""
+    if not name or SEED_SEPARATOR in name or "/" in name:
+        raise ValueError(f"export_to_zoo: expected a folder name without '@' or '/' (e.g. 'ppo'), got {name!r}")
+    trained = _train_config(source).seed
+    if seed is not None and seed != trained:
+        raise ValueError(
+            f"export_to_zoo(seed={seed}): expected the run's training seed {trained} ({source / CONFIG_FILE}); "
+            f"the zoo's seed<k> folder is the seed that trained the agent"
+        )
+    return trained
+
+
+def _train_config(directory: pathlib.Path) -> TrainConfig:
+    """The resolved config saved in a run or zoo folder."""
+    import yaml
+
+    return TrainConfig.from_dict(yaml.safe_load((directory / CONFIG_FILE).read_text()), str(directory / CONFIG_FILE))
+
+
+def _complete_meta(target: pathlib.Path, name: str, seed: int, command: str | None) -> None:
+    """Add to meta.json what reproduces the agent and an older run did not record (never overwrites)."""
+    import json
+
+    path = target / META_FILE
+    meta = json.loads(path.read_text()) if path.is_file() else {}
+    meta.setdefault("torch_threads", _train_config(target).torch_threads)
+    if command is not None:
+        meta.setdefault("command", command)
+    relative = seed_dir(pathlib.Path("agents", "zoo", name), seed) / CONFIG_FILE
+    meta["reproduce"] = f"edgefollow train --config {relative} --out DIR"
+    atomic.write_text(path, json.dumps(meta, indent=2) + "\n")
+
+
+def _write_sweep(target: pathlib.Path) -> None:
+    """The paper tasks at :data:`SWEEP_SPEEDS_M_S` (model backend) into the agent's summary.json."""
+    import json
+
+    from edgefollow.agents.rollouts import speed_sweep
+
+    controller = LearnedController(target)
+    kwargs = {
+        "backend": "model",
+        "preview_steps": controller.preview_steps,
+        "history": controller.history,
+        "preview_model": inference_env_config(controller.config).preview_model,
+    }
+    summary_path = target / SUMMARY_FILE
+    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    summary["paper_tasks_model_backend"] = speed_sweep(
+        controller, SWEEP_ENV_IDS, SWEEP_SPEEDS_M_S, kwargs, SWEEP_EPISODES
+    )
+    summary["paper_tasks_seeds"] = list(range(SWEEP_EPISODES))
+    atomic.write_text(summary_path, json.dumps(summary, indent=2) + "\n")

@@ -142,11 +142,13 @@ def make_controller(name: str, env: Any, **kwargs: Any) -> Policy:
         The policy.
 
     Raises:
-        ValueError: If ``name`` is unknown (with a "did you mean").
+        ValueError: If ``name`` is unknown (with a "did you mean"; for a saved agent's unknown training
+            seed, ``"ppo@9"``, naming the seeds present).
     """
     if name not in CONTROLLERS:
         discover_learned_controllers()
     if name not in CONTROLLERS:
+        check_learned_seed(name)
         names = controller_names()
         raise ValueError(f"controller: expected one of {names}, got {name!r}.{suggest(str(name), names)}")
     return CONTROLLERS[name](env, **kwargs)
@@ -164,3 +166,13 @@ def discover_learned_controllers() -> None:
         from edgefollow.agents.zoo import register_learned_controllers
 
         register_learned_controllers()
+
+
+def check_learned_seed(name: str) -> None:
+    """For ``"<agent>@<seed>"`` of a saved agent, raise the zoo's error naming the seeds it has."""
+    import importlib.util
+
+    if "@" in name and importlib.util.find_spec("edgefollow.agents.zoo") is not None:
+        from edgefollow.agents.zoo import check_agent_seed
+
+        check_agent_seed(name)

@@ -17,7 +17,7 @@ from edgefollow.agents.policies import LearnedController, load_normalizer
 from edgefollow.agents.rollouts import evaluate
 from edgefollow.agents.train import build_model, resume_model, train
 from edgefollow.agents.wrappers import ActionRatePenalty
-from edgefollow.agents.zoo import load_agent, register_learned_controllers, zoo_agents
+from edgefollow.agents.zoo import load_agent, register_learned_controllers, zoo_agents, zoo_seeds
 from stable_baselines3.common.callbacks import BaseCallback
 
 CONFIG_DIR = pathlib.Path(__file__).resolve().parents[1] / "configs" / "agents"
@@ -313,15 +313,9 @@ def test_register_learned_controllers() -> None:
     from edgefollow.baselines.registry import controller_names, make_controller
 
     registered = register_learned_controllers()
-    assert set(registered) == set(zoo_agents()) & {
-        "ppo",
-        "ppo_np10",
-        "ppo_nopreview",
-        "ppo_residual",
-        "sac",
-        "ppo_stiffness",
-        "ppo_path",
-    }
+    names = set(zoo_agents()) & {"ppo", "ppo_np10", "ppo_nopreview", "ppo_residual", "sac", "ppo_stiffness", "ppo_path"}
+    seeded = {f"{name}@{seed}" for name in names for seed in zoo_seeds(name)}
+    assert set(registered) == names | seeded
     assert set(registered) <= set(controller_names())
     if "ppo" in registered:
         assert isinstance(

@@ -63,7 +63,7 @@ def test_physical_arguments_outside_their_plausible_range_raise(kwargs, match):
 
 def _committed_env_kwargs() -> list[dict]:
     found = []
-    for path in [*ROOT.glob("configs/agents/*.yaml"), *ROOT.glob("agents/zoo/*/config.yaml")]:
+    for path in [*ROOT.glob("configs/agents/*.yaml"), *ROOT.glob("agents/zoo/*/seed*/config.yaml")]:
         config = yaml.safe_load(path.read_text())
         found += [config.get("env_kwargs") or {}, {**(config.get("env_kwargs") or {}), **config["eval_env_kwargs"]}]
     for path in ROOT.glob("configs/experiments/*.yaml"):

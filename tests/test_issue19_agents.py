@@ -144,20 +144,23 @@ def test_resume_of_an_empty_folder_names_what_it_looked_for(tmp_path: pathlib.Pa
 
 
 # ---------------------------------------------------------- 7. zoo overwrite
-def _run_dir(path: pathlib.Path, text: str) -> pathlib.Path:
+def _run_dir(path: pathlib.Path, text: str, seed: int = 0) -> pathlib.Path:
+    from edgefollow.agents.config import TrainConfig
+
     path.mkdir(parents=True)
-    for name in ("model.zip", "config.yaml", "vecnormalize.pkl"):
+    for name in ("model.zip", "vecnormalize.pkl"):
         (path / name).write_text(f"{text} {name}")
+    (path / "config.yaml").write_text(TrainConfig(seed=seed).to_yaml())
     return path
 
 
 def test_export_to_zoo_refuses_to_overwrite_an_agent(tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(zoo, "ZOO_DIR", tmp_path / "zoo")
     first = zoo.export_to_zoo(_run_dir(tmp_path / "first", "first"), "ppo", sweep=False)
-    assert first == tmp_path / "zoo" / "ppo" and (first / "model.zip").read_text() == "first model.zip"
+    assert first == tmp_path / "zoo" / "ppo" / "seed0" and (first / "model.zip").read_text() == "first model.zip"
     second = _run_dir(tmp_path / "second", "second")
     (second / "vecnormalize.pkl").unlink()
-    with pytest.raises(FileExistsError, match=r"export_to_zoo\(name='ppo'\).*pass overwrite=True"):
+    with pytest.raises(FileExistsError, match=r"export_to_zoo\(name='ppo', seed=0\).*pass overwrite=True"):
         zoo.export_to_zoo(second, "ppo", sweep=False)
     assert (first / "model.zip").read_text() == "first model.zip"  # untouched
     zoo.export_to_zoo(second, "ppo", sweep=False, overwrite=True)

@@ -422,7 +422,7 @@ def _bad_models(tmp_path):
     empty = tmp_path / "empty.zip"
     zipfile.ZipFile(empty, "w").close()
     (tmp_path / "random.zip").write_bytes(bytes(range(256)) * 8)
-    model = ROOT / "agents" / "zoo" / "ppo" / "model.zip"
+    model = ROOT / "agents" / "zoo" / "ppo" / "seed0" / "model.zip"
     (tmp_path / "truncated.zip").write_bytes(model.read_bytes()[: model.stat().st_size // 2])
     return [empty, tmp_path / "random.zip", tmp_path / "truncated.zip"]
 
