@@ -120,22 +120,33 @@ def seed_jobs(
 def train_seed(job: SeedJob) -> SeedOutcome:
     """Train one job (in a worker); its output goes to ``train.log`` in its run folder, errors into the outcome.
 
-    A Ctrl-C of an in-process run (one worker) stops the whole set: it is raised again after train saved its
-    checkpoint.
+    The log is written through :func:`edgefollow.atomic.atomic_path`: while the seed trains it is the
+    temporary ``.train.log.*.tmp.log`` beside it. A Ctrl-C of an in-process run (one worker) stops the
+    whole set: it is raised again after train saved its checkpoint.
     """
+    from edgefollow.atomic import atomic_path
+
+    out = pathlib.Path(job.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out / LOG_FILE) as temp, temp.open("w") as log:
+        with contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
+            outcome = _train_or_report(job)
+    return outcome
+
+
+def _train_or_report(job: SeedJob) -> SeedOutcome:
+    """Run :func:`~edgefollow.agents.train.train`; an exception becomes the outcome's error (with its traceback)."""
     import yaml
     from edgefollow.agents.config import TrainConfig
     from edgefollow.agents.train import train
 
-    out = pathlib.Path(job.out_dir)
     start = time.perf_counter()
     try:
         config = TrainConfig.from_dict(yaml.safe_load(job.config_yaml))
-        out.mkdir(parents=True, exist_ok=True)
-        with (out / LOG_FILE).open("w") as log, contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
-            result = train(config, out, command=job.command)
+        result = train(config, job.out_dir, command=job.command)
     except Exception as exc:  # noqa: BLE001 - one seed's failure is reported, the others go on
         lines = traceback.format_exc().strip().splitlines()[-TRACEBACK_LINES:]
+        print("\n".join(lines))  # into the seed's log as well
         return SeedOutcome(job, 0, time.perf_counter() - start, f"{type(exc).__name__}: {exc}\n" + "\n".join(lines))
     if result.interrupted:
         raise KeyboardInterrupt
