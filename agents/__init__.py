@@ -3,7 +3,8 @@
 Public API (imported lazily, so ``import edgefollow.agents`` does not load torch)::
 
     from edgefollow.agents import TrainConfig, load_config, train, LearnedController, load_agent
-    from edgefollow.agents import register_learned_controllers  # "ppo", "sac", ... in make_controller
+    from edgefollow.agents import register_learned_controllers  # "ppo", "ppo@3", "sac", ... in make_controller
+    from edgefollow.agents import zoo_seeds, export_to_zoo, train_seeds  # training seeds
 """
 
 from __future__ import annotations
@@ -23,6 +24,9 @@ _EXPORTS = {
     "load_agent": "edgefollow.agents.zoo",
     "register_learned_controllers": "edgefollow.agents.zoo",
     "zoo_agents": "edgefollow.agents.zoo",
+    "zoo_seeds": "edgefollow.agents.zoo",
+    "export_to_zoo": "edgefollow.agents.zoo",
+    "train_seeds": "edgefollow.agents.seeds",
     "ZOO_NAMES": "edgefollow.agents.zoo",
 }
 
