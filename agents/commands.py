@@ -134,6 +134,10 @@ def run_seeds(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("interrupted; finished seeds are saved, the others have their periodic checkpoints", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except Exception as exc:  # noqa: BLE001 - a worker died (killed, out of memory) or Ray failed
+        print(f"edgefollow train: the executor failed ({type(exc).__name__}: {exc}); seeds that finished are "
+              f"saved in their folders, retrain the others", file=sys.stderr)  # fmt: skip
+        return EXIT_SEED_FAILED
     for outcome in outcomes:
         status = "ok" if outcome.ok else "FAILED"
         print(f"seed {outcome.job.seed}: {status}, {outcome.timesteps} steps, {outcome.wall_time_s:.0f} s, "
