@@ -267,7 +267,7 @@ def full_protocol() -> tuple[Stage, ...]:
     2. every other zoo agent on the paper's tasks at its own preview length (PyBullet), one folder each
        under ``agents/`` (N_p = 0, 10, then the other N_p = 5 agents);
     3. the generalization study: Random (the train split) beside every test-split contour, into
-       ``test_split/`` (model backend).
+       ``test_split/`` (model backend, seeds 0-2 like the preview study: 7 contours x 3 seeds per speed).
     """
     paper = ("straight", "step", "curved")
     off = PreviewStudy(enabled=False)
@@ -301,6 +301,8 @@ def full_protocol() -> tuple[Stage, ...]:
                 path_controllers=("fdp", "ppo_path"),
                 tasks=("random", *TEST_TASKS),
                 backend="model",
+                seeds=STUDY_SEEDS,
+                trace_seed=STUDY_SEEDS[0],
                 sweep_speeds_m_s=(),
                 preview_study=off,
             ),
