@@ -41,7 +41,6 @@ REPLAY_BUFFER_FILE = "replay_buffer.pkl"
 #: Distributions whose versions are recorded in meta.json.
 PACKAGES = ("edgefollow", "stable-baselines3", "torch", "gymnasium", "numpy", "PyYAML")
 #: Seconds allowed for ``git rev-parse HEAD``.
-GIT_TIMEOUT_S = 5.0
 _CHECKPOINT_RE = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps\.zip$")
 
 
@@ -141,27 +140,22 @@ def checkpoint_files_for(directory: pathlib.Path, prefix: str, steps: int) -> Ch
 
 def git_commit(cwd: pathlib.Path | None = None) -> str:
     """``git rev-parse HEAD`` of the source tree, or "unknown"."""
-    cwd = cwd or pathlib.Path(__file__).resolve().parent
+    from edgefollow import gitinfo
+
     try:
-        result = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, timeout=GIT_TIMEOUT_S, check=False
-        )
+        return gitinfo.head(cwd or pathlib.Path(__file__).resolve().parent) or "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
-    return result.stdout.strip() if result.returncode == 0 and result.stdout.strip() else "unknown"
 
 
 def git_dirty(cwd: pathlib.Path | None = None) -> bool | None:
-    """True if the source tree has uncommitted changes (``git status --porcelain``), None if unknown."""
-    cwd = cwd or pathlib.Path(__file__).resolve().parent
+    """True if the source has uncommitted changes (``results/`` aside: edgefollow/gitinfo.py), None if unknown."""
+    from edgefollow import gitinfo
+
     try:
-        result = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=cwd, capture_output=True, text=True, timeout=GIT_TIMEOUT_S, check=False,
-        )  # fmt: skip
+        return gitinfo.source_dirty(cwd or pathlib.Path(__file__).resolve().parent)
     except (OSError, subprocess.SubprocessError):
         return None
-    return bool(result.stdout.strip()) if result.returncode == 0 else None
 
 
 def package_versions() -> dict[str, str]:

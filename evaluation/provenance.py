@@ -7,6 +7,8 @@ import importlib.metadata
 import pathlib
 import subprocess
 
+from edgefollow import gitinfo
+
 #: Distributions whose versions are recorded with every result row.
 TRACKED_PACKAGES = (
     "edgefollow",
@@ -20,24 +22,19 @@ TRACKED_PACKAGES = (
 )
 #: Columns that legitimately differ between two runs of the same configuration.
 PROVENANCE_COLUMNS = ("config_sha256", "git_commit", "package_versions", "date_utc")
-#: Seconds allowed for each read-only git query.
-GIT_TIMEOUT_S = 10.0
 
 
 def git_commit(repo: pathlib.Path | None = None) -> str:
-    """HEAD's commit hash, with ``-dirty`` if tracked files changed; "unknown" outside a checkout."""
+    """HEAD's commit hash, with ``-dirty`` if tracked source changed (``results/`` aside: edgefollow/gitinfo.py).
+
+    "unknown" outside a checkout.
+    """
     cwd = repo or pathlib.Path(__file__).resolve().parent
     try:
-        head = _git(["rev-parse", "HEAD"], cwd)
-        dirty = _git(["status", "--porcelain", "--untracked-files=no"], cwd)
+        commit, dirty = gitinfo.head(cwd), gitinfo.source_dirty(cwd)
     except (OSError, subprocess.SubprocessError):
         return "unknown"
-    return f"{head}-dirty" if dirty else head
-
-
-def _git(args: list[str], cwd: pathlib.Path) -> str:
-    done = subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, check=True, timeout=GIT_TIMEOUT_S)
-    return done.stdout.strip()
+    return f"{commit}-dirty" if dirty else commit
 
 
 def package_versions(packages: tuple[str, ...] = TRACKED_PACKAGES) -> str:

@@ -208,3 +208,33 @@ def test_rows_written_before_the_preview_model_column_are_read_as_the_path_windo
 )
 def test_the_speed_cell_says_what_is_censored_failed_or_not_monotone(cells, shown):
     assert lb.speed_cell(cells) == shown
+
+
+def test_results_changes_do_not_make_the_source_dirty(tmp_path):
+    """A regenerated results/ (or a later stage of --protocol full) keeps the plain commit; code changes do not."""
+    import subprocess
+
+    from edgefollow import gitinfo
+
+    def git(*args):
+        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
+
+    git("init", "-q")
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "leaderboard.csv").write_text("a\n")
+    (tmp_path / "code.py").write_text("x = 1\n")
+    git("add", ".")
+    git("-c", "user.email=a@b", "-c", "user.name=a", "commit", "-qm", "c")
+    assert not gitinfo.source_dirty(tmp_path)
+    (tmp_path / "results" / "leaderboard.csv").write_text("b\n")
+    assert not gitinfo.source_dirty(tmp_path / "results")
+    (tmp_path / "code.py").write_text("x = 2\n")
+    assert gitinfo.source_dirty(tmp_path)
+    commit = gitinfo.head(tmp_path)
+    assert provenance_commit(tmp_path) == f"{commit}-dirty"
+
+
+def provenance_commit(path):
+    from edgefollow.evaluation.provenance import git_commit
+
+    return git_commit(path)
