@@ -40,7 +40,6 @@ INTERRUPT_PREFIX = "interrupted"
 REPLAY_BUFFER_FILE = "replay_buffer.pkl"
 #: Distributions whose versions are recorded in meta.json.
 PACKAGES = ("edgefollow", "stable-baselines3", "torch", "gymnasium", "numpy", "PyYAML")
-#: Seconds allowed for ``git rev-parse HEAD``.
 _CHECKPOINT_RE = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps\.zip$")
 
 
