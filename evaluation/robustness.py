@@ -343,8 +343,8 @@ def robustness_figure(rows: list[Row], out: pathlib.Path) -> pathlib.Path:
     handles, labels = grid[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncols=min(len(labels), 7), fontsize=7)
     fig.suptitle(
-        "Robustness: one perturbation at a time (dotted: nominal; agents: IQM over training seeds, band: 95 % "
-        "interval)",
+        "Robustness: one perturbation at a time (dotted: nominal)\n"
+        "agents: IQM over training seeds, band: 95 % interval; 0: failed a low speed or every speed",
         fontsize=9,
     )
     fig.tight_layout(rect=(0, 0.08, 1, 0.96))
