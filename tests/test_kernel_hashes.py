@@ -1,0 +1,87 @@
+"""Issue #18's exactness baseline: trace hashes of every backend recorded before the compiled kernel.
+
+``tests/data/kernel_trace_hashes.json`` was recorded at 5abb129 (the NumPy bank, the Python contact law and
+its fast paths) by ``python -m tests.test_kernel_hashes --record``. The kernel must reproduce every one
+bit for bit: the contact forces and rewards enter the hash as float64, the observations as float32.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import pathlib
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from edgefollow.baselines import make_controller
+
+DATA = pathlib.Path(__file__).parent / "data" / "kernel_trace_hashes.json"
+TASKS = ("Straight", "Step", "Curved", "Random")
+CONTROLLERS = ("standard", "fep", "fdp")
+MODELS = ("geometry", "path")
+#: (backend, speed m/s or None for the batched draw, steps cap)
+RUNS = (("model", 0.02, 10000), ("model", 0.06, 10000), ("pybullet", 0.02, 250), ("batched", None, 300))
+BATCH = 16
+BATCH_SPEEDS_M_S = (0.015, 0.12)
+
+
+def keys() -> list[str]:
+    return [
+        f"{task}/{ctrl}/{model}/{backend}/{speed}"
+        for backend, speed, _ in RUNS
+        for task in TASKS
+        for ctrl in CONTROLLERS
+        for model in MODELS
+    ]
+
+
+def trace_hash(key: str) -> str:
+    """The sha256[:16] of one rollout (see the module docstring)."""
+    task, ctrl, model, backend, speed = key.split("/")
+    cap = {(b, str(s)): c for b, s, c in RUNS}[(backend, speed)]
+    digest = hashlib.sha256()
+    if backend == "batched":
+        env = gym.make_vec(
+            f"EdgeFollow/{task}-v0",
+            num_envs=BATCH,
+            backend="model",
+            tangential_speed_range=BATCH_SPEEDS_M_S,
+            preview_model=model,
+        )
+        policy = make_controller(ctrl, env)
+        obs, _ = env.reset(seed=5)
+        digest.update(obs.tobytes())
+        for _ in range(cap):
+            obs, reward, terminated, truncated, info = env.step(policy.predict(obs)[0])
+            for a in (obs, reward, info["contact_force"], terminated, truncated):
+                digest.update(np.ascontiguousarray(a).tobytes())
+    else:
+        env = gym.make(f"EdgeFollow/{task}-v0", backend=backend, tangential_speed=float(speed), preview_model=model)
+        policy = make_controller(ctrl, env)
+        obs, _ = env.reset(seed=3)
+        digest.update(obs.tobytes())
+        for _ in range(cap):
+            obs, reward, terminated, truncated, info = env.step(policy.predict(obs)[0])
+            digest.update(obs.tobytes())
+            digest.update(np.array([reward, info["contact_force"], terminated, truncated], dtype=np.float64).tobytes())
+            if terminated or truncated:
+                break
+    env.close()
+    return digest.hexdigest()[:16]
+
+
+RECORDED = json.loads(DATA.read_text()) if DATA.exists() else {}
+
+
+@pytest.mark.parametrize("key", keys())
+def test_kernel_reproduces_the_traces_of_5abb129(key: str) -> None:
+    assert trace_hash(key) == RECORDED[key]
+
+
+if __name__ == "__main__" and sys.argv[1:] == ["--record"]:
+    recorded = {"_about": "sha256[:16] of rollouts recorded at 5abb129, before the compiled kernel (issue #18)"}
+    recorded |= {key: trace_hash(key) for key in keys()}
+    DATA.write_text(json.dumps(recorded, indent=1) + "\n")
+    print(len(recorded) - 1, "hashes")
