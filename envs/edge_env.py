@@ -28,9 +28,6 @@ START_OFFSET_M = 0.005
 END_MARGIN_M = 0.005
 #: Extra time (s) beyond twice the nominal traversal time before truncation.
 EXTRA_TIME_S = 2.0
-#: Slack (m) added to twice the commanded displacement: the reach of the period's local contact faces
-#: (beyond it, e.g. if the arm strays from its target, the substep uses the full contact law).
-LOCAL_CONTACT_SLACK_M = 1e-3
 #: Sensor-noise samples drawn from the generator at a time.
 NOISE_BLOCK = 4096
 
@@ -128,6 +125,10 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         )
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self.law = ContactLaw(config.stiffness, config.friction, config.tool_radius)
+        from edgefollow.envs import kernels  # numba is imported with the first env, not with edgefollow
+
+        self._kernels = kernels
+        self._scratch = np.empty((kernels.MAX_FEATURES, 3))
         self.backend = make_backend(config.backend, config.period, config.tool_radius, gui=render_mode == "human")
         if render_mode == "human" and config.backend == "model":
             warnings.warn(
@@ -166,7 +167,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         self.law = ContactLaw(self.stiffness, cfg.friction, cfg.tool_radius)
         self.steps = self._low_force_steps = self._saturated_steps = 0
         self._hint = self.contour.index(START_OFFSET_M)  # the piece of the start point
-        self._features_at: tuple | None = None
+        self._arrays = self._kernels.ContourArrays.of(self.contour)
         self.arc_length = START_OFFSET_M
         for channel in self._arm:
             channel.reset()
@@ -249,22 +250,20 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         """Integrate, pass through G(z), move the backend, sense; return the measured force magnitude."""
         ox, oy = self._origin
         target = (ox + self._arm[0].step(vx), oy + self._arm[1].step(vy))
-        hint = self._hint
-        contour, law = self.contour, self.law
-        if self.backend.n_substeps > 1:  # many evaluations in one period: the local faces, found once
-            x0, y0 = self.tool
-            reach = 2.0 * math.hypot(target[0] - x0, target[1] - y0) + LOCAL_CONTACT_SLACK_M
-            contact = law.local_force(contour, x0, y0, hint, reach)
-        else:
+        hint, law, kernels = self._hint, self.law, self._kernels
+        pieces, vertices, scratch = self._arrays.pieces, self._arrays.vertices, self._scratch
+        radius, stiffness, friction = law.tool_radius, law.stiffness, law.friction
 
-            def contact(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
-                fx, fy, _, features = law.force_features(contour, x, y, vx, vy, hint)
-                self._features_at = (x, y, hint, features)
-                return fx, fy
+        def contact(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
+            fx, fy, _ = kernels.contact_force(
+                pieces, vertices, x, y, vx, vy, hint, radius, stiffness, friction, scratch
+            )  # the compiled law (kernels.py); the PyBullet backend calls it at every substep
+            return fx, fy
 
-        self._features_at = None
         self.tool, true_force = self.backend.step(target, contact)
-        self.arc_length, self._hint, px, py = contour.closest_point(self.tool[0], self.tool[1], hint)
+        self.arc_length, self._hint, px, py = kernels.closest_point(
+            self._arrays.pieces, self._arrays.starts, self.tool[0], self.tool[1], hint
+        )
         self._contact_point = (px, py)
         return self._sense(true_force)
 
@@ -325,24 +324,28 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         Both anticipate the second face of a concave corner or arc before the contact point reaches it
         (see README, "Preview").
         """
-        cfg, contour, law = self.config, self.contour, self.law
-        x, y = self.tool
-        step, k = self.speed * cfg.period, cfg.preview_gain
-        known = self._features_at  # the features of the last contact evaluation, if at the tool with this hint
-        if known is not None and known[0] == x and known[1] == y and known[2] == self._hint:
-            now, rx, ry = law.static_contact(contour, x, y, self._hint, known[3])
-        else:
-            now, rx, ry = law.static_contact(contour, x, y, self._hint)
-        if cfg.preview_model == "path":
-            nx, ny = self._frame
-        else:
-            nx, ny = (rx, ry) if (rx or ry) else self.edge_normal()
-        # Each probe is searched around the piece i v_d T further on.
-        hints = contour.indices_ahead(self.arc_length, step, cfg.preview_steps, self._hint)
-        out = []
-        for i, hint in enumerate(hints, 1):
-            out.append(k * (now - law.engagement(contour, x - i * step * ny, y + i * step * nx, hint)))
-        return out
+        cfg, arrays, (x, y), (fx, fy), (px, py) = self.config, self._arrays, self.tool, self._frame, self._contact_point
+        out = np.empty(cfg.preview_steps)
+        self._kernels.preview_window(
+            arrays.pieces,
+            arrays.vertices,
+            arrays.ends,
+            arrays.starts,
+            x,
+            y,
+            self._hint,
+            self.arc_length,
+            self.speed * cfg.period,
+            cfg.preview_gain,
+            cfg.tool_radius,
+            cfg.preview_model == "path",
+            fx,
+            fy,
+            px,
+            py,
+            out,
+        )  # each probe searched around the piece i v_d T further on
+        return out.tolist()  # type: ignore[no-any-return]
 
     def edge_normal(self) -> tuple[float, float]:
         """The true outward edge normal at the contact (unit; workpiece -> tool centre), design.md §2.

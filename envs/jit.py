@@ -1,0 +1,61 @@
+"""``njit``: numba's compiler as the kernels use it, cached on disk, in memory if the disk cache is unusable.
+
+numba compiles a kernel at its first call and, with ``cache=True``, stores the machine code in
+``NUMBA_CACHE_DIR`` (if set) or in ``__pycache__`` beside the source, so later processes load it in
+milliseconds. If the folder numba is pointed to cannot be written (or numba finds no cache folder at all),
+the kernels are compiled in memory in every process instead: one warning says so, nothing fails.
+No ``fastmath`` anywhere: the kernels must reproduce the Python arithmetic bit for bit.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import warnings
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import numba
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+#: Whether kernels are cached on disk (None: not decided yet); decided once per process.
+_disk_cache: bool | None = None
+
+
+def _warn_in_memory(reason: str) -> None:
+    global _disk_cache
+    if _disk_cache is not False:
+        warnings.warn(
+            f"numba's disk cache is unusable ({reason}); the edgefollow kernels are compiled in memory in this "
+            "process (a few seconds at the first step). Point NUMBA_CACHE_DIR to a writable folder to cache them.",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+    _disk_cache = False
+
+
+def _writable(folder: str) -> bool:
+    try:
+        os.makedirs(folder, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            return True
+    except OSError:
+        return False
+
+
+def njit(func: F) -> F:
+    """``numba.njit(cache=True)(func)``, or ``numba.njit(func)`` with one warning if caching is impossible."""
+    global _disk_cache
+    if _disk_cache is None:
+        folder = os.environ.get("NUMBA_CACHE_DIR")
+        if folder and not _writable(folder):
+            _warn_in_memory(f"NUMBA_CACHE_DIR={folder!r} cannot be written")
+        else:
+            _disk_cache = True
+    if _disk_cache:
+        try:
+            return numba.njit(cache=True)(func)  # type: ignore[no-any-return]
+        except RuntimeError as error:  # numba: "cannot cache function ...: no locator available"
+            _warn_in_memory(str(error))
+    return numba.njit(func)  # type: ignore[no-any-return]

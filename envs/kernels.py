@@ -1,0 +1,421 @@
+"""The compiled contact law and preview window (numba), the one copy every backend calls (design.md §5).
+
+The kernels work on a contour stored as plain arrays (:class:`ContourArrays`):
+
+- ``pieces`` (n, 10) float64, one row per piece: ``[is_arc, x, y, tx, ty, radius, theta0, turn, length,
+  sweep]``; a line starts at (x, y) with unit tangent (tx, ty), an arc has its centre at (x, y), radius
+  (m), start angle theta0 (rad), turn +1 / -1 and sweep = length / radius (rad); the unused columns are 0.
+- ``vertices`` (n + 1, 3): ``[px, py, concave]`` (concave 1.0 / 0.0, :meth:`Contour.is_concave`).
+- ``ends`` (n, 8): the start and end point and tangent of each piece, ``[sx, sy, stx, sty, ex, ey, etx, ety]``.
+- ``starts`` (n + 1,): the arc length (m) at which each piece starts, then the contour length.
+
+Exactness. The kernels reproduce the Python formulation of :mod:`edgefollow.envs.contact` and
+:mod:`edgefollow.envs.contours` bit for bit (``tests/test_kernels.py`` compares with ``==``; the trace
+hashes of ``tests/test_kernel_hashes.py`` were recorded before the kernels existed). That needs two
+functions that are *not* the C library's: Python's ``math.hypot`` is CPython's own ``vector_norm``
+(near correctly rounded, since 3.10), not libm's ``hypot``, so :func:`py_hypot` carries CPython 3.11's
+algorithm; and Python's ``x ** 2`` calls libm's ``pow``, which is not always ``x * x`` (about 1 in 1,200
+random values differ in the last bit on glibc), so :func:`py_square` calls ``pow`` with an exponent the
+compiler cannot see is 2 (a constant 2.0 would be turned into a multiplication). Sums keep the order of
+the Python code; no ``fastmath`` (no reassociation, no fused multiply-add).
+
+Compilation. Every kernel is ``@numba.njit(cache=True)``: compiled on its first call and cached on disk
+(``NUMBA_CACHE_DIR`` or ``__pycache__`` beside this file); see :func:`edgefollow.envs.jit.njit`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from edgefollow.envs.contact import FRICTION_REGULARIZATION_M_S, MAX_PENETRATION_M
+from edgefollow.envs.contours import SEARCH_WINDOW, TWO_PI, Arc, Contour
+from edgefollow.envs.jit import njit
+
+#: Column indices of the ``pieces`` table.
+IS_ARC, PX, PY, TX, TY, RADIUS, THETA0, TURN, LENGTH, SWEEP = range(10)
+#: The most features one contact query can return: SEARCH_WINDOW * 2 + 1 faces and one more vertex.
+MAX_FEATURES = 4 * SEARCH_WINDOW + 3
+#: Veltkamp's splitting constant 2**27 + 1 (CPython's vector_norm).
+_T27 = 134217729.0
+_DBL_MIN = 2.2250738585072014e-308
+
+
+@dataclass(frozen=True)
+class ContourArrays:
+    """A :class:`Contour` as the kernels' arrays (layouts in the module docstring)."""
+
+    pieces: np.ndarray
+    vertices: np.ndarray
+    ends: np.ndarray
+    starts: np.ndarray
+
+    @classmethod
+    def of(cls, contour: Contour) -> ContourArrays:
+        """The arrays of ``contour`` (cached on it: a contour is immutable)."""
+        cached = contour.__dict__.get("_kernel_arrays")
+        if cached is None:
+            cached = contour.__dict__["_kernel_arrays"] = cls._build(contour)
+        return cached
+
+    @classmethod
+    def _build(cls, contour: Contour) -> ContourArrays:
+        n = len(contour.pieces)
+        pieces = np.zeros((n, 10))
+        for i, p in enumerate(contour.pieces):
+            if isinstance(p, Arc):
+                rec = contour.records[i]
+                pieces[i, [IS_ARC, PX, PY, RADIUS, THETA0, TURN, LENGTH, SWEEP]] = (1.0, *rec[1:8])
+            else:
+                pieces[i, [PX, PY, TX, TY, LENGTH]] = (*p.start, *p.tangent, p.length)
+        vertices = np.array([(*contour.vertices[j], float(contour.concave[j])) for j in range(n + 1)])
+        ends = np.array([[*s, *st, *e, *et] for (s, st), (e, et) in contour.ends], dtype=np.float64).reshape(n, 8)
+        starts = np.array(contour._starts, dtype=np.float64)
+        return cls(pieces, vertices, ends, starts)
+
+
+# ----------------------------------------------------------------- Python's arithmetic
+@njit
+def py_hypot(x: float, y: float) -> float:
+    """Python 3.11's ``math.hypot(x, y)``: CPython's ``vector_norm`` (Modules/mathmodule.c), step by step."""
+    ax, ay = abs(x), abs(y)
+    big = ay if ay > ax else ax
+    if math.isinf(ax) or math.isinf(ay):
+        return math.inf
+    if math.isnan(ax) or math.isnan(ay):
+        return math.nan
+    if big == 0.0:
+        return big
+    max_e = math.frexp(big)[1]
+    if max_e < -1023:  # a subnormal maximum: CPython rescales by DBL_MIN first
+        return _DBL_MIN * py_hypot(ax / _DBL_MIN, ay / _DBL_MIN)
+    scale = math.ldexp(1.0, -max_e)
+    csum, frac1, frac2, frac3 = 1.0, 0.0, 0.0, 0.0
+    for v in (ax, ay):
+        v = v * scale
+        t = v * _T27
+        hi = t - (t - v)
+        lo = v - hi
+        sq = hi * hi
+        old = csum
+        csum += sq
+        frac1 += (old - csum) + sq
+        sq = 2.0 * hi * lo
+        old = csum
+        csum += sq
+        frac2 += (old - csum) + sq
+        frac3 += lo * lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2 + frac3))
+    t = h * _T27
+    hi = t - (t - h)
+    lo = h - hi
+    v = -hi * hi
+    old = csum
+    csum += v
+    frac1 += (old - csum) + v
+    v = -2.0 * hi * lo
+    old = csum
+    csum += v
+    frac2 += (old - csum) + v
+    v = -lo * lo
+    old = csum
+    csum += v
+    frac3 += (old - csum) + v
+    v = csum - 1.0 + (frac1 + frac2 + frac3)
+    return (h + v / (2.0 * h)) / scale
+
+
+@njit
+def py_square(v: float) -> float:
+    """Python's ``v ** 2``: libm's ``pow(v, 2.0)``, the exponent hidden from constant folding.
+
+    ``2.0 + 0.0 * v`` is 2.0 for every finite v; without fastmath the compiler may not drop ``0.0 * v``
+    (it is NaN or -0.0 for some v), so it cannot rewrite the call as ``v * v``.
+    """
+    return math.pow(v, 2.0 + 0.0 * v)
+
+
+@njit
+def py_max(a: float, b: float) -> float:
+    """Python's ``max(a, b)`` for floats: ``a`` unless ``b > a`` (signed zeros as Python keeps them)."""
+    return b if b > a else a
+
+
+@njit
+def py_min(a: float, b: float) -> float:
+    """Python's ``min(a, b)`` for floats: ``a`` unless ``b < a``."""
+    return b if b < a else a
+
+
+# ------------------------------------------------------------------------ geometry
+@njit
+def foot(pieces: np.ndarray, i: int, x: float, y: float) -> tuple[float, float]:
+    """``Line/Arc.foot``: the unclamped arc coordinate u (m) of (x, y) on piece i and its signed distance (m)."""
+    if pieces[i, IS_ARC] != 0.0:
+        dx, dy = x - pieces[i, PX], y - pieces[i, PY]
+        turn, radius, sweep = pieces[i, TURN], pieces[i, RADIUS], pieces[i, SWEEP]
+        rel = (turn * (math.atan2(dy, dx) - pieces[i, THETA0])) % TWO_PI
+        if rel > sweep:  # outside the arc: the nearer side, negative or beyond the length
+            rel = rel - TWO_PI if (TWO_PI - rel) < (rel - sweep) else rel
+        return rel * radius, turn * (py_hypot(dx, dy) - radius)
+    dx, dy = x - pieces[i, PX], y - pieces[i, PY]
+    tx, ty = pieces[i, TX], pieces[i, TY]
+    return dx * tx + dy * ty, dx * ty - dy * tx
+
+
+@njit
+def tangent_at(pieces: np.ndarray, i: int, u: float) -> tuple[float, float]:
+    """``Line/Arc.tangent_at``: the unit travel tangent of piece i at arc coordinate u (m)."""
+    if pieces[i, IS_ARC] != 0.0:
+        turn = pieces[i, TURN]
+        th = pieces[i, THETA0] + turn * u / pieces[i, RADIUS]
+        return -turn * math.sin(th), turn * math.cos(th)
+    return pieces[i, TX], pieces[i, TY]
+
+
+@njit
+def index(starts: np.ndarray, s: float) -> int:
+    """``Contour.index``: the piece that contains arc length s (m), clamped to the contour."""
+    lo, hi = 0, len(starts) - 2
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if starts[mid] <= s:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
+
+
+@njit
+def edge_normal_at(pieces: np.ndarray, starts: np.ndarray, s: float) -> tuple[float, float]:
+    """``Contour.normal``: the unit outward edge normal at arc length s (m)."""
+    i = index(starts, s)
+    tx, ty = tangent_at(pieces, i, py_min(py_max(s - starts[i], 0.0), pieces[i, LENGTH]))
+    return ty, -tx
+
+
+@njit
+def indices_ahead(starts: np.ndarray, s0: float, step: float, count: int, start: int, out: np.ndarray) -> None:
+    """``Contour.indices_ahead``: ``out[i - 1] = index(s0 + i * step)`` for i = 1..count."""
+    last = len(starts) - 2
+    if not (step >= 0.0 and 0 <= start <= last and starts[start] <= s0):
+        for i in range(1, count + 1):
+            out[i - 1] = index(starts, s0 + i * step)
+        return
+    for i in range(1, count + 1):
+        s = s0 + i * step
+        while start < last and starts[start + 1] <= s:
+            start += 1
+        out[i - 1] = start
+
+
+@njit
+def closest_point(pieces: np.ndarray, starts: np.ndarray, x: float, y: float, hint: int) -> tuple:
+    """``Contour.closest_point`` for a valid ``hint``: ``(s, piece, px, py)`` of the closest edge point."""
+    n = pieces.shape[0]
+    best_d, best_s, best_i, best_x, best_y = math.inf, 0.0, hint, x, y
+    for i in range(max(hint - SEARCH_WINDOW, 0), min(hint + SEARCH_WINDOW + 1, n)):
+        length = pieces[i, LENGTH]
+        if pieces[i, IS_ARC] != 0.0:  # Arc.foot, then Arc.point at the clamped coordinate
+            cx, cy, radius, turn = pieces[i, PX], pieces[i, PY], pieces[i, RADIUS], pieces[i, TURN]
+            theta0, sweep = pieces[i, THETA0], pieces[i, SWEEP]
+            rel = (turn * (math.atan2(y - cy, x - cx) - theta0)) % TWO_PI
+            if rel > sweep:
+                rel = rel - TWO_PI if (TWO_PI - rel) < (rel - sweep) else rel
+            u = py_min(py_max(rel * radius, 0.0), length)
+            th = theta0 + turn * u / radius
+            px, py = cx + radius * math.cos(th), cy + radius * math.sin(th)
+        else:
+            ax, ay, tx, ty = pieces[i, PX], pieces[i, PY], pieces[i, TX], pieces[i, TY]
+            u = py_min(py_max((x - ax) * tx + (y - ay) * ty, 0.0), length)
+            px, py = ax + u * tx, ay + u * ty
+        d = py_square(x - px) + py_square(y - py)
+        if d < best_d:
+            best_d, best_s, best_i, best_x, best_y = d, starts[i] + u, i, px, py
+    return best_s, best_i, best_x, best_y
+
+
+@njit
+def distance(pieces: np.ndarray, ends: np.ndarray, x: float, y: float, hint: int) -> float:
+    """``Contour.distance`` (its first value): the distance (m) from (x, y) to the edge, ends extended straight."""
+    n = pieces.shape[0]
+    best = math.inf
+    for i in range(max(hint - SEARCH_WINDOW, 0), min(hint + SEARCH_WINDOW + 1, n)):
+        u, dist = foot(pieces, i, x, y)
+        length = pieces[i, LENGTH]
+        if 0.0 <= u <= length:
+            d = abs(dist)
+        else:
+            e = 0 if u < 0.0 else 4
+            ex, ey, tx, ty = ends[i, e], ends[i, e + 1], ends[i, e + 2], ends[i, e + 3]
+            if (i == 0 and u < 0.0) or (i == n - 1 and u > length):
+                d = abs((x - ex) * ty - (y - ey) * tx)
+            else:
+                d = py_hypot(x - ex, y - ey)
+        if d < best:
+            best = d
+    return best
+
+
+# --------------------------------------------------------------------- contact law
+@njit
+def contact_features(
+    pieces: np.ndarray, vertices: np.ndarray, x: float, y: float, hint: int, radius: float, out: np.ndarray
+) -> int:
+    """``ContactLaw.contacts``: the penetrating features of a tool of ``radius`` (m) centred at (x, y).
+
+    Writes ``(delta, nx, ny)`` (penetration m, unit outward normal) to the rows of ``out``
+    (MAX_FEATURES, 3), faces in window order then vertices, and returns their number. The Voronoi vertex
+    rule: a concave vertex counts unless both faces touch inside; a convex or smooth one only beyond the
+    end of the face before it and before the start of the face after it.
+    """
+    n = pieces.shape[0]
+    lo, hi = max(hint - SEARCH_WINDOW, 0), min(hint + SEARCH_WINDOW + 1, n)
+    first = max(lo - 1, 0)  # feet one wider than the faces: the vertex rule needs them
+    last = min(hi + 1, n)
+    size = last - first + 2  # index i - first + 1; the two ends stand for "no piece"
+    interior = np.zeros(size, dtype=np.bool_)
+    past = np.ones(size, dtype=np.bool_)
+    short = np.ones(size, dtype=np.bool_)
+    count = 0
+    inner = radius - MAX_PENETRATION_M
+    for i in range(first, last):
+        u, dist = foot(pieces, i, x, y)
+        k = i - first + 1
+        length = pieces[i, LENGTH]
+        inside = 0.0 < u < length
+        interior[k], past[k], short[k] = inside, u >= length, u <= 0.0
+        if lo <= i < hi and inside and inner < dist < radius:
+            tx, ty = tangent_at(pieces, i, u)
+            out[count, 0], out[count, 1], out[count, 2] = radius - dist, ty, -tx
+            count += 1
+    for j in range(lo, hi + 1):
+        px, py = vertices[j, 0], vertices[j, 1]
+        d = py_hypot(x - px, y - py)
+        if not 0.0 < d < radius:
+            continue
+        b, a = j - first, j - first + 1  # the faces ending / starting at vertex j
+        counts = (not (interior[b] and interior[a])) if vertices[j, 2] != 0.0 else (past[b] and short[a])
+        if counts:
+            out[count, 0], out[count, 1], out[count, 2] = radius - d, (x - px) / d, (y - py) / d
+            count += 1
+    return count
+
+
+@njit
+def feature_force(
+    features: np.ndarray, count: int, vx: float, vy: float, stiffness: float, friction: float
+) -> tuple[float, float, float]:
+    """``ContactLaw.force`` of the given features: ``(fx, fy, delta_max)`` (N, N, m), summed in their order.
+
+    Per feature ``F = K_t delta n - mu K_t delta tanh(v . t / v_eps) t`` with t = rot90(n) (contact.py).
+    """
+    fx = fy = dmax = 0.0
+    for j in range(count):
+        delta, nx, ny = features[j, 0], features[j, 1], features[j, 2]
+        tx, ty = -ny, nx
+        normal = stiffness * delta
+        slide = math.tanh((vx * tx + vy * ty) / FRICTION_REGULARIZATION_M_S)
+        fx, fy = fx + normal * (nx - friction * slide * tx), fy + normal * (ny - friction * slide * ty)
+        dmax = py_max(dmax, delta)
+    return fx, fy, dmax
+
+
+@njit
+def contact_force(
+    pieces: np.ndarray,
+    vertices: np.ndarray,
+    x: float,
+    y: float,
+    vx: float,
+    vy: float,
+    hint: int,
+    radius: float,
+    stiffness: float,
+    friction: float,
+    scratch: np.ndarray,
+) -> tuple[float, float, float]:
+    """The contact force ``(fx, fy, delta_max)`` on a tool at (x, y) m moving with (vx, vy) m/s.
+
+    ``scratch`` (MAX_FEATURES, 3) receives the features.
+    """
+    count = contact_features(pieces, vertices, x, y, hint, radius, scratch)
+    return feature_force(scratch, count, vx, vy, stiffness, friction)
+
+
+@njit
+def static_contact(
+    pieces: np.ndarray,
+    vertices: np.ndarray,
+    ends: np.ndarray,
+    x: float,
+    y: float,
+    hint: int,
+    radius: float,
+    scratch: np.ndarray,
+) -> tuple[float, float, float]:
+    """``ContactLaw.static_contact``: the engagement (m) and the unit direction of Σ δ_j n_j ((0, 0) if none).
+
+    The engagement is |Σ δ_j n_j| in contact, else minus the gap, ``radius - distance``.
+    """
+    count = contact_features(pieces, vertices, x, y, hint, radius, scratch)
+    if count == 0:
+        return radius - distance(pieces, ends, x, y, hint), 0.0, 0.0
+    sx = sy = 0.0
+    for j in range(count):
+        sx, sy = sx + scratch[j, 0] * scratch[j, 1], sy + scratch[j, 0] * scratch[j, 2]
+    size = py_hypot(sx, sy)
+    if size > 0.0:
+        return size, sx / size, sy / size
+    return size, 0.0, 0.0
+
+
+# ------------------------------------------------------------------ preview window
+@njit
+def preview_window(
+    pieces: np.ndarray,
+    vertices: np.ndarray,
+    ends: np.ndarray,
+    starts: np.ndarray,
+    x: float,
+    y: float,
+    hint: int,
+    s: float,
+    step: float,
+    gain: float,
+    radius: float,
+    path: bool,
+    frame_x: float,
+    frame_y: float,
+    point_x: float,
+    point_y: float,
+    out: np.ndarray,
+) -> None:
+    """``EdgeFollowEnv.preview``: ``out[i - 1] = gain (p(c) - p(c + i step t))``, i = 1..len(out) (Yong eq. 2).
+
+    p is the static engagement (:func:`static_contact`), c = (x, y) the tool centre at arc length ``s``
+    on piece ``hint``, t = rot90(n): n the force frame (``frame_x``, ``frame_y``) with ``path``, else the
+    true edge normal (the static resultant's direction; out of contact the direction from the closest
+    point (``point_x``, ``point_y``) to the tool if that is on the frame's side, else the contour normal).
+    """
+    scratch = np.empty((MAX_FEATURES, 3))
+    now, rx, ry = static_contact(pieces, vertices, ends, x, y, hint, radius, scratch)
+    if path:
+        nx, ny = frame_x, frame_y
+    elif rx != 0.0 or ry != 0.0:
+        nx, ny = rx, ry
+    else:
+        dx, dy = x - point_x, y - point_y
+        d = py_hypot(dx, dy)
+        if d > 0.0 and dx * frame_x + dy * frame_y > 0.0:
+            nx, ny = dx / d, dy / d
+        else:
+            nx, ny = edge_normal_at(pieces, starts, s)
+    count = len(out)
+    hints = np.empty(count, dtype=np.int64)
+    indices_ahead(starts, s, step, count, hint, hints)
+    for i in range(1, count + 1):
+        probe = static_contact(pieces, vertices, ends, x - i * step * ny, y + i * step * nx, hints[i - 1], radius, scratch)
+        out[i - 1] = gain * (now - probe[0])
