@@ -23,7 +23,7 @@ import math
 from dataclasses import dataclass
 from types import ModuleType
 
-import numpy as np
+
 
 from edgefollow.envs.contours import SEARCH_WINDOW, Contour
 
@@ -102,7 +102,7 @@ class ContactLaw:
         """
         k = _kernels()
         arrays = k.ContourArrays.of(contour)
-        scratch = np.empty((k.MAX_FEATURES, 3))
+        scratch = k.scratch()
         return k.contact_force(
             arrays.pieces, arrays.vertices, x, y, vx, vy, hint, self.tool_radius, self.stiffness, self.friction, scratch
         )
@@ -124,7 +124,7 @@ class ContactLaw:
         """
         k = _kernels()
         arrays = k.ContourArrays.of(contour)
-        scratch = np.empty((k.MAX_FEATURES, 3))
+        scratch = k.scratch()
         return k.static_contact(
             arrays.pieces, arrays.vertices, arrays.ends, x, y, hint, self.tool_radius, scratch
         )  # type: ignore[no-any-return]

@@ -128,7 +128,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         from edgefollow.envs import kernels  # numba is imported with the first env, not with edgefollow
 
         self._kernels = kernels
-        self._scratch = np.empty((kernels.MAX_FEATURES, 3))
+        self._scratch = kernels.scratch()
         self.backend = make_backend(config.backend, config.period, config.tool_radius, gui=render_mode == "human")
         if render_mode == "human" and config.backend == "model":
             warnings.warn(
@@ -344,6 +344,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
             px,
             py,
             out,
+            self._scratch,
         )  # each probe searched around the piece i v_d T further on
         return out.tolist()  # type: ignore[no-any-return]
 

@@ -46,6 +46,15 @@ def _writable(folder: str) -> bool:
 
 def njit(func: F) -> F:
     """``numba.njit(cache=True)(func)``, or ``numba.njit(func)`` with one warning if caching is impossible."""
+    return _compile(func, parallel=False)
+
+
+def njit_parallel(func: F) -> F:
+    """:func:`njit` with ``parallel=True``: its ``numba.prange`` loops run on ``numba.get_num_threads()`` threads."""
+    return _compile(func, parallel=True)
+
+
+def _compile(func: F, parallel: bool) -> F:
     global _disk_cache
     if _disk_cache is None:
         folder = os.environ.get("NUMBA_CACHE_DIR")
@@ -55,7 +64,7 @@ def njit(func: F) -> F:
             _disk_cache = True
     if _disk_cache:
         try:
-            return numba.njit(cache=True)(func)  # type: ignore[no-any-return]
+            return numba.njit(cache=True, parallel=parallel)(func)  # type: ignore[no-any-return]
         except RuntimeError as error:  # numba: "cannot cache function ...: no locator available"
             _warn_in_memory(str(error))
-    return numba.njit(func)  # type: ignore[no-any-return]
+    return numba.njit(parallel=parallel)(func)  # type: ignore[no-any-return]

@@ -28,16 +28,20 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from edgefollow.envs.contact import FRICTION_REGULARIZATION_M_S, MAX_PENETRATION_M
 from edgefollow.envs.contours import SEARCH_WINDOW, TWO_PI, Arc, Contour
-from edgefollow.envs.jit import njit
+from edgefollow.envs.jit import njit, njit_parallel
+from edgefollow.envs.loop import G_DEN, G_GAIN, G_NUM
 
 #: Column indices of the ``pieces`` table.
 IS_ARC, PX, PY, TX, TY, RADIUS, THETA0, TURN, LENGTH, SWEEP = range(10)
 #: The most features one contact query can return: SEARCH_WINDOW * 2 + 1 faces and one more vertex.
 MAX_FEATURES = 4 * SEARCH_WINDOW + 3
+#: Rows of a contact query's scratch array (:func:`scratch`): the features, then the vertex rule's flags.
+SCRATCH_ROWS = MAX_FEATURES + 2 * SEARCH_WINDOW + 5
 #: Veltkamp's splitting constant 2**27 + 1 (CPython's vector_norm).
 _T27 = 134217729.0
 _DBL_MIN = 2.2250738585072014e-308
@@ -74,6 +78,11 @@ class ContourArrays:
         ends = np.array([[*s, *st, *e, *et] for (s, st), (e, et) in contour.ends], dtype=np.float64).reshape(n, 8)
         starts = np.array(contour._starts, dtype=np.float64)
         return cls(pieces, vertices, ends, starts)
+
+
+def scratch() -> np.ndarray:
+    """The work array a contact query writes its features and flags to (SCRATCH_ROWS, 3)."""
+    return np.empty((SCRATCH_ROWS, 3))
 
 
 # ----------------------------------------------------------------- Python's arithmetic
@@ -266,8 +275,9 @@ def contact_features(
 ) -> int:
     """``ContactLaw.contacts``: the penetrating features of a tool of ``radius`` (m) centred at (x, y).
 
-    Writes ``(delta, nx, ny)`` (penetration m, unit outward normal) to the rows of ``out``
-    (MAX_FEATURES, 3), faces in window order then vertices, and returns their number. The Voronoi vertex
+    Writes ``(delta, nx, ny)`` (penetration m, unit outward normal) to the first rows of ``out``
+    (a :func:`scratch` array), faces in window order then vertices, and returns their number; the rows
+    after MAX_FEATURES hold the pieces' foot flags (interior, past the end, before the start). The Voronoi vertex
     rule: a concave vertex counts unless both faces touch inside; a convex or smooth one only beyond the
     end of the face before it and before the start of the face after it.
     """
@@ -275,10 +285,9 @@ def contact_features(
     lo, hi = max(hint - SEARCH_WINDOW, 0), min(hint + SEARCH_WINDOW + 1, n)
     first = max(lo - 1, 0)  # feet one wider than the faces: the vertex rule needs them
     last = min(hi + 1, n)
-    size = last - first + 2  # index i - first + 1; the two ends stand for "no piece"
-    interior = np.zeros(size, dtype=np.bool_)
-    past = np.ones(size, dtype=np.bool_)
-    short = np.ones(size, dtype=np.bool_)
+    size = last - first + 2  # row MAX_FEATURES + i - first + 1; the two ends stand for "no piece"
+    flags = out[MAX_FEATURES : MAX_FEATURES + size]
+    flags[:, 0], flags[:, 1], flags[:, 2] = 0.0, 1.0, 1.0  # interior, past (u >= length), short (u <= 0)
     count = 0
     inner = radius - MAX_PENETRATION_M
     for i in range(first, last):
@@ -286,7 +295,7 @@ def contact_features(
         k = i - first + 1
         length = pieces[i, LENGTH]
         inside = 0.0 < u < length
-        interior[k], past[k], short[k] = inside, u >= length, u <= 0.0
+        flags[k, 0], flags[k, 1], flags[k, 2] = inside, u >= length, u <= 0.0
         if lo <= i < hi and inside and inner < dist < radius:
             tx, ty = tangent_at(pieces, i, u)
             out[count, 0], out[count, 1], out[count, 2] = radius - dist, ty, -tx
@@ -297,7 +306,10 @@ def contact_features(
         if not 0.0 < d < radius:
             continue
         b, a = j - first, j - first + 1  # the faces ending / starting at vertex j
-        counts = (not (interior[b] and interior[a])) if vertices[j, 2] != 0.0 else (past[b] and short[a])
+        if vertices[j, 2] != 0.0:
+            counts = not (flags[b, 0] != 0.0 and flags[a, 0] != 0.0)
+        else:
+            counts = flags[b, 1] != 0.0 and flags[a, 2] != 0.0
         if counts:
             out[count, 0], out[count, 1], out[count, 2] = radius - d, (x - px) / d, (y - py) / d
             count += 1
@@ -339,7 +351,7 @@ def contact_force(
 ) -> tuple[float, float, float]:
     """The contact force ``(fx, fy, delta_max)`` on a tool at (x, y) m moving with (vx, vy) m/s.
 
-    ``scratch`` (MAX_FEATURES, 3) receives the features.
+    ``scratch`` (:func:`scratch`) receives the features.
     """
     count = contact_features(pieces, vertices, x, y, hint, radius, scratch)
     return feature_force(scratch, count, vx, vy, stiffness, friction)
@@ -392,6 +404,7 @@ def preview_window(
     point_x: float,
     point_y: float,
     out: np.ndarray,
+    scratch: np.ndarray,
 ) -> None:
     """``EdgeFollowEnv.preview``: ``out[i - 1] = gain (p(c) - p(c + i step t))``, i = 1..len(out) (Yong eq. 2).
 
@@ -399,8 +412,8 @@ def preview_window(
     on piece ``hint``, t = rot90(n): n the force frame (``frame_x``, ``frame_y``) with ``path``, else the
     true edge normal (the static resultant's direction; out of contact the direction from the closest
     point (``point_x``, ``point_y``) to the tool if that is on the frame's side, else the contour normal).
+    ``scratch``: a :func:`scratch` array.
     """
-    scratch = np.empty((MAX_FEATURES, 3))
     now, rx, ry = static_contact(pieces, vertices, ends, x, y, hint, radius, scratch)
     if path:
         nx, ny = frame_x, frame_y
@@ -413,9 +426,193 @@ def preview_window(
             nx, ny = dx / d, dy / d
         else:
             nx, ny = edge_normal_at(pieces, starts, s)
-    count = len(out)
-    hints = np.empty(count, dtype=np.int64)
-    indices_ahead(starts, s, step, count, hint, hints)
-    for i in range(1, count + 1):
-        probe = static_contact(pieces, vertices, ends, x - i * step * ny, y + i * step * nx, hints[i - 1], radius, scratch)
+    last = len(starts) - 2  # indices_ahead, inlined: each probe searched around the piece i step further on
+    walk, probe_hint = step >= 0.0 and 0 <= hint <= last and starts[hint] <= s, hint
+    for i in range(1, len(out) + 1):
+        if walk:
+            while probe_hint < last and starts[probe_hint + 1] <= s + i * step:
+                probe_hint += 1
+        else:
+            probe_hint = index(starts, s + i * step)
+        probe = static_contact(pieces, vertices, ends, x - i * step * ny, y + i * step * nx, probe_hint, radius, scratch)
         out[i - 1] = gain * (now - probe[0])
+
+
+# ------------------------------------------------------------------ batched model
+@dataclass(frozen=True)
+class ContourPool:
+    """Several contours as padded arrays (contour c first; the layouts of :class:`ContourArrays`).
+
+    Attributes:
+        contours: the contours.
+        count: pieces per contour.
+        total: length (m) per contour.
+        pieces, vertices, ends, starts: (C, P, 10), (C, P + 1, 3), (C, P, 8), (C, P + 1), zero-padded.
+        start_hint, start_point, start_normal: the piece, point and outward normal at arc length ``start``.
+    """
+
+    contours: tuple[Contour, ...]
+    count: np.ndarray
+    total: np.ndarray
+    pieces: np.ndarray
+    vertices: np.ndarray
+    ends: np.ndarray
+    starts: np.ndarray
+    start_hint: np.ndarray
+    start_point: np.ndarray
+    start_normal: np.ndarray
+
+    @classmethod
+    def of(cls, contours: list[Contour], start: float) -> ContourPool:
+        """The pool of ``contours``; ``start``: the arc length (m) every episode starts at."""
+        c, p = len(contours), max(len(k.pieces) for k in contours)
+        pieces, vertices, ends, starts = np.zeros((c, p, 10)), np.zeros((c, p + 1, 3)), np.zeros((c, p, 8)), np.zeros((c, p + 1))
+        for i, contour in enumerate(contours):
+            a, n = ContourArrays.of(contour), len(contour.pieces)
+            pieces[i, :n], vertices[i, : n + 1], ends[i, :n], starts[i, : n + 1] = a.pieces, a.vertices, a.ends, a.starts
+        return cls(
+            tuple(contours),
+            np.array([len(k.pieces) for k in contours], dtype=np.int64),
+            np.array([k.length for k in contours]),
+            pieces,
+            vertices,
+            ends,
+            starts,
+            np.array([k.index(start) for k in contours], dtype=np.int64),
+            np.array([k.point(start) for k in contours]),
+            np.array([k.normal(start) for k in contours]),
+        )
+
+
+@njit_parallel
+def batched_force(
+    pool_pieces: np.ndarray,
+    pool_vertices: np.ndarray,
+    count: np.ndarray,
+    cid: np.ndarray,
+    rows: np.ndarray,
+    hint: np.ndarray,
+    position: np.ndarray,
+    stiffness: np.ndarray,
+    radius: float,
+    friction: float,
+    force: np.ndarray,
+    scratch: np.ndarray,
+) -> None:
+    """:func:`contact_force` at rest for the envs ``rows``: ``force[r] = (fx, fy)`` of env ``rows[r]``."""
+    for r in numba.prange(len(rows)):
+        i = rows[r]
+        c, n = cid[i], count[cid[i]]
+        fx, fy, _ = contact_force(
+            pool_pieces[c, :n], pool_vertices[c, : n + 1], position[i, 0], position[i, 1], 0.0, 0.0, hint[i],
+            radius, stiffness[i], friction, scratch[i],
+        )
+        force[r, 0], force[r, 1] = fx, fy
+
+
+@njit_parallel
+def batched_advance(
+    pool_pieces: np.ndarray,
+    pool_vertices: np.ndarray,
+    pool_starts: np.ndarray,
+    count: np.ndarray,
+    cid: np.ndarray,
+    rows: np.ndarray,
+    velocity: np.ndarray,
+    origin: np.ndarray,
+    pc: np.ndarray,
+    pa: np.ndarray,
+    v_prev: np.ndarray,
+    tool: np.ndarray,
+    hint: np.ndarray,
+    s: np.ndarray,
+    point: np.ndarray,
+    gap: np.ndarray,
+    stiffness: np.ndarray,
+    period: float,
+    radius: float,
+    friction: float,
+    force: np.ndarray,
+    scratch: np.ndarray,
+) -> None:
+    """One model-backend period (``EdgeFollowEnv._advance`` before sensing) for the envs ``rows``, in parallel.
+
+    Per env i = rows[r]: the Tustin integrator and G(z) (:class:`ArmChannel`, Yong eq. 15) on each axis
+    from the velocity command ``velocity[r]`` (m/s); the tool moves to origin + p_a; the contact force at
+    its mean velocity over the period (``force[r]``, N); the closest point (``s``, ``hint``, ``point``)
+    and the tool's distance to it (``gap``, m). State arrays have the env axis first.
+    """
+    half = 0.5 * period
+    for r in numba.prange(len(rows)):
+        i = rows[r]
+        c, n = cid[i], count[cid[i]]
+        for axis in range(2):
+            v = velocity[r, axis]
+            pcn = pc[i, 0, axis] + half * (v + v_prev[i, axis])
+            pan = (
+                G_DEN[0] * pa[i, 0, axis]
+                + G_DEN[1] * pa[i, 1, axis]
+                + G_DEN[2] * pa[i, 2, axis]
+                + G_GAIN * (G_NUM[0] * pcn + G_NUM[1] * pc[i, 0, axis] + G_NUM[2] * pc[i, 1, axis])
+            )
+            pc[i, 1, axis], pc[i, 0, axis] = pc[i, 0, axis], pcn
+            pa[i, 2, axis], pa[i, 1, axis], pa[i, 0, axis] = pa[i, 1, axis], pa[i, 0, axis], pan
+            v_prev[i, axis] = v
+        x, y = origin[i, 0] + pa[i, 0, 0], origin[i, 1] + pa[i, 0, 1]
+        vx, vy = (x - tool[i, 0]) / period, (y - tool[i, 1]) / period
+        tool[i, 0], tool[i, 1] = x, y
+        fx, fy, _ = contact_force(
+            pool_pieces[c, :n], pool_vertices[c, : n + 1], x, y, vx, vy, hint[i], radius, stiffness[i], friction,
+            scratch[i],
+        )
+        force[r, 0], force[r, 1] = fx, fy
+        s[i], hint[i], px, py = closest_point(pool_pieces[c, :n], pool_starts[c, : n + 1], x, y, hint[i])
+        point[i, 0], point[i, 1] = px, py
+        gap[i] = py_hypot(x - px, y - py)
+
+
+@njit_parallel
+def batched_preview(
+    pool_pieces: np.ndarray,
+    pool_vertices: np.ndarray,
+    pool_ends: np.ndarray,
+    pool_starts: np.ndarray,
+    count: np.ndarray,
+    cid: np.ndarray,
+    rows: np.ndarray,
+    tool: np.ndarray,
+    hint: np.ndarray,
+    s: np.ndarray,
+    speed: np.ndarray,
+    period: float,
+    gain: float,
+    radius: float,
+    path: bool,
+    frame: np.ndarray,
+    point: np.ndarray,
+    out: np.ndarray,
+    scratch: np.ndarray,
+) -> None:
+    """:func:`preview_window` of the envs ``rows`` in parallel: ``out[r]`` (N_p,) for env ``rows[r]``."""
+    for r in numba.prange(len(rows)):
+        i = rows[r]
+        c, n = cid[i], count[cid[i]]
+        preview_window(
+            pool_pieces[c, :n], pool_vertices[c, : n + 1], pool_ends[c, :n], pool_starts[c, : n + 1],
+            tool[i, 0], tool[i, 1], hint[i], s[i], speed[i] * period, gain, radius, path,
+            frame[i, 0], frame[i, 1], point[i, 0], point[i, 1], out[r], scratch[i],
+        )
+
+
+@njit_parallel
+def norms(vectors: np.ndarray, out: np.ndarray) -> None:
+    """``out[i] = math.hypot(*vectors[i])`` (Python's hypot, :func:`py_hypot`) for (M, 2) ``vectors``."""
+    for i in numba.prange(vectors.shape[0]):
+        out[i] = py_hypot(vectors[i, 0], vectors[i, 1])
+
+
+def python_norms(vectors: np.ndarray) -> np.ndarray:
+    """``[math.hypot(x, y) for x, y in vectors]`` for an (M, 2) array, compiled (:func:`norms`)."""
+    out = np.empty(len(vectors))
+    norms(np.ascontiguousarray(vectors, dtype=np.float64), out)
+    return out

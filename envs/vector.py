@@ -36,8 +36,9 @@ def _make_model(num_envs: int, task: str, contour: Any, kwargs: dict[str, Any]) 
     if task not in TASK_NAMES:
         raise ValueError(f"task: expected one of {TASK_NAMES}, got {task!r}.{suggest(str(task), TASK_NAMES)}")
     pool = kwargs.pop("random_pool_size", 512)
+    threads = kwargs.pop("num_threads", None)
     kwargs.setdefault("backend", "model")
-    return BatchedEdgeModel(num_envs, task, EnvConfig.from_kwargs(kwargs), contour, pool)
+    return BatchedEdgeModel(num_envs, task, EnvConfig.from_kwargs(kwargs), contour, pool, num_threads=threads)
 
 
 def _spaces(model: BatchedEdgeModel) -> tuple[spaces.Box, spaces.Box]:
@@ -50,7 +51,7 @@ class EdgeFollowVectorEnv(VectorEnv):
     """Gymnasium ``VectorEnv`` of ``num_envs`` edge-following loops (batched model backend).
 
     Accepts the single env's arguments (``task``, ``contour``, every ``EnvConfig`` field) plus
-    ``random_pool_size`` (Random task only).
+    ``random_pool_size`` (Random task only) and ``num_threads`` (the kernels' threads; default all).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}

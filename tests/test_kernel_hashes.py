@@ -1,8 +1,14 @@
 """Issue #18's exactness baseline: trace hashes of every backend recorded before the compiled kernel.
 
 ``tests/data/kernel_trace_hashes.json`` was recorded at 5abb129 (the NumPy bank, the Python contact law and
-its fast paths) by ``python -m tests.test_kernel_hashes --record``. The kernel must reproduce every one
-bit for bit: the contact forces and rewards enter the hash as float64, the observations as float32.
+its fast paths) by ``python -m tests.test_kernel_hashes --record``: the contact forces and rewards enter the
+hash as float64, the observations as float32. The kernels reproduce every single-env (model backend) and
+PyBullet hash bit for bit. The batched backend's were re-recorded with the kernels
+(``--record-batched``): it now runs the single env's kernels per env, and is equal to the single env bit for
+bit (``tests/test_vector.py``), where the former NumPy bank did the law's arithmetic in another order (unit
+stiffness scaled afterwards, arc normals as d / |d| rather than (cos, sin), NumPy's summation order and
+libm's hypot). Its forces differed by at most 1.9e-13 N per evaluation (``benchmarks/compare_traces.py``'s
+note) and its rollouts here by at most 1.6e-12 N after 300 closed-loop steps, every episode ending alike.
 """
 
 from __future__ import annotations
@@ -85,3 +91,8 @@ if __name__ == "__main__" and sys.argv[1:] == ["--record"]:
     recorded |= {key: trace_hash(key) for key in keys()}
     DATA.write_text(json.dumps(recorded, indent=1) + "\n")
     print(len(recorded) - 1, "hashes")
+elif __name__ == "__main__" and sys.argv[1:] == ["--record-batched"]:
+    recorded = dict(RECORDED)
+    recorded["_about"] += "; the batched entries re-recorded with the kernels (see tests/test_kernel_hashes.py)"
+    recorded |= {key: trace_hash(key) for key in keys() if "/batched/" in key}
+    DATA.write_text(json.dumps(recorded, indent=1) + "\n")

@@ -4,10 +4,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from edgefollow.envs import ENV_IDS
-from edgefollow.envs.bank import ContourBank
-from edgefollow.envs.contact import ContactLaw
 from edgefollow.envs.edge_env import EdgeFollowEnv
-from edgefollow.envs.tasks import make_contour, polyline_contour, random_contour
+from edgefollow.envs.tasks import make_contour, random_contour
 from edgefollow.envs.vector import EdgeFollowSB3VecEnv, EdgeFollowVectorEnv
 
 from .conftest import LeadCompensator
@@ -23,69 +21,19 @@ def test_batched_equals_single_env(task, start):
     o2, _ = vec.reset(seed=0)
     c1, c2 = LeadCompensator(), LeadCompensator(n=2)
     for _ in range(2000):
-        np.testing.assert_allclose(o2[0], o1, rtol=1e-5, atol=1e-5)
+        np.testing.assert_array_equal(o2[0], o1)  # the same kernels: bit for bit
         np.testing.assert_array_equal(o2[0], o2[1])
         o1, r1, t1, tr1, i1 = single.step(c1(o1)[0])
         o2, r2, t2, tr2, i2 = vec.step(c2(o2))
-        assert r2[0] == pytest.approx(r1, abs=1e-9)
-        assert i2["contact_force"][0] == pytest.approx(i1["contact_force"], abs=1e-7)
+        assert r2[0] == pytest.approx(r1, abs=1e-15)  # NumPy's exp and square against math's
+        assert i2["contact_force"][0] == i1["contact_force"]
         assert (t2[0], tr2[0]) == (t1, tr1)
         if t1 or tr1:
             assert i2["termination_reason"][0] == i1["termination_reason"] == "success"
-            np.testing.assert_allclose(i2["final_obs"][0], o1, rtol=1e-5, atol=1e-5)
+            np.testing.assert_array_equal(i2["final_obs"][0], o1)
             break
     else:
         pytest.fail("episode did not end")
-
-
-def test_bank_geometry_matches_scalar_contour():
-    fine = np.arange(0.0, 0.1, 0.0007)  # a straight edge in pieces shorter than the tool radius
-    contours = [random_contour(np.random.default_rng(s)) for s in range(5)]
-    contours.append(polyline_contour(np.column_stack([fine * np.cos(0.3), fine * np.sin(0.3)])))
-    bank = ContourBank(contours)
-    law = ContactLaw()
-    rng = np.random.default_rng(0)
-    for cid, contour in enumerate(contours):
-        s = np.sort(rng.uniform(-0.01, contour.length + 0.01, 50))
-        px, py, tx, ty = bank.point(np.array([cid]), s[None, :])
-        for k, sk in enumerate(s):
-            assert (px[0, k], py[0, k]) == pytest.approx(contour.point(sk), abs=1e-12)
-        for sk in s[(s > 0) & (s < contour.length)]:
-            p, n = contour.point(sk), contour.normal(sk)
-            depth = rng.uniform(-0.002, 0.003)
-            x, y = p[0] + n[0] * (law.tool_radius - depth), p[1] + n[1] * (law.tool_radius - depth)
-            hint = contour.index(sk)
-            fx, fy, _ = law.force(contour, x, y, 0.01, -0.02, hint)
-            force, found, piece = bank.contact(
-                law, np.array([cid]), np.array([hint]), np.array([[x, y]]), np.array([[0.01, -0.02]])
-            )
-            assert force[0] == pytest.approx((fx, fy), abs=1e-9)
-            assert (found[0], piece[0]) == pytest.approx(contour.closest(x, y, hint), abs=1e-12)
-
-
-def test_locate_with_a_guess_equals_the_search():
-    contours = _bank_contours()
-    bank, rng = ContourBank(contours), np.random.default_rng(2)
-    cid = rng.integers(len(contours), size=3000)
-    s = rng.uniform(-0.01, bank.total[cid] + 0.01)[:, None] + rng.uniform(0.0, 0.02, (1, 6))
-    s[::7, 0] = bank.s0[cid[::7], 0]  # on piece starts and contour ends
-    s[1::7, 0] = bank.total[cid[1::7]]
-    guess = rng.integers(-1, 3, size=(3000, 1)) + bank.locate(cid, s[:, :1])
-    guess = np.clip(guess, 0, bank.count[cid][:, None] - 1)
-    np.testing.assert_array_equal(bank.locate(cid, s, guess), bank.locate(cid, s))
-
-
-def test_bank_distance_matches_scalar_contour():
-    contours = [random_contour(np.random.default_rng(s)) for s in range(4)]
-    bank = ContourBank(contours)
-    rng = np.random.default_rng(1)
-    for cid, contour in enumerate(contours):
-        x = rng.uniform(-0.05, 0.25, size=(1, 40))
-        y = rng.uniform(-0.1, 0.1, size=(1, 40))
-        hints = rng.integers(0, len(contour.pieces), size=(1, 40))
-        d = bank.distance(np.array([cid]), hints, x, y)
-        for k in range(40):
-            assert d[0, k] == pytest.approx(contour.distance(x[0, k], y[0, k], int(hints[0, k]))[0], abs=1e-12)
 
 
 def test_make_vec_uses_the_batched_backend():
@@ -171,53 +119,68 @@ def test_stiffness_scales_the_contact_but_not_the_preview_gain():
     assert np.hypot(fx, fy) == pytest.approx(5000.0 * 0.001)
 
 
-def _bank_contours():
+def _contours():
     contours = [random_contour(np.random.default_rng(s)) for s in range(6)]
     contours += [make_contour(task, None, {}) for task in ("straight", "step", "curved")]
-    contours.append(make_contour("step", None, {"corner": "convex"}))
-    # a slot 9 mm wide (either side): a tool can touch two faces that share no vertex near it
-    slot = [(0.0, 0.0), (0.1, 0.0), (0.1, 0.009), (0.0, 0.009), (0.0, 0.05), (0.1, 0.05)]
-    # a 3 mm piece between two 25-degree corners: a tool on one face can reach the far end of the other
-    a = np.radians(25.0)
-    short = [(0.0, 0.0), (0.05, 0.0), (0.05 + 0.003 * np.cos(a), -0.003 * np.sin(a))]
-    short.append((short[-1][0] + 0.05 * np.cos(2 * a), short[-1][1] - 0.05 * np.sin(2 * a)))
-    return contours + [polyline_contour(c) for c in (slot, slot[::-1], short, short[::-1])]
+    return [*contours, make_contour("step", None, {"corner": "convex"})]
 
 
-@pytest.mark.parametrize("stiffness", [13850.0, 1000.0])
-def test_probe_engagement_equals_engagement_bit_for_bit(stiffness):
-    """The batched preview of near faces only (near_faces + probe_engagement) is engagement() exactly."""
-    contours = _bank_contours()
-    bank, law = ContourBank(contours), ContactLaw(1.0, 0.1, 0.005)
-    rng = np.random.default_rng(4)
-    m, k = 4000, 6
-    cid = rng.integers(len(contours), size=m)
-    s = rng.uniform(-0.005, bank.total[cid] + 0.005)
-    px, py, tx, ty = bank.point(cid, s[:, None])
-    depth = np.where(rng.random(m) < 0.8, 12.0 / stiffness, rng.uniform(-0.004, 0.012, m))[:, None]
-    tool = np.concatenate([px + ty * (0.005 - depth), py - tx * (0.005 - depth)], axis=1)
-    # a third of the tools within 9 mm of a vertex: short pieces, joins and corners
-    corner = rng.random(m) < 0.35
-    j = rng.integers(0, bank.count[cid] + 1)
-    vertex = np.stack([bank.vx[cid, j], bank.vy[cid, j]], axis=1) + rng.uniform(-0.009, 0.009, (m, 2))
-    tool = np.where(corner[:, None], vertex, tool)
-    s = np.where(corner, bank.s0[cid, np.minimum(j, bank.count[cid] - 1)], s)
-    hint = bank.locate(cid, s[:, None])[:, 0]
-    *_, w = bank.contact_window(law, cid, hint, tool, np.zeros((m, 2)))
-    reach = rng.uniform(0.0, 0.01, m)
-    faces = bank.near_faces(law, w, reach)
-    angle, radius = rng.uniform(0, 2 * np.pi, (m, k)), reach[:, None] * np.sqrt(rng.random((m, k)))
-    x, y = tool[:, :1] + radius * np.cos(angle), tool[:, 1:] + radius * np.sin(angle)
-    hints = np.where(rng.random((m, k)) < 0.9, hint[:, None], rng.integers(0, 12, (m, k)) % bank.count[cid][:, None])
-    usable = hints == hint[:, None]
-    fast = bank.probe_engagement(law, cid, hints, x, y, w, faces, usable)
-    np.testing.assert_array_equal(fast, bank.engagement(law, cid, hints, x, y))
-    one, two = faces.first >= 0, faces.second >= 0
-    assert 0.3 < np.mean(one) < 0.99 and 0.02 < np.mean(two)  # every path is exercised
-    for need in (faces.need_first, faces.need_second):
-        assert (need & one).any()
-    assert bank.table[w["rows"][one, faces.first[one]], 8].any()  # arcs among the faces
-    assert (faces.corner >= 0).any()  # and concave corners
+def _rollouts_equal(vec: EdgeFollowVectorEnv, singles: list[EdgeFollowEnv], steps: int) -> int:
+    """Step both with the lead compensator; obs and contact force equal bit for bit; return the steps compared."""
+    obs = vec.reset(seed=0)[0]
+    ones = [env.reset(seed=0)[0] for env in singles]
+    c = LeadCompensator(n=len(singles))
+    live = list(range(len(singles)))
+    for step in range(steps):
+        for i in live:
+            np.testing.assert_array_equal(obs[i], ones[i])
+        actions = c(obs)
+        obs, reward, term, trunc, info = vec.step(actions)
+        for i in list(live):
+            ones[i], r1, t1, tr1, i1 = singles[i].step(actions[i])
+            assert info["contact_force"][i] == i1["contact_force"]
+            assert reward[i] == pytest.approx(r1, abs=1e-15)  # NumPy's exp and square against math's
+            assert (term[i], trunc[i]) == (t1, tr1)
+            if t1 or tr1:
+                live.remove(i)
+        if not live:
+            return step
+    return steps
+
+
+@pytest.mark.parametrize("contour", _contours(), ids=lambda c: f"{c.name}-{len(c.pieces)}")
+def test_batched_rows_equal_the_single_env_bit_for_bit(contour):
+    """Random contours (arcs, both corner kinds) and the tasks' own: each row is the single env exactly."""
+    kwargs = {"force_noise_std": 0.0, "tangential_speed": 0.02, "start": "contact"}
+    vec = EdgeFollowVectorEnv(num_envs=2, contour=contour, **kwargs)
+    singles = [EdgeFollowEnv(backend="model", contour=contour, **kwargs) for _ in range(2)]
+    assert _rollouts_equal(vec, singles, 400) > 50
+
+
+def test_batched_random_pool_rows_equal_the_single_env_bit_for_bit():
+    kwargs = {"force_noise_std": 0.0, "tangential_speed": 0.03, "preview_model": "geometry"}
+    vec = EdgeFollowVectorEnv(num_envs=6, task="random", random_pool_size=6, **kwargs)
+    vec.reset(seed=0)
+    singles = [EdgeFollowEnv(backend="model", contour=vec.model.bank.contours[c], **kwargs) for c in vec.model.cid]
+    assert _rollouts_equal(vec, singles, 300) > 50
+
+
+def test_results_do_not_depend_on_the_thread_count():
+    import numba
+
+    runs = []
+    for threads in sorted({1, numba.config.NUMBA_NUM_THREADS}):
+        env = EdgeFollowVectorEnv(num_envs=64, task="random", num_threads=threads)
+        assert env.model.num_threads == threads
+        obs, _ = env.reset(seed=2)
+        lead, record = LeadCompensator(n=64), [obs]
+        for _ in range(150):
+            obs, reward, *_ = env.step(lead(obs))
+            record += [obs, reward]
+        runs.append(np.concatenate([np.ravel(r).astype(np.float64) for r in record]))
+    assert all(np.array_equal(runs[0], r) for r in runs)
+    with pytest.raises(ValueError, match="num_threads: expected None"):
+        EdgeFollowVectorEnv(num_envs=2, num_threads=0)
 
 
 def test_observing_some_rows_equals_observing_all():
