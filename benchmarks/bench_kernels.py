@@ -1,12 +1,13 @@
 """Issue #18's throughput targets as ratios to Gymnasium's CartPole-v1 (unwrapped), measured side by side.
 
-    python benchmarks/bench_kernels.py [--rounds 9] [--mode single|batched|both]
+    python benchmarks/bench_kernels.py [--rounds 9] [--mode single|batched|both|scaling] [--threads N]
 
 single: one env through ``gym.make`` (Gymnasium's default wrappers), the model backend, driven by the
 standard controller (``make_controller("standard", env)``), against ``CartPole-v1``'s unwrapped env stepped
 with a fixed action (reset when done). batched: the batched model backend with 1,024 envs (the same
-controller, one call per step for all envs) against the same CartPole. Each round times one short sample
-of each, back to back, in wall time (process CPU time would hide nothing here: one thread each); the
+controller, one call per step for all envs) against the same CartPole; scaling: the batched backend on
+Curved with 64 to 16,384 envs. ``--threads``: the batched kernels' threads (default all). Each round
+times one short sample of each, back to back, in wall time (the batched kernels use several threads); the
 ratio is taken per round and the median over rounds is reported with the medians of the rates.
 """
 
@@ -52,8 +53,8 @@ class Single:
 
 
 class Batched:
-    def __init__(self, task: str, num_envs: int) -> None:
-        self.env = gym.make_vec(f"EdgeFollow/{task}-v0", num_envs=num_envs, backend="model")
+    def __init__(self, task: str, num_envs: int, threads: int | None = None) -> None:
+        self.env = gym.make_vec(f"EdgeFollow/{task}-v0", num_envs=num_envs, backend="model", num_threads=threads)
         self.policy = make_controller("standard", self.env)
         self.obs, _ = self.env.reset(seed=0)
         self.num_envs = num_envs
@@ -82,19 +83,32 @@ def side_by_side(make, steps: int, pole_steps: int, rounds: int) -> tuple[float,
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=9)
-    parser.add_argument("--mode", choices=("single", "batched", "both"), default="both")
+    parser.add_argument("--mode", choices=("single", "batched", "both", "scaling"), default="both")
     parser.add_argument("--num-envs", type=int, default=1024)
+    parser.add_argument("--threads", type=int, default=None)
     args = parser.parse_args()
     np.seterr(all="ignore")
+    if args.mode == "scaling":
+        for n in (64, 256, 1024, 4096, 16384):
+            steps = max(4, 20 * 1024 // n)
+            ours, pole, ratio = side_by_side(lambda n=n: Batched("Curved", n, args.threads), steps, 20000, args.rounds)
+            print(f"Curved batched x{n:6d}: {ours:11,.0f} steps/s; CartPole-v1 {pole:9,.0f}; ratio {ratio:.2f}")
+        return
     for task in TASKS:
         if args.mode in ("single", "both"):
             ours, pole, ratio = side_by_side(lambda t=task: Single(t), 5000, 20000, args.rounds)
-            print(f"{task:9s} single env (gym.make, standard): {ours:9,.0f} steps/s; CartPole-v1 {pole:9,.0f}; "
-                  f"ratio {ratio:.3f}")
+            print(
+                f"{task:9s} single env (gym.make, standard): {ours:9,.0f} steps/s; CartPole-v1 {pole:9,.0f}; "
+                f"ratio {ratio:.3f}"
+            )
         if args.mode in ("batched", "both"):
-            ours, pole, ratio = side_by_side(lambda t=task: Batched(t, args.num_envs), 20, 20000, args.rounds)
-            print(f"{task:9s} batched x{args.num_envs} (standard): {ours:11,.0f} steps/s; CartPole-v1 {pole:9,.0f}; "
-                  f"ratio {ratio:.2f}")
+            ours, pole, ratio = side_by_side(
+                lambda t=task: Batched(t, args.num_envs, args.threads), 20, 20000, args.rounds
+            )
+            print(
+                f"{task:9s} batched x{args.num_envs} (standard): {ours:11,.0f} steps/s; CartPole-v1 {pole:9,.0f}; "
+                f"ratio {ratio:.2f}"
+            )
 
 
 if __name__ == "__main__":

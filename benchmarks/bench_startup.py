@@ -58,8 +58,10 @@ def main() -> None:
     print(f"cold cache, one step:  {med(cold):.2f} s wall (runs {min(cold):.2f}-{max(cold):.2f})")
     print(f"warm cache, one step:  {med(warm):.2f} s wall (runs {min(warm):.2f}-{max(warm):.2f})")
     first, second = med(s[1] for s in splits), med(s[2] for s in splits)
-    print(f"  in the warm process: import {med(s[0] for s in splits):.2f} s, first env's make+reset+step "
-          f"{first:.3f} s, second env's {second:.3f} s: kernels' load {first - second:.3f} s")
+    print(
+        f"  in the warm process: import {med(s[0] for s in splits):.2f} s, first env's make+reset+step "
+        f"{first:.3f} s, second env's {second:.3f} s: kernels' load {first - second:.3f} s"
+    )
     print(f"import edgefollow:     {med(imports):.2f} s wall;  edgefollow --help: {med(helps):.2f} s wall")
 
 

@@ -55,10 +55,18 @@ def main() -> None:
         for task in TASKS:
             for model in MODELS:
                 for ctrl in CONTROLLERS:
-                    (f0, o0, e0), (f1, o1, e1) = (rollout(r, task, ctrl, model, args.steps) for r in (OLD_ROOT, "edgefollow"))
-                    df, do, same = float(np.max(np.abs(f1 - f0))), float(np.max(np.abs(o1 - o0))), bool(np.array_equal(e0, e1))
+                    (f0, o0, e0), (f1, o1, e1) = (
+                        rollout(r, task, ctrl, model, args.steps) for r in (OLD_ROOT, "edgefollow")
+                    )
+                    df, do, same = (
+                        float(np.max(np.abs(f1 - f0))),
+                        float(np.max(np.abs(o1 - o0))),
+                        bool(np.array_equal(e0, e1)),
+                    )
                     worst_force, worst_obs, agree = max(worst_force, df), max(worst_obs, do), agree + same
-                    print(f"{task:8s} {model:8s} {ctrl:8s} max |dF| {df:.3e} N  max |d obs| {do:.3e}  ends equal {same}")
+                    print(
+                        f"{task:8s} {model:8s} {ctrl:8s} max |dF| {df:.3e} N  max |d obs| {do:.3e}  ends equal {same}"
+                    )
         print(f"worst |dF| {worst_force:.3e} N, worst |d obs| {worst_obs:.3e}; ends equal in {agree} of 24 rollouts")
 
 

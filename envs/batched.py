@@ -56,15 +56,13 @@ class BatchedEdgeModel:
                 "PyBullet envs use gym.make_vec(..., vectorization_mode='sync') or 'async'"
             )
         import numba  # imported with the first batched env, not with edgefollow
-
         from edgefollow.envs import kernels
 
-        if num_threads is not None and not (isinstance(num_threads, int) and 1 <= num_threads <= numba.config.NUMBA_NUM_THREADS):
-            raise ValueError(
-                f"num_threads: expected None (all) or an integer in 1..{numba.config.NUMBA_NUM_THREADS}, got {num_threads!r}"
-            )
+        most = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+        if num_threads is not None and not (isinstance(num_threads, int) and 1 <= num_threads <= most):
+            raise ValueError(f"num_threads: expected None (all) or an integer in 1..{most}, got {num_threads!r}")
         self.n, self.task, self.cfg = num_envs, task, config
-        self.num_threads = numba.config.NUMBA_NUM_THREADS if num_threads is None else num_threads
+        self.num_threads = most if num_threads is None else num_threads
         self._numba, self._kernels = numba, kernels
         self.layout = ObservationLayout(config.preview_steps, config.history)
         self.rng = np.random.default_rng(seed)
@@ -126,8 +124,18 @@ class BatchedEdgeModel:
         force = np.empty((m, 2))
         self._numba.set_num_threads(self.num_threads)
         self._kernels.batched_force(
-            self.bank.pieces, self.bank.vertices, self.bank.count, self.cid, index, self.hint, self.origin, self.k,
-            cfg.tool_radius, cfg.friction, force, self._scratch,
+            self.bank.pieces,
+            self.bank.vertices,
+            self.bank.count,
+            self.cid,
+            index,
+            self.hint,
+            self.origin,
+            self.k,
+            cfg.tool_radius,
+            cfg.friction,
+            force,
+            self._scratch,
         )
         self._sense(rows, force)
         if cfg.start == "approach":
@@ -188,9 +196,28 @@ class BatchedEdgeModel:
         force = np.empty((len(index), 2))
         self._numba.set_num_threads(self.num_threads)
         self._kernels.batched_advance(
-            bank.pieces, bank.vertices, bank.starts, bank.count, self.cid, index, np.ascontiguousarray(velocity),
-            self.origin, self.pc, self.pa, self.v_prev, self.tool, self.hint, self.s, self.point, self.gap, self.k,
-            cfg.period, cfg.tool_radius, cfg.friction, force, self._scratch,
+            bank.pieces,
+            bank.vertices,
+            bank.starts,
+            bank.count,
+            self.cid,
+            index,
+            np.ascontiguousarray(velocity),
+            self.origin,
+            self.pc,
+            self.pa,
+            self.v_prev,
+            self.tool,
+            self.hint,
+            self.s,
+            self.point,
+            self.gap,
+            self.k,
+            cfg.period,
+            cfg.tool_radius,
+            cfg.friction,
+            force,
+            self._scratch,
         )
         self._sense(rows, force)
 
@@ -236,9 +263,25 @@ class BatchedEdgeModel:
         preview = np.empty((len(index), cfg.preview_steps))
         self._numba.set_num_threads(self.num_threads)
         self._kernels.batched_preview(
-            bank.pieces, bank.vertices, bank.ends, bank.starts, bank.count, self.cid, index, self.tool, self.hint,
-            self.s, self.speed, cfg.period, cfg.preview_gain, cfg.tool_radius, cfg.preview_model == "path",
-            self.frame, self.point, preview, self._scratch,
+            bank.pieces,
+            bank.vertices,
+            bank.ends,
+            bank.starts,
+            bank.count,
+            self.cid,
+            index,
+            self.tool,
+            self.hint,
+            self.s,
+            self.speed,
+            cfg.period,
+            cfg.preview_gain,
+            cfg.tool_radius,
+            cfg.preview_model == "path",
+            self.frame,
+            self.point,
+            preview,
+            self._scratch,
         )  # see EdgeFollowEnv.preview
         errors = self.errors[sel]
         obs = np.concatenate([errors[:, :1], preview, errors[:, 1:], self.commands[sel], self.speed[sel, None]], axis=1)
@@ -256,4 +299,3 @@ class BatchedEdgeModel:
             "is_success": code == 1,
             "termination_reason": REASONS[code],
         }
-

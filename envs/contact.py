@@ -23,8 +23,6 @@ import math
 from dataclasses import dataclass
 from types import ModuleType
 
-
-
 from edgefollow.envs.contours import SEARCH_WINDOW, Contour
 
 #: Sliding speed (m/s) below which Coulomb friction is smoothly regularized (tanh).
@@ -125,9 +123,7 @@ class ContactLaw:
         k = _kernels()
         arrays = k.ContourArrays.of(contour)
         scratch = k.scratch()
-        return k.static_contact(
-            arrays.pieces, arrays.vertices, arrays.ends, x, y, hint, self.tool_radius, scratch
-        )  # type: ignore[no-any-return]
+        return k.static_contact(arrays.pieces, arrays.vertices, arrays.ends, x, y, hint, self.tool_radius, scratch)
 
 
 def _kernels() -> ModuleType:

@@ -346,7 +346,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
             out,
             self._scratch,
         )  # each probe searched around the piece i v_d T further on
-        return out.tolist()  # type: ignore[no-any-return]
+        return out.tolist()
 
     def edge_normal(self) -> tuple[float, float]:
         """The true outward edge normal at the contact (unit; workpiece -> tool centre), design.md §2.

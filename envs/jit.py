@@ -13,7 +13,7 @@ import os
 import tempfile
 import warnings
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 import numba
 
@@ -64,7 +64,7 @@ def _compile(func: F, parallel: bool) -> F:
             _disk_cache = True
     if _disk_cache:
         try:
-            return numba.njit(cache=True, parallel=parallel)(func)  # type: ignore[no-any-return]
+            return cast(F, numba.njit(cache=True, parallel=parallel)(func))
         except RuntimeError as error:  # numba: "cannot cache function ...: no locator available"
             _warn_in_memory(str(error))
-    return numba.njit(parallel=parallel)(func)  # type: ignore[no-any-return]
+    return cast(F, numba.njit(parallel=parallel)(func))

@@ -30,7 +30,6 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-
 from edgefollow.envs.contact import FRICTION_REGULARIZATION_M_S, MAX_PENETRATION_M
 from edgefollow.envs.contours import SEARCH_WINDOW, TWO_PI, Arc, Contour
 from edgefollow.envs.jit import njit, njit_parallel
@@ -434,7 +433,9 @@ def preview_window(
                 probe_hint += 1
         else:
             probe_hint = index(starts, s + i * step)
-        probe = static_contact(pieces, vertices, ends, x - i * step * ny, y + i * step * nx, probe_hint, radius, scratch)
+        probe = static_contact(
+            pieces, vertices, ends, x - i * step * ny, y + i * step * nx, probe_hint, radius, scratch
+        )
         out[i - 1] = gain * (now - probe[0])
 
 
@@ -466,10 +467,20 @@ class ContourPool:
     def of(cls, contours: list[Contour], start: float) -> ContourPool:
         """The pool of ``contours``; ``start``: the arc length (m) every episode starts at."""
         c, p = len(contours), max(len(k.pieces) for k in contours)
-        pieces, vertices, ends, starts = np.zeros((c, p, 10)), np.zeros((c, p + 1, 3)), np.zeros((c, p, 8)), np.zeros((c, p + 1))
+        pieces, vertices, ends, starts = (
+            np.zeros((c, p, 10)),
+            np.zeros((c, p + 1, 3)),
+            np.zeros((c, p, 8)),
+            np.zeros((c, p + 1)),
+        )
         for i, contour in enumerate(contours):
             a, n = ContourArrays.of(contour), len(contour.pieces)
-            pieces[i, :n], vertices[i, : n + 1], ends[i, :n], starts[i, : n + 1] = a.pieces, a.vertices, a.ends, a.starts
+            pieces[i, :n], vertices[i, : n + 1], ends[i, :n], starts[i, : n + 1] = (
+                a.pieces,
+                a.vertices,
+                a.ends,
+                a.starts,
+            )
         return cls(
             tuple(contours),
             np.array([len(k.pieces) for k in contours], dtype=np.int64),
@@ -504,8 +515,17 @@ def batched_force(
         i = rows[r]
         c, n = cid[i], count[cid[i]]
         fx, fy, _ = contact_force(
-            pool_pieces[c, :n], pool_vertices[c, : n + 1], position[i, 0], position[i, 1], 0.0, 0.0, hint[i],
-            radius, stiffness[i], friction, scratch[i],
+            pool_pieces[c, :n],
+            pool_vertices[c, : n + 1],
+            position[i, 0],
+            position[i, 1],
+            0.0,
+            0.0,
+            hint[i],
+            radius,
+            stiffness[i],
+            friction,
+            scratch[i],
         )
         force[r, 0], force[r, 1] = fx, fy
 
@@ -562,7 +582,16 @@ def batched_advance(
         vx, vy = (x - tool[i, 0]) / period, (y - tool[i, 1]) / period
         tool[i, 0], tool[i, 1] = x, y
         fx, fy, _ = contact_force(
-            pool_pieces[c, :n], pool_vertices[c, : n + 1], x, y, vx, vy, hint[i], radius, stiffness[i], friction,
+            pool_pieces[c, :n],
+            pool_vertices[c, : n + 1],
+            x,
+            y,
+            vx,
+            vy,
+            hint[i],
+            radius,
+            stiffness[i],
+            friction,
             scratch[i],
         )
         force[r, 0], force[r, 1] = fx, fy
@@ -598,9 +627,24 @@ def batched_preview(
         i = rows[r]
         c, n = cid[i], count[cid[i]]
         preview_window(
-            pool_pieces[c, :n], pool_vertices[c, : n + 1], pool_ends[c, :n], pool_starts[c, : n + 1],
-            tool[i, 0], tool[i, 1], hint[i], s[i], speed[i] * period, gain, radius, path,
-            frame[i, 0], frame[i, 1], point[i, 0], point[i, 1], out[r], scratch[i],
+            pool_pieces[c, :n],
+            pool_vertices[c, : n + 1],
+            pool_ends[c, :n],
+            pool_starts[c, : n + 1],
+            tool[i, 0],
+            tool[i, 1],
+            hint[i],
+            s[i],
+            speed[i] * period,
+            gain,
+            radius,
+            path,
+            frame[i, 0],
+            frame[i, 1],
+            point[i, 0],
+            point[i, 1],
+            out[r],
+            scratch[i],
         )
 
 

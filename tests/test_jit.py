@@ -14,14 +14,12 @@ import json, warnings
 warnings.simplefilter("always")
 with warnings.catch_warnings(record=True) as seen:
     {prelude}
-    import edgefollow, gymnasium as gym
-    e = gym.make("EdgeFollow/Curved-v0")
-    e.reset(seed=0)
-    _, reward, *_ = e.step(e.action_space.sample())
-    e2 = gym.make("EdgeFollow/Step-v0", backend="model")
-    e2.reset(seed=1)
-    e2.step(e2.action_space.sample())
-print(json.dumps([str(w.message) for w in seen if "disk cache is unusable" in str(w.message)] + [reward]))
+    from edgefollow.envs.contact import ContactLaw
+    from edgefollow.envs.tasks import make_contour
+    law, curved, step = ContactLaw(), make_contour("curved", None, {}), make_contour("step", None, {})
+    fx, fy, _ = law.force(curved, 0.03, -0.0045, 0.01, 0.0, 0)
+    law.force(step, 0.03, -0.0045, 0.01, 0.0, 0)  # a second contour, the same compiled kernels
+print(json.dumps([str(w.message) for w in seen if "disk cache is unusable" in str(w.message)] + [fy]))
 """
 
 
@@ -42,16 +40,16 @@ def base_env(monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
 def test_an_unwritable_cache_dir_compiles_in_memory_with_one_warning(tmp_path: pathlib.Path, base_env) -> None:
     blocker = tmp_path / "a_file"
     blocker.write_text("not a folder")
-    *warned, reward = _run("", {**base_env, "NUMBA_CACHE_DIR": str(blocker / "cache")})
+    *warned, fy = _run("", {**base_env, "NUMBA_CACHE_DIR": str(blocker / "cache")})
     assert len(warned) == 1 and "NUMBA_CACHE_DIR" in warned[0]
-    assert 0.0 <= reward <= 1.0
+    assert fy == pytest.approx(-13850.0 * 0.0005)  # 0.5 mm into the lead-in face (normal -y)
 
 
 def test_no_cache_locator_compiles_in_memory_with_one_warning(base_env) -> None:
     prelude = "import numba.core.caching as c; c.CacheImpl._locator_classes = []"
-    *warned, reward = _run(prelude, base_env)
+    *warned, fy = _run(prelude, base_env)
     assert len(warned) == 1 and "no locator" in warned[0]
-    assert 0.0 <= reward <= 1.0
+    assert fy == pytest.approx(-13850.0 * 0.0005)
 
 
 def test_a_writable_cache_dir_is_used_without_warning(tmp_path: pathlib.Path, base_env) -> None:

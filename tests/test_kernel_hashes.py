@@ -93,6 +93,7 @@ if __name__ == "__main__" and sys.argv[1:] == ["--record"]:
     print(len(recorded) - 1, "hashes")
 elif __name__ == "__main__" and sys.argv[1:] == ["--record-batched"]:
     recorded = dict(RECORDED)
-    recorded["_about"] += "; the batched entries re-recorded with the kernels (see tests/test_kernel_hashes.py)"
+    note = "; the batched entries re-recorded with the kernels (see tests/test_kernel_hashes.py)"
+    recorded["_about"] = recorded["_about"].split(note)[0] + note
     recorded |= {key: trace_hash(key) for key in keys() if "/batched/" in key}
     DATA.write_text(json.dumps(recorded, indent=1) + "\n")

@@ -75,8 +75,10 @@ def reference_preview(contour: Contour, x: float, y: float, hint: int, s: float,
         d = math.hypot(dx, dy)
         nx, ny = (dx / d, dy / d) if d > 0.0 and dx * frame[0] + dy * frame[1] > 0.0 else contour.normal(s)
     hints = contour.indices_ahead(s, step, 6, hint)
-    return [13850.0 * (now - reference_static(contour, x - i * step * ny, y + i * step * nx, h)[0]) for i, h in
-            enumerate(hints, 1)]
+    return [
+        13850.0 * (now - reference_static(contour, x - i * step * ny, y + i * step * nx, h)[0])
+        for i, h in enumerate(hints, 1)
+    ]
 
 
 @pytest.mark.parametrize("contour", contours(), ids=lambda c: f"{c.name}-{len(c.pieces)}")
@@ -105,8 +107,23 @@ def test_preview_window_equals_the_python_preview(contour: Contour, path: bool) 
         frame = (math.cos(angle), math.sin(angle))
         a = arrays
         kernels.preview_window(
-            a.pieces, a.vertices, a.ends, a.starts, x, y, hint, s, step, 13850.0, LAW.tool_radius, path, *frame,
-            px, py, out, scratch,
+            a.pieces,
+            a.vertices,
+            a.ends,
+            a.starts,
+            x,
+            y,
+            hint,
+            s,
+            step,
+            13850.0,
+            LAW.tool_radius,
+            path,
+            *frame,
+            px,
+            py,
+            out,
+            scratch,
         )
         assert out.tolist() == reference_preview(contour, x, y, hint, s, step, frame, (px, py), path)
 
