@@ -24,7 +24,7 @@ print(json.dumps([str(w.message) for w in seen if "disk cache is unusable" in st
 
 
 def _run(prelude: str, env: dict[str, str]) -> list:
-    code = STEP.format(prelude=prelude or "pass")
+    code = STEP.replace("{prelude}", prelude or "pass")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
     assert done.returncode == 0, done.stderr
     return json.loads(done.stdout.strip().splitlines()[-1])
