@@ -22,6 +22,12 @@ F = TypeVar("F", bound=Callable[..., Any])
 #: Whether kernels are cached on disk (None: not decided yet); decided once per process.
 _disk_cache: bool | None = None
 
+# numba's own thread pool for the prange loops, unless NUMBA_THREADING_LAYER chooses: its idle threads
+# wait on a lock, where OpenMP's spin. On this shared 2-core machine, under load, OpenMP made the batched
+# step (1,024 envs, 2 threads) 8x slower (27.8 ms against 3.3 ms with one thread); numba's pool: 3.6 ms.
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    numba.config.THREADING_LAYER = "workqueue"
+
 
 def _warn_in_memory(reason: str) -> None:
     global _disk_cache

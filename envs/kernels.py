@@ -41,6 +41,8 @@ IS_ARC, PX, PY, TX, TY, RADIUS, THETA0, TURN, LENGTH, SWEEP = range(10)
 MAX_FEATURES = 4 * SEARCH_WINDOW + 3
 #: Rows of a contact query's scratch array (:func:`scratch`): the features, then the vertex rule's flags.
 SCRATCH_ROWS = MAX_FEATURES + 2 * SEARCH_WINDOW + 5
+#: Relative widening of the squared-distance vertex pre-test (rounding-safe against hypot's < radius).
+VERTEX_GUARD = 1.0 + 1e-9
 #: Veltkamp's splitting constant 2**27 + 1 (CPython's vector_norm).
 _T27 = 134217729.0
 _DBL_MIN = 2.2250738585072014e-308
@@ -174,6 +176,27 @@ def foot(pieces: np.ndarray, i: int, x: float, y: float) -> tuple[float, float]:
 
 
 @njit
+def foot_u(pieces: np.ndarray, i: int, x: float, y: float) -> float:
+    """The first value of :func:`foot` alone (the same arithmetic)."""
+    if pieces[i, IS_ARC] != 0.0:
+        turn, sweep = pieces[i, TURN], pieces[i, SWEEP]
+        rel = (turn * (math.atan2(y - pieces[i, PY], x - pieces[i, PX]) - pieces[i, THETA0])) % TWO_PI
+        if rel > sweep:
+            rel = rel - TWO_PI if (TWO_PI - rel) < (rel - sweep) else rel
+        return rel * pieces[i, RADIUS]
+    return (x - pieces[i, PX]) * pieces[i, TX] + (y - pieces[i, PY]) * pieces[i, TY]
+
+
+@njit
+def signed_distance(pieces: np.ndarray, i: int, x: float, y: float) -> float:
+    """The second value of :func:`foot` alone (the same arithmetic)."""
+    dx, dy = x - pieces[i, PX], y - pieces[i, PY]
+    if pieces[i, IS_ARC] != 0.0:
+        return pieces[i, TURN] * (py_hypot(dx, dy) - pieces[i, RADIUS])
+    return dx * pieces[i, TY] - dy * pieces[i, TX]
+
+
+@njit
 def tangent_at(pieces: np.ndarray, i: int, u: float) -> tuple[float, float]:
     """``Line/Arc.tangent_at``: the unit travel tangent of piece i at arc coordinate u (m)."""
     if pieces[i, IS_ARC] != 0.0:
@@ -282,23 +305,45 @@ def contact_features(
     """
     n = pieces.shape[0]
     lo, hi = max(hint - SEARCH_WINDOW, 0), min(hint + SEARCH_WINDOW + 1, n)
-    first = max(lo - 1, 0)  # feet one wider than the faces: the vertex rule needs them
-    last = min(hi + 1, n)
+    count, inner = 0, radius - MAX_PENETRATION_M
+    for i in range(lo, hi):  # the faces: the signed distance first (on arcs the angle only within the band)
+        dist = signed_distance(pieces, i, x, y)
+        if inner < dist < radius:
+            u = foot_u(pieces, i, x, y)
+            if 0.0 < u < pieces[i, LENGTH]:
+                tx, ty = tangent_at(pieces, i, u)
+                out[count, 0], out[count, 1], out[count, 2] = radius - dist, ty, -tx
+                count += 1
+    near = radius * radius * VERTEX_GUARD  # wider than hypot(...) < radius: never misses a vertex
+    for j in range(lo, hi + 1):
+        dx, dy = x - vertices[j, 0], y - vertices[j, 1]
+        if dx * dx + dy * dy < near:
+            return _with_vertices(pieces, vertices, x, y, lo, hi, radius, out, count)
+    return count
+
+
+@njit
+def _with_vertices(
+    pieces: np.ndarray,
+    vertices: np.ndarray,
+    x: float,
+    y: float,
+    lo: int,
+    hi: int,
+    radius: float,
+    out: np.ndarray,
+    count: int,
+) -> int:
+    """The vertex features of :func:`contact_features` after its ``count`` face features (the Voronoi rule)."""
+    n = pieces.shape[0]
+    first, last = max(lo - 1, 0), min(hi + 1, n)  # feet one wider than the faces: the vertex rule needs them
     size = last - first + 2  # row MAX_FEATURES + i - first + 1; the two ends stand for "no piece"
     flags = out[MAX_FEATURES : MAX_FEATURES + size]
     flags[:, 0], flags[:, 1], flags[:, 2] = 0.0, 1.0, 1.0  # interior, past (u >= length), short (u <= 0)
-    count = 0
-    inner = radius - MAX_PENETRATION_M
     for i in range(first, last):
-        u, dist = foot(pieces, i, x, y)
+        u, length = foot_u(pieces, i, x, y), pieces[i, LENGTH]
         k = i - first + 1
-        length = pieces[i, LENGTH]
-        inside = 0.0 < u < length
-        flags[k, 0], flags[k, 1], flags[k, 2] = inside, u >= length, u <= 0.0
-        if lo <= i < hi and inside and inner < dist < radius:
-            tx, ty = tangent_at(pieces, i, u)
-            out[count, 0], out[count, 1], out[count, 2] = radius - dist, ty, -tx
-            count += 1
+        flags[k, 0], flags[k, 1], flags[k, 2] = 0.0 < u < length, u >= length, u <= 0.0
     for j in range(lo, hi + 1):
         px, py = vertices[j, 0], vertices[j, 1]
         d = py_hypot(x - px, y - py)
