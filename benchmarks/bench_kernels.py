@@ -22,6 +22,7 @@ import numpy as np
 from edgefollow.baselines import make_controller
 
 TASKS = ("Straight", "Step", "Curved", "Random")
+LAST = None  # the subject of the last side_by_side (for its env-step-only rates)
 
 
 def cartpole_rate(steps: int) -> float:
@@ -40,16 +41,23 @@ class Single:
         self.env = gym.make(f"EdgeFollow/{task}-v0", backend="model")
         self.policy = make_controller("standard", self.env)
         self.obs, _ = self.env.reset(seed=0)
+        self.stepping: list[float] = []  # per sample: the steps/s of env.step alone (the controller not timed)
 
     def rate(self, steps: int) -> float:
-        env, policy, obs = self.env, self.policy, self.obs
-        start = time.perf_counter()
+        env, policy, obs, clock = self.env, self.policy, self.obs, time.perf_counter
+        in_step = 0.0
+        start = clock()
         for _ in range(steps):
-            obs, _, terminated, truncated, _ = env.step(policy.predict(obs)[0])
+            action = policy.predict(obs)[0]
+            before = clock()
+            obs, _, terminated, truncated, _ = env.step(action)
+            in_step += clock() - before
             if terminated or truncated:
                 obs, _ = env.reset()
+        total = clock() - start
         self.obs = obs
-        return steps / (time.perf_counter() - start)
+        self.stepping.append(steps / in_step)
+        return steps / total
 
 
 class Batched:
@@ -69,7 +77,8 @@ class Batched:
 
 
 def side_by_side(make, steps: int, pole_steps: int, rounds: int) -> tuple[float, float, float]:
-    subject = make()
+    global LAST
+    subject = LAST = make()
     subject.rate(max(steps // 10, 1))  # warm-up (kernels loaded, caches filled)
     ours, poles, ratios = [], [], []
     for _ in range(rounds):
@@ -97,9 +106,10 @@ def main() -> None:
     for task in TASKS:
         if args.mode in ("single", "both"):
             ours, pole, ratio = side_by_side(lambda t=task: Single(t), 5000, 20000, args.rounds)
+            alone = statistics.median(LAST.stepping[1:])  # type: ignore[union-attr]
             print(
                 f"{task:9s} single env (gym.make, standard): {ours:9,.0f} steps/s; CartPole-v1 {pole:9,.0f}; "
-                f"ratio {ratio:.3f}"
+                f"ratio {ratio:.3f}; env.step alone {alone:9,.0f} steps/s ({alone / pole:.3f}x)"
             )
         if args.mode in ("batched", "both"):
             ours, pole, ratio = side_by_side(
