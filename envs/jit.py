@@ -26,7 +26,7 @@ _disk_cache: bool | None = None
 # wait on a lock, where OpenMP's spin. On this shared 2-core machine, under load, OpenMP made the batched
 # step (1,024 envs, 2 threads) 8x slower (27.8 ms against 3.3 ms with one thread); numba's pool: 3.6 ms.
 if "NUMBA_THREADING_LAYER" not in os.environ:
-    numba.config.THREADING_LAYER = "workqueue"
+    vars(numba.config)["THREADING_LAYER"] = "workqueue"  # (numba reads it when it starts its threads)
 
 
 def _warn_in_memory(reason: str) -> None:
