@@ -23,12 +23,15 @@ from edgefollow.envs.test_split import TEST_SPLIT_NAMES, TEST_TASK
 
 #: Classical controllers of the baselines registry: the paper's, then Kazerooni's compliance controller.
 CLASSICAL_CONTROLLERS = ("standard", "fep", "fdp", "fep_nopreview", "fdp_nopreview", "compliance")
-#: Saved learned agents in the default grid (the others: ``--controllers ppo_np10 ppo_nopreview sac ...``;
-#: the default stays within the 15-minute budget on PyBullet).
-DEFAULT_LEARNED = ("ppo", "ppo_residual")
-#: Also evaluated with the path preview window (design.md §2), beside the default geometry window: the
-#: preview controllers and the PPO trained on that window.
-PATH_CONTROLLERS = ("fep", "fdp", "ppo_path")
+#: Saved learned agents in the default grid: the headline PPO over its five training seeds. The others
+#: (``ppo_residual``, ``sac``, ``ppo_stiffness``, ``ppo_np10``, ``ppo_nopreview``, ``ppo_path``) are in
+#: ``--protocol full`` (or ``--controllers ...``): five training seeds x 2 and 5 mm/s of every one would
+#: take the main command past its 15-minute budget on PyBullet.
+DEFAULT_LEARNED = ("ppo",)
+#: Also evaluated with the path preview window (design.md §2), beside the default geometry window.
+PATH_CONTROLLERS = ("fep", "fdp")
+#: Zoo agents trained on the path window: ``--controllers`` runs them with that window only.
+PATH_AGENTS = ("ppo_path",)
 #: Yong §5 tests at 15, 20 and 23 mm/s and shows traces at 20 mm/s (Figs. 5-7, 10-12, 14-16).
 TRACE_SPEED_M_S = 0.020
 #: Fig. 8 / 17 sweep: 10 ... 100 mm/s in 10 mm/s steps.
@@ -194,15 +197,15 @@ class EvaluateConfig:
 def with_controllers(config: EvaluateConfig, names: tuple[str, ...]) -> EvaluateConfig:
     """``config`` restricted to the controllers ``names`` (``evaluate --controllers``).
 
-    A name among ``config.path_controllers`` keeps its path-window runs; one that is *only* there (an
-    agent trained on the path window, e.g. ``ppo_path``) runs with the path window only, the others with
-    ``config.preview_model``.
+    A name among ``config.path_controllers`` keeps its path-window runs; one that is *only* there, or an
+    agent trained on the path window (:data:`PATH_AGENTS`, ``ppo_path``), runs with the path window only,
+    the others with ``config.preview_model``.
     """
-    path_only = set(config.path_controllers) - set(config.controllers)
+    path_only = (set(config.path_controllers) - set(config.controllers)) | set(PATH_AGENTS)
     return dataclasses.replace(
         config,
         controllers=tuple(n for n in names if n not in path_only),
-        path_controllers=tuple(n for n in names if n in config.path_controllers),
+        path_controllers=tuple(n for n in names if n in config.path_controllers or n in path_only),
     )
 
 
@@ -265,7 +268,7 @@ def full_protocol() -> tuple[Stage, ...]:
 
     1. the leaderboard (the default grid, PyBullet) into the output folder itself;
     2. every other zoo agent on the paper's tasks at its own preview length (PyBullet), one folder each
-       under ``agents/`` (N_p = 0, 10, then the other N_p = 5 agents);
+       under ``agents/`` (N_p = 0, 10, then the other N_p = 5 agents, with Random as the leaderboard);
     3. the generalization study: Random (the train split) beside every test-split contour, into
        ``test_split/`` (model backend, seeds 0-2 like the preview study: 7 contours x 3 seeds per speed).
     """
@@ -289,8 +292,8 @@ def full_protocol() -> tuple[Stage, ...]:
         ),
         Stage(
             "agents, N_p = 5",
-            EvaluateConfig(controllers=("ppo", "sac", "ppo_stiffness"), path_controllers=("ppo_path",), tasks=paper,
-                           preview_study=off),
+            EvaluateConfig(controllers=("ppo_residual", "sac", "ppo_stiffness"), path_controllers=("ppo_path",),
+                           tasks=("straight", "step", "curved", "random"), preview_study=off),
             "agents/np5",
             figures=False,
         ),

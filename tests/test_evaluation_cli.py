@@ -222,8 +222,8 @@ def test_with_controllers_keeps_the_path_runs_of_the_named_controllers():
     from edgefollow.evaluation.config import with_controllers
 
     config = EvaluateConfig()
-    assert config.path_controllers == ("fep", "fdp", "ppo_path")
-    picked = with_controllers(config, ("standard", "fdp", "ppo_path"))
+    assert config.path_controllers == ("fep", "fdp")
+    picked = with_controllers(config, ("standard", "fdp", "ppo_path"))  # ppo_path: trained on the path window
     assert (picked.controllers, picked.path_controllers) == (("standard", "fdp"), ("fdp", "ppo_path"))
     only = with_controllers(config, ("ppo_path",))
     assert (only.controllers, only.path_controllers) == ((), ("ppo_path",))
@@ -241,20 +241,25 @@ def test_preview_model_and_path_controllers_are_checked():
         EvaluateConfig(env_options={"preview_model": "path"}).validate()
 
 
-def test_the_default_grid_runs_every_controller_with_geometry_and_three_also_with_path():
+def test_the_default_grid_runs_every_controller_with_geometry_and_two_also_with_path():
     from edgefollow.evaluation.sweep import studies
 
-    main, preview = studies(EvaluateConfig())
+    main, preview = studies(EvaluateConfig(), seeded={})
     models = {(s.setting.controller, s.setting.preview_model) for s in main}
     assert {c for c, m in models if m == "geometry"} == set(EvaluateConfig().controllers)
-    assert {c for c, m in models if m == "path"} == {"fep", "fdp", "ppo_path"}
+    assert {c for c, m in models if m == "path"} == {"fep", "fdp"}
     assert {s.setting.preview_model for s in preview} == {"geometry"}
+    # a zoo agent over training seeds runs once per seed, under "name@k"
+    main, _ = studies(EvaluateConfig(), seeded={"ppo": ("ppo@0", "ppo@1")})
+    assert {s.setting.controller for s in main if s.setting.controller.startswith("ppo@")} == {"ppo@0", "ppo@1"}
+    assert "ppo" not in {s.setting.controller for s in main}
 
 
 def test_saved_models_are_checked_with_the_window_they_will_see(monkeypatch):
     from edgefollow.evaluation import commands
+    from edgefollow.evaluation.config import with_controllers
 
     seen = []
     monkeypatch.setattr(commands, "check_saved_model", lambda spec, n_p, options, model: seen.append((spec, model)))
-    commands.check_saved_models(EvaluateConfig())
+    commands.check_saved_models(with_controllers(EvaluateConfig(), ("ppo", "ppo_path")))
     assert ("ppo", "geometry") in seen and ("ppo_path", "path") in seen and ("ppo_path", "geometry") not in seen
