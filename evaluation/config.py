@@ -268,7 +268,7 @@ def full_protocol() -> tuple[Stage, ...]:
 
     1. the leaderboard (the default grid, PyBullet) into the output folder itself;
     2. every other zoo agent on the paper's tasks at its own preview length (PyBullet), one folder each
-       under ``agents/`` (N_p = 0, 10, then the other N_p = 5 agents, with Random as the leaderboard);
+       under ``agents/`` (N_p = 0, 10, then the other N_p = 5 agents; their Random speeds are in stage 3);
     3. the generalization study: Random (the train split) beside every test-split contour, into
        ``test_split/`` (model backend, seeds 0-2 like the preview study: 7 contours x 3 seeds per speed).
     """
@@ -293,7 +293,7 @@ def full_protocol() -> tuple[Stage, ...]:
         Stage(
             "agents, N_p = 5",
             EvaluateConfig(controllers=("ppo_residual", "sac", "ppo_stiffness"), path_controllers=("ppo_path",),
-                           tasks=("straight", "step", "curved", "random"), preview_study=off),
+                           tasks=paper, preview_study=off),
             "agents/np5",
             figures=False,
         ),
