@@ -109,6 +109,13 @@ def test_experiment_yaml_matches_the_defaults(name, expected):
     assert load_config(CONFIGS / name) == expected
 
 
+def test_test_split_yaml_is_the_full_protocols_stage():
+    from edgefollow.evaluation.config import full_protocol
+
+    (stage,) = [s for s in full_protocol() if s.folder == "test_split"]
+    assert load_config(CONFIGS / "test_split.yaml") == stage.config
+
+
 @pytest.mark.parametrize(
     ("data", "match"),
     [
