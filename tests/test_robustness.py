@@ -157,3 +157,29 @@ def test_robustness_quick_cli_writes_its_files(tmp_path):
     assert (tmp_path / "figures" / "robustness.png").stat().st_size > 1000
     assert "where each controller breaks" in (tmp_path / "robustness.md").read_text()
     assert main(["robustness", "--axes", "bogus", "--out", str(tmp_path)]) == 2
+
+
+def test_the_full_protocol_runs_its_stages_into_their_folders(tmp_path, monkeypatch, capsys):
+    """--protocol full on two tiny stages and a tiny suite (the real stages: full_protocol())."""
+    import dataclasses
+
+    from edgefollow.cli import main
+    from edgefollow.evaluation import config as cfg
+    from edgefollow.evaluation import robustness_report
+
+    tiny = dataclasses.replace(
+        cfg.quick_config(), controllers=("standard",), path_controllers=(), tasks=("straight",), seeds=(0,),
+        preview_study=cfg.PreviewStudy(enabled=False), sweep_speeds_m_s=(0.020,),
+        search=cfg.SearchGrid(start_m_s=0.020, coarse_step_m_s=0.020, maximum_m_s=0.040),
+    )  # fmt: skip
+    stages = (cfg.Stage("one", tiny, "."), cfg.Stage("two", dataclasses.replace(tiny, tasks=("step",)), "sub", False))
+    monkeypatch.setattr(cfg, "full_protocol", lambda: stages)
+    suite = rb.RobustnessConfig(controllers=("standard",), seeds=(0,), axes=("measurement_delay",), search=tiny.search)
+    monkeypatch.setattr(robustness_report, "build_config", lambda args: suite)
+    assert main(["evaluate", "--protocol", "full", "--out", str(tmp_path), "--no-progress"]) == 0
+    assert "straight" in (tmp_path / "leaderboard.csv").read_text()
+    assert "step" in (tmp_path / "sub" / "leaderboard.csv").read_text()
+    assert not (tmp_path / "sub" / "figures").exists()  # stage two draws no figures
+    assert (tmp_path / "robustness.csv").read_text().count("\n") == 1 + 3
+    assert "full protocol:" in capsys.readouterr().out
+    assert main(["evaluate", "--protocol", "full", "--tasks", "step", "--out", str(tmp_path)]) == 2
