@@ -163,9 +163,10 @@ def test_the_full_protocol_runs_its_stages_into_their_folders(tmp_path, monkeypa
     """--protocol full on two tiny stages and a tiny suite (the real stages: full_protocol())."""
     import dataclasses
 
-    from edgefollow.cli import main
     from edgefollow.evaluation import config as cfg
     from edgefollow.evaluation import robustness_report
+
+    from edgefollow.cli import main
 
     tiny = dataclasses.replace(
         cfg.quick_config(), controllers=("standard",), path_controllers=(), tasks=("straight",), seeds=(0,),
