@@ -59,6 +59,13 @@ def _layers(modules: Any) -> list[Callable[[np.ndarray], np.ndarray]] | None:
     return out
 
 
+def _forward(layers: list[Callable[[np.ndarray], np.ndarray]], obs: np.ndarray) -> np.ndarray:
+    x = np.asarray(obs, dtype=np.float32)
+    for layer in layers:
+        x = layer(x)
+    return x
+
+
 def _flat_features(extractor: Any) -> bool:
     from stable_baselines3.common.torch_layers import FlattenExtractor
 
@@ -80,10 +87,7 @@ def numpy_actor(model: Any) -> Forward | None:
             return None
 
         def ppo(obs: np.ndarray) -> np.ndarray:
-            x = np.asarray(obs, dtype=np.float32)
-            for layer in ppo_layers:
-                x = layer(x)
-            return np.clip(x, low, high)
+            return np.clip(_forward(ppo_layers, obs), low, high)
 
         return ppo
     if isinstance(model, SAC):
@@ -95,10 +99,7 @@ def numpy_actor(model: Any) -> Forward | None:
             return None
 
         def sac(obs: np.ndarray) -> np.ndarray:
-            x = np.asarray(obs, dtype=np.float32)
-            for layer in sac_layers:
-                x = layer(x)
-            squashed = np.tanh(x)
+            squashed = np.tanh(_forward(sac_layers, obs))
             return low + (np.float32(0.5) * (squashed + np.float32(1.0)) * (high - low))  # SB3 unscale_action
 
         return sac

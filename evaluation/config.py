@@ -272,31 +272,20 @@ def full_protocol() -> tuple[Stage, ...]:
     3. the generalization study: Random (the train split) beside every test-split contour, into
        ``test_split/`` (model backend, seeds 0-2 like the preview study: 7 contours x 3 seeds per speed).
     """
-    paper = ("straight", "step", "curved")
     off = PreviewStudy(enabled=False)
+
+    def agents(name: str, folder: str, controllers: tuple[str, ...], path: tuple[str, ...], steps: int) -> Stage:
+        paper = ("straight", "step", "curved")
+        config = EvaluateConfig(
+            controllers=controllers, path_controllers=path, tasks=paper, preview_steps=steps, preview_study=off
+        )
+        return Stage(f"agents, {name}", config, f"agents/{folder}", figures=False)
+
     return (
         Stage("leaderboard", EvaluateConfig(), "."),
-        Stage(
-            "agents, N_p = 0",
-            EvaluateConfig(controllers=("ppo_nopreview",), path_controllers=(), tasks=paper, preview_steps=0,
-                           preview_study=off),
-            "agents/nopreview",
-            figures=False,
-        ),
-        Stage(
-            "agents, N_p = 10",
-            EvaluateConfig(controllers=("ppo_np10",), path_controllers=(), tasks=paper, preview_steps=10,
-                           preview_study=off),
-            "agents/np10",
-            figures=False,
-        ),
-        Stage(
-            "agents, N_p = 5",
-            EvaluateConfig(controllers=("ppo_residual", "sac", "ppo_stiffness"), path_controllers=("ppo_path",),
-                           tasks=paper, preview_study=off),
-            "agents/np5",
-            figures=False,
-        ),
+        agents("N_p = 0", "nopreview", ("ppo_nopreview",), (), 0),
+        agents("N_p = 10", "np10", ("ppo_np10",), (), 10),
+        agents("N_p = 5", "np5", ("ppo_residual", "sac", "ppo_stiffness"), ("ppo_path",), 5),
         Stage(
             "test split",
             EvaluateConfig(
