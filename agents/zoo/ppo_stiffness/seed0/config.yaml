@@ -44,6 +44,6 @@ residual_scale: 1.0
 base_controller: standard
 vec_env: auto
 torch_threads: 1
-progress_bar: true
+progress_bar: false
 tensorboard: true
 verbose: 0
