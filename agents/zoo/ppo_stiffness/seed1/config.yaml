@@ -1,0 +1,49 @@
+algo: ppo
+env_id: EdgeFollow/Random-v0
+env_kwargs:
+  backend: model
+  history: 4
+  preview_steps: 5
+  stiffness_range:
+  - 1000.0
+  - 200000.0
+  tangential_speed_range:
+  - 0.015
+  - 0.12
+n_envs: 128
+n_timesteps: 1000000
+seed: 1
+policy: MlpPolicy
+policy_kwargs:
+  activation_fn: tanh
+  log_std_init: -2.0
+  net_arch:
+  - 64
+  - 64
+hyperparams:
+  batch_size: 2048
+  clip_range: 0.2
+  ent_coef: 0.0
+  gae_lambda: 0.95
+  gamma: 0.98
+  learning_rate: 0.0003
+  n_epochs: 5
+  n_steps: 64
+normalize: true
+norm_reward: false
+clip_obs: 10.0
+eval_env_id: EdgeFollow/Curved-v0
+eval_env_kwargs:
+  tangential_speed: 0.02
+eval_freq: 500000
+n_eval_episodes: 4
+checkpoint_freq: 1000000
+action_rate_penalty: 0.5
+residual: false
+residual_scale: 1.0
+base_controller: standard
+vec_env: auto
+torch_threads: 1
+progress_bar: false
+tensorboard: true
+verbose: 0
