@@ -74,7 +74,7 @@ def load_controller(spec: str, env: Any) -> Policy:
     """
     if is_model_path(spec):
         path = pathlib.Path(spec)
-        if ((path if path.is_dir() else path.parent) / AGENT_CONFIG_FILE).is_file():
+        if _is_agent_dir(path if path.is_dir() else path.parent):
             from edgefollow.agents.zoo import load_agent  # the agents' own format (also residual agents)
 
             return load_agent(path, env)
@@ -98,7 +98,7 @@ def check_controller_spec(spec: str) -> None:
         path = pathlib.Path(spec)
         if not path.exists():
             raise ValueError(f"controller {spec!r}: no saved model at that path")
-        if path.is_dir() and not (path / AGENT_CONFIG_FILE).is_file():
+        if path.is_dir() and not _is_agent_dir(path):
             raise ValueError(
                 f"controller {spec!r}: a folder without {AGENT_CONFIG_FILE}; expected a run folder of "
                 "'edgefollow train' or a saved SB3 .zip"
@@ -114,6 +114,15 @@ def check_controller_spec(spec: str) -> None:
             raise ValueError(f"controller {spec!r}: module {module!r} has no attribute {attr!r}")
         return
     check_registered_name(spec, "a saved model path or 'module:factory'")
+
+
+def _is_agent_dir(path: pathlib.Path) -> bool:
+    """A run folder of ``edgefollow train`` or a zoo name folder (``agents/zoo/ppo``: its seed 0)."""
+    try:
+        from edgefollow.agents.zoo import is_agent_dir
+    except ImportError:  # no agents package: only run folders count
+        return (path / AGENT_CONFIG_FILE).is_file()
+    return is_agent_dir(path)
 
 
 def check_registered_name(name: str, alternatives: str = "") -> None:

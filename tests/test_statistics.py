@@ -140,3 +140,18 @@ def test_generalization_rows_put_random_beside_the_test_split():
     assert (fdp["test_top_speed_mm_s"], fdp["hardest_contour"], fdp["gap"]) == ("20.0", "zigzag", "1.00")
     assert (agent["test_top_speed_mm_s"], agent["test_top_speed_ci_low_mm_s"], agent["gap"]) == ("40.0", "30.0", "0.67")
     assert "| fdp | model | geometry | 20 | 20.0 [10.0, 30.0] | zigzag (10) | 1.00 |" in generalization_markdown(rows)
+
+
+def test_a_zoo_name_folder_is_a_controller_spec(tmp_path):
+    """``--controllers agents/zoo/ppo`` (the documented form) means the agent's seed 0."""
+    import gymnasium as gym
+    from edgefollow.agents.zoo import ZOO_DIR
+    from edgefollow.evaluation.controllers import check_controller_spec, load_controller
+
+    check_controller_spec(str(ZOO_DIR / "ppo"))
+    check_controller_spec(str(ZOO_DIR / "ppo" / "seed3"))
+    env = gym.make("EdgeFollow/Curved-v0", backend="model")
+    assert load_controller(str(ZOO_DIR / "ppo"), env).model_dir == ZOO_DIR / "ppo" / "seed0"
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match="a folder without"):
+        check_controller_spec(str(tmp_path / "empty"))
