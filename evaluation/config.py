@@ -268,7 +268,8 @@ def full_protocol() -> tuple[Stage, ...]:
 
     1. the leaderboard (the default grid, PyBullet) into the output folder itself;
     2. every other zoo agent on the paper's tasks at its own preview length (PyBullet), one folder each
-       under ``agents/`` (N_p = 0, 10, then the other N_p = 5 agents; their Random speeds are in stage 3);
+       under ``agents/`` (N_p = 0, 10, the other PPO agents at N_p = 5, SAC; their Random speeds are in
+       the test-split stage);
     3. the generalization study: Random (the train split) beside every test-split contour, into
        ``test_split/`` (model backend, seeds 0-2 like the preview study: 7 contours x 3 seeds per speed).
     """
@@ -285,7 +286,8 @@ def full_protocol() -> tuple[Stage, ...]:
         Stage("leaderboard", EvaluateConfig(), "."),
         agents("N_p = 0", "nopreview", ("ppo_nopreview",), (), 0),
         agents("N_p = 10", "np10", ("ppo_np10",), (), 10),
-        agents("N_p = 5", "np5", ("ppo_residual", "sac", "ppo_stiffness"), ("ppo_path",), 5),
+        agents("N_p = 5", "np5", ("ppo_residual", "ppo_stiffness"), ("ppo_path",), 5),
+        agents("SAC", "sac", ("sac",), (), 5),
         Stage(
             "test split",
             EvaluateConfig(
