@@ -158,16 +158,21 @@ def conditions(config: RobustnessConfig) -> list[tuple[str, Any, tuple[tuple[str
 
 
 def agent_layout(spec: str, default_steps: int) -> tuple[int, str]:
-    """(N_p, preview window) a controller runs with: a zoo agent's own, else ``default_steps`` and geometry."""
+    """(N_p, preview window) a controller runs with: a zoo agent's own, else ``default_steps`` and geometry.
+
+    Read from the agent's ``config.yaml`` only: loading the network here (torch) before the executor
+    starts its worker processes leaves them a copy of torch's OpenMP pool that deadlocks.
+    """
+    import yaml
+    from edgefollow.agents.config import TrainConfig
+    from edgefollow.agents.policies import CONFIG_FILE, inference_env_config, observation_layout
     from edgefollow.agents.zoo import ZOO_DIR, agent_dir
 
     base = spec.partition("@")[0]
     if not (ZOO_DIR / base).is_dir():
         return default_steps, NOMINAL.preview_model
-    from edgefollow.agents.policies import LearnedController
-
-    agent = LearnedController(agent_dir(spec))
-    return agent.preview_steps, agent.preview_model
+    config = TrainConfig.from_dict(yaml.safe_load((agent_dir(spec) / CONFIG_FILE).read_text()), CONFIG_FILE)
+    return observation_layout(config)[0], inference_env_config(config).preview_model
 
 
 def suite_studies(config: RobustnessConfig, seeded: dict[str, tuple[str, ...]]) -> tuple[Study, ...]:
