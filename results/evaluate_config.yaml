@@ -13,6 +13,7 @@ env:
   max_episode_steps: null
   max_force: null
   max_normal_speed: 0.1
+  measurement_delay: 0
   min_force: 1.0
   period: 0.028
   preview_model: geometry
@@ -40,12 +41,10 @@ experiment:
   - fdp_nopreview
   - compliance
   - ppo
-  - ppo_residual
   env_options: {}
   path_controllers:
   - fep
   - fdp
-  - ppo_path
   preview_model: geometry
   preview_steps: 5
   preview_study:
@@ -82,9 +81,14 @@ experiment:
     tasks:
     - step
     - curved
+  reference_controller: fdp
   search:
     coarse_step_m_s: 0.01
-    maximum_m_s: 0.3
+    low_speeds_m_s:
+    - 0.002
+    - 0.005
+    maximum_m_s: 0.5
+    probe_above: 3
     resolution_m_s: 0.001
     start_m_s: 0.01
   seeds:
@@ -111,3 +115,9 @@ experiment:
   - random
   trace_seed: 0
   trace_speed_m_s: 0.02
+  training_seeds:
+  - 0
+  - 1
+  - 2
+  - 3
+  - 4
