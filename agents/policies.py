@@ -83,6 +83,30 @@ def load_normalizer(path: pathlib.Path) -> Any:
     return normalizer
 
 
+#: Networks loaded in this process, by their files (path, size, modification time), when sharing is on.
+_SHARED: dict[tuple, tuple[Any, Any]] = {}
+_SHARING = False
+
+
+def share_loaded_models(enabled: bool = True) -> None:
+    """Reuse an agent's loaded network and statistics for every later :class:`LearnedController` of it.
+
+    The evaluation's workers turn this on (``evaluation/runner.py``): a job loads its agent, and a robustness
+    or test-split run has thousands of jobs of the same few agents, where ``algo.load`` (~0.3 s) cost more
+    than the episodes. Inference is deterministic and stateless, so sharing changes no action; a caller
+    that modifies ``controller.model`` must not turn it on. Off clears the cache.
+    """
+    global _SHARING
+    _SHARING = enabled
+    if not enabled:
+        _SHARED.clear()
+
+
+def _files_key(*paths: pathlib.Path) -> tuple:
+    stats = [(str(p.resolve()), *((p.stat().st_size, p.stat().st_mtime_ns) if p.is_file() else ())) for p in paths]
+    return tuple(stats)
+
+
 class LearnedController:
     """A trained agent from ``model_dir`` with SB3's ``predict`` (single or batched observations).
 
@@ -113,9 +137,15 @@ class LearnedController:
                 raise FileNotFoundError(f"model_dir: expected {name} in {directory} (a directory written by train)")
         self.config = TrainConfig.from_dict(yaml.safe_load((directory / CONFIG_FILE).read_text()), CONFIG_FILE)
         algo = getattr(stable_baselines3, self.config.algo_class_name)
-        self.model = algo.load(str(directory / MODEL_FILE), device="cpu")
         stats = directory / VECNORMALIZE_FILE
-        self.normalizer = load_normalizer(stats) if stats.is_file() else None
+        key = _files_key(directory / MODEL_FILE, stats)
+        if key in _SHARED:  # an evaluation worker's earlier job of the same agent (share_loaded_models)
+            self.model, self.normalizer = _SHARED[key]
+        else:
+            self.model = algo.load(str(directory / MODEL_FILE), device="cpu")
+            self.normalizer = load_normalizer(stats) if stats.is_file() else None
+            if _SHARING:
+                _SHARED[key] = (self.model, self.normalizer)
         self.preview_steps, self.history = observation_layout(self.config)
         self.preview_model: str = inference_env_config(self.config).preview_model  # the window it was trained on
         self.size = 2 + self.preview_steps + 2 * self.history

@@ -83,7 +83,12 @@ def make_env(setting: Setting, tangential_speed: float) -> gym.Env:
 
 
 def run_job(job: EpisodeJob) -> JobResult:
-    """Run every seed of ``job`` (the worker entry point; module-level so that it pickles)."""
+    """Run every seed of ``job`` (the worker entry point; module-level so that it pickles).
+
+    A learned agent's network is loaded once per worker process and shared by its later jobs
+    (:func:`edgefollow.agents.policies.share_loaded_models`).
+    """
+    _share_models()
     env = make_env(job.setting, job.tangential_speed)
     try:
         policy = load_controller(job.setting.controller, env)
@@ -91,6 +96,14 @@ def run_job(job: EpisodeJob) -> JobResult:
         return JobResult(job, episodes, training_budget(policy))
     finally:
         env.close()
+
+
+def _share_models() -> None:
+    try:
+        from edgefollow.agents.policies import share_loaded_models
+    except ImportError:  # no agents package: nothing to share
+        return
+    share_loaded_models(True)
 
 
 def run_episode(env: gym.Env, policy: Policy, seed: int, keep_trace: bool = False) -> EpisodeMetrics:

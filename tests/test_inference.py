@@ -25,3 +25,22 @@ def test_an_unknown_architecture_keeps_sb3_predict():
     agent = load_agent("ppo")
     agent.model.policy.mlp_extractor.policy_net[1] = torch.nn.GELU()
     assert numpy_actor(agent.model) is None
+
+
+def test_shared_models_are_loaded_once_and_act_the_same(monkeypatch):
+    from edgefollow.agents import policies
+
+    loads = []
+    original = policies.load_normalizer
+    monkeypatch.setattr(policies, "load_normalizer", lambda path: loads.append(path) or original(path))
+    obs = np.random.default_rng(1).normal(size=(32, load_agent("ppo").size)).astype(np.float32)
+    fresh = load_agent("ppo@1").predict(obs)[0]
+    policies.share_loaded_models(True)
+    try:
+        first, second = load_agent("ppo@1"), load_agent("ppo@1")
+        assert first.model is second.model
+        np.testing.assert_array_equal(second.predict(obs)[0], fresh)
+    finally:
+        policies.share_loaded_models(False)
+    assert len(loads) == 3  # without sharing, then once for both shared loads (ppo's own load came first)
+    assert load_agent("ppo@1").model is not first.model  # off: a fresh load again
