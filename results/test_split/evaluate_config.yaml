@@ -2,7 +2,7 @@ env:
   approach_distance: 0.005
   approach_force: 2.0
   approach_speed: 0.005
-  backend: pybullet
+  backend: model
   bias_force: 12.0
   contact_loss_steps: 3
   contour_options: {}
@@ -13,6 +13,7 @@ env:
   max_episode_steps: null
   max_force: null
   max_normal_speed: 0.1
+  measurement_delay: 0
   min_force: 1.0
   period: 0.028
   preview_model: geometry
@@ -31,13 +32,19 @@ execution:
   ray_address: null
   workers: null
 experiment:
-  backend: pybullet
+  backend: model
   controllers:
+  - standard
+  - fep
+  - fdp
+  - compliance
   - ppo
+  - ppo_residual
   - sac
   - ppo_stiffness
   env_options: {}
   path_controllers:
+  - fdp
   - ppo_path
   preview_model: geometry
   preview_steps: 5
@@ -75,31 +82,35 @@ experiment:
     tasks:
     - step
     - curved
+  reference_controller: fdp
   search:
     coarse_step_m_s: 0.01
-    maximum_m_s: 0.3
+    low_speeds_m_s:
+    - 0.002
+    - 0.005
+    maximum_m_s: 0.5
+    probe_above: 3
     resolution_m_s: 0.001
     start_m_s: 0.01
   seeds:
   - 0
   - 1
   - 2
-  - 3
-  - 4
-  sweep_speeds_m_s:
-  - 0.01
-  - 0.02
-  - 0.03
-  - 0.04
-  - 0.05
-  - 0.06
-  - 0.07
-  - 0.08
-  - 0.09
-  - 0.1
+  sweep_speeds_m_s: []
   tasks:
-  - straight
-  - step
-  - curved
+  - random
+  - test:sharp_convex
+  - test:sharp_concave
+  - test:small_radius
+  - test:wave
+  - test:zigzag
+  - test:castellated
+  - test:mixed
   trace_seed: 0
   trace_speed_m_s: 0.02
+  training_seeds:
+  - 0
+  - 1
+  - 2
+  - 3
+  - 4
