@@ -85,8 +85,8 @@ def make_env(setting: Setting, tangential_speed: float) -> gym.Env:
 def run_job(job: EpisodeJob) -> JobResult:
     """Run every seed of ``job`` (the worker entry point; module-level so that it pickles).
 
-    A learned agent's network is loaded once per worker process and shared by its later jobs
-    (:func:`edgefollow.agents.policies.share_loaded_models`).
+    In a local worker process a learned agent's network is loaded once and shared by its later jobs
+    (:func:`edgefollow.agents.policies.share_loaded_models`); run in the caller's process, nothing is shared.
     """
     _share_models()
     env = make_env(job.setting, job.tangential_speed)
@@ -99,6 +99,11 @@ def run_job(job: EpisodeJob) -> JobResult:
 
 
 def _share_models() -> None:
+    """Turn on model sharing in a local worker process only (never in the caller's own process)."""
+    import multiprocessing
+
+    if multiprocessing.parent_process() is None:  # in-process execution: leave the caller's state alone
+        return
     try:
         from edgefollow.agents.policies import share_loaded_models
     except ImportError:  # no agents package: nothing to share

@@ -30,6 +30,7 @@ def test_an_unknown_architecture_keeps_sb3_predict():
 def test_shared_models_are_loaded_once_and_act_the_same(monkeypatch):
     from edgefollow.agents import policies
 
+    policies.share_loaded_models(False)  # whatever ran before in this process
     loads = []
     original = policies.load_normalizer
     monkeypatch.setattr(policies, "load_normalizer", lambda path: loads.append(path) or original(path))
@@ -44,3 +45,12 @@ def test_shared_models_are_loaded_once_and_act_the_same(monkeypatch):
         policies.share_loaded_models(False)
     assert len(loads) == 3  # without sharing, then once for both shared loads (ppo's own load came first)
     assert load_agent("ppo@1").model is not first.model  # off: a fresh load again
+
+
+def test_jobs_run_in_the_callers_process_do_not_turn_sharing_on():
+    from edgefollow.agents import policies
+    from edgefollow.evaluation.runner import _share_models
+
+    policies.share_loaded_models(False)
+    _share_models()
+    assert not policies._SHARING
