@@ -86,13 +86,7 @@ def register(subparsers: Any) -> None:
         default=None,
         help="run the preview-length study (default: on)",
     )
-    p.add_argument("--executor", choices=EXECUTORS, default="local", help="local processes or Ray")
-    p.add_argument("--ray-address", help="address of a running Ray cluster (default: start one locally)")
-    p.add_argument(
-        "--workers",
-        type=int_at_least(1, "number of worker processes"),
-        help="local worker processes (default: os.cpu_count())",
-    )
+    add_execution_options(p)
     p.add_argument(
         "--out",
         type=output_dir,
@@ -112,9 +106,25 @@ def register(subparsers: Any) -> None:
         help="default: the grid above; full: the leaderboard, every zoo agent, the test split and the robustness "
         "suite into --out (default results/), one experiment folder each",
     )
+    add_output_options(p)
+    p.set_defaults(func=run)
+
+
+def add_execution_options(p: argparse.ArgumentParser) -> None:
+    """``--executor``, ``--ray-address``, ``--workers``: where the jobs run (evaluate and robustness)."""
+    p.add_argument("--executor", choices=EXECUTORS, default="local", help="local processes or Ray")
+    p.add_argument("--ray-address", help="address of a running Ray cluster (default: start one locally)")
+    p.add_argument(
+        "--workers",
+        type=int_at_least(1, "number of worker processes"),
+        help="local worker processes (default: os.cpu_count())",
+    )
+
+
+def add_output_options(p: argparse.ArgumentParser) -> None:
+    """``--skip-figures`` and ``--no-progress`` (evaluate and robustness)."""
     p.add_argument("--skip-figures", action="store_true", help="write the tables only")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=run)
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:

@@ -24,16 +24,15 @@ from typing import Any
 
 from edgefollow.envs.config import BACKENDS
 from edgefollow.envs.tasks import TASK_NAMES
-from edgefollow.evaluation.config import EXECUTORS
+from edgefollow.evaluation.commands import INTERRUPTED, USAGE_ERROR, add_execution_options, add_output_options
 
-from edgefollow.cli import int_at_least, output_dir
+from edgefollow.cli import output_dir
 
 DEFAULT_OUT = pathlib.Path("results")
 QUICK_OUT = DEFAULT_OUT / "quick"
 JOBS_FILE = ".robustness_jobs.jsonl"
 MARKDOWN_FILE = "robustness.md"
 CONFIG_FILE = "robustness_config.json"
-USAGE_ERROR, INTERRUPTED = 2, 130
 
 
 def register(subparsers: Any) -> None:
@@ -55,13 +54,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seeds", help="evaluation seeds, e.g. 0-2 (default 0-2)")
     p.add_argument("--training-seeds", help="training seeds of the zoo agents, e.g. 0-4 (default 0-4)")
     p.add_argument("--quick", action="store_true", help="standard and fdp, two axes, one seed, into results/quick/")
-    p.add_argument("--executor", choices=EXECUTORS, default="local", help="local processes or Ray")
-    p.add_argument("--ray-address", help="address of a running Ray cluster (default: start one locally)")
-    p.add_argument("--workers", type=int_at_least(1, "number of worker processes"), help="local worker processes")
+    add_execution_options(p)
     p.add_argument("--out", type=output_dir, help="output directory (default results/, with --quick results/quick/)")
     p.add_argument("--resume", action=argparse.BooleanOptionalAction, default=True, help="resume an interrupted run")
-    p.add_argument("--skip-figures", action="store_true", help="write the tables only")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_output_options(p)
     p.set_defaults(func=run)
 
 
