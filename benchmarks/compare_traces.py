@@ -32,13 +32,14 @@ def rollout(root: str, task: str, ctrl: str, model: str, steps: int) -> tuple[np
     )
     policy = make_controller(ctrl, env)
     obs, _ = env.reset(seed=5)
-    forces, observations, ends = [], [obs], []
+    forces, observations, ends, rewards = [], [obs], [], []
     for _ in range(steps):
-        obs, _, terminated, truncated, info = env.step(policy.predict(obs)[0])
+        obs, reward, terminated, truncated, info = env.step(policy.predict(obs)[0])
         forces.append(info["contact_force"])
         observations.append(obs)
         ends.append(terminated | truncated)
-    return np.array(forces), np.array(observations, dtype=np.float64), np.array(ends)
+        rewards.append(reward)
+    return np.array(forces), np.array(observations, dtype=np.float64), np.array(ends), np.array(rewards)
 
 
 def main() -> None:
@@ -50,24 +51,30 @@ def main() -> None:
         export(args.old, pathlib.Path(tmp) / "old")
         rename_root(pathlib.Path(tmp) / "old" / "tree")
         sys.path.insert(0, str(pathlib.Path(tmp) / "old" / "tree"))
-        worst_force = worst_obs = 0.0
+        worst_force = worst_obs = worst_reward = 0.0
         agree = 0
         for task in TASKS:
             for model in MODELS:
                 for ctrl in CONTROLLERS:
-                    (f0, o0, e0), (f1, o1, e1) = (
+                    (f0, o0, e0, r0), (f1, o1, e1, r1) = (
                         rollout(r, task, ctrl, model, args.steps) for r in (OLD_ROOT, "edgefollow")
                     )
-                    df, do, same = (
+                    df, do, dr, same = (
                         float(np.max(np.abs(f1 - f0))),
                         float(np.max(np.abs(o1 - o0))),
+                        float(np.max(np.abs(r1 - r0))),
                         bool(np.array_equal(e0, e1)),
                     )
                     worst_force, worst_obs, agree = max(worst_force, df), max(worst_obs, do), agree + same
+                    worst_reward = max(worst_reward, dr)
                     print(
-                        f"{task:8s} {model:8s} {ctrl:8s} max |dF| {df:.3e} N  max |d obs| {do:.3e}  ends equal {same}"
+                        f"{task:8s} {model:8s} {ctrl:8s} max |dF| {df:.3e} N  max |d obs| {do:.3e}  "
+                        f"max |d reward| {dr:.3e}  ends equal {same}"
                     )
-        print(f"worst |dF| {worst_force:.3e} N, worst |d obs| {worst_obs:.3e}; ends equal in {agree} of 24 rollouts")
+        print(
+            f"worst |dF| {worst_force:.3e} N, worst |d obs| {worst_obs:.3e}, worst |d reward| {worst_reward:.3e}; "
+            f"ends equal in {agree} of 24 rollouts"
+        )
 
 
 if __name__ == "__main__":

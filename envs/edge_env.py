@@ -4,18 +4,17 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections import deque
-from itertools import islice
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from edgefollow.envs import step_layout as lay
 from edgefollow.envs.backends import make_backend
 from edgefollow.envs.config import EnvConfig, check_no_reset_options
 from edgefollow.envs.contact import ContactLaw
 from edgefollow.envs.contours import Contour
-from edgefollow.envs.loop import ArmChannel, constraint_frame
-from edgefollow.envs.observation import FORCE_BOUND_N, ObservationLayout
+from edgefollow.envs.observation import ObservationLayout
+from edgefollow.envs.step_layout import REASONS, buffer_layout
 from edgefollow.envs.tasks import TASK_NAMES, make_contour, suggest, user_contour
 from gymnasium import spaces
 
@@ -30,6 +29,22 @@ END_MARGIN_M = 0.005
 EXTRA_TIME_S = 2.0
 #: Sensor-noise samples drawn from the generator at a time.
 NOISE_BLOCK = 4096
+
+
+class _StatePair:
+    """An (x, y) pair of the env's compiled state (``EdgeFollowEnv._state``) as an attribute of Python floats."""
+
+    def __init__(self, index: int, doc: str) -> None:
+        self.index, self.__doc__ = index, doc
+
+    def __get__(self, env: Any, owner: type | None = None) -> Any:
+        if env is None:
+            return self
+        state = env._state
+        return float(state[self.index]), float(state[self.index + 1])
+
+    def __set__(self, env: Any, value: tuple[float, float]) -> None:
+        env._state[self.index], env._state[self.index + 1] = value
 
 
 class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -127,10 +142,15 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         )
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self.law = ContactLaw(config.stiffness, config.friction, config.tool_radius)
-        from edgefollow.envs import kernels  # numba is imported with the first env, not with edgefollow
+        from edgefollow.envs import kernels, step_kernel  # numba is imported with the first env, not with edgefollow
 
-        self._kernels = kernels
+        self._kernels, self._step_kernel = kernels, step_kernel
         self._scratch = kernels.scratch()
+        self._model_step = step_kernel.model_step
+        self._obs_size = self.layout.size
+        self._buffer_size = buffer_layout(config.preview_steps, config.history, config.measurement_delay)[-1]
+        self._noisy = config.force_noise_std > 0.0
+        self._noise = np.zeros(0)
         self.backend = make_backend(config.backend, config.period, config.tool_radius, gui=render_mode == "human")
         if render_mode == "human" and config.backend == "model":
             warnings.warn(
@@ -139,7 +159,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
                 UserWarning,
                 stacklevel=2,
             )
-        self._arm = (ArmChannel(config.period), ArmChannel(config.period))
+        self._model = config.backend == "model"  # the model backend's period is compiled whole (model_step)
         self._path: list[tuple[float, float, float]] = []
         self._reset_done = False
 
@@ -153,55 +173,52 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         check_no_reset_options(options)
         super().reset(seed=seed)
         self._reset_done = False  # until this reset completes
-        cfg = self.config
-        self._noise: list[float] = []
-        self._noise_at = 0
+        cfg, sk = self.config, self._step_kernel
         if self._fixed_contour is None and self.task == "random":
             self.contour = make_contour("random", self.np_random, cfg.contour_options)
         rng = self.np_random
-        self.speed = (
-            float(rng.uniform(*cfg.tangential_speed_range)) if cfg.tangential_speed_range else cfg.tangential_speed
-        )
+        speed = float(rng.uniform(*cfg.tangential_speed_range)) if cfg.tangential_speed_range else cfg.tangential_speed
         self.max_steps = cfg.max_episode_steps or int(
-            math.ceil((2.0 * self.contour.length / self.speed + EXTRA_TIME_S) / cfg.period)
+            math.ceil((2.0 * self.contour.length / speed + EXTRA_TIME_S) / cfg.period)
         )
-        self.stiffness = float(cfg.draw_stiffness(rng))
-        self.law = ContactLaw(self.stiffness, cfg.friction, cfg.tool_radius)
-        self.steps = self._low_force_steps = self._saturated_steps = 0
-        self._hint = self.contour.index(START_OFFSET_M)  # the piece of the start point
-        self._arrays = self._kernels.ContourArrays.of(self.contour)
-        self.arc_length = START_OFFSET_M
-        for channel in self._arm:
-            channel.reset()
+        stiffness = float(cfg.draw_stiffness(rng))
+        self.law = ContactLaw(stiffness, cfg.friction, cfg.tool_radius)
+        self._arrays = arrays = self._kernels.ContourArrays.of(self.contour)
+        self._contour_arrays = (arrays.pieces, arrays.vertices, arrays.ends, arrays.starts)
+        self._params = lay.params_of(cfg, self.contour.length - END_MARGIN_M, self.max_steps)
+        self._state = state = np.zeros(lay.STATE_SIZE)
+        self._buffers = np.zeros(self._buffer_size)
+        hint = self.contour.index(START_OFFSET_M)  # the piece of the start point
         nx, ny = self.contour.normal(START_OFFSET_M)
-        px, py = self._contact_point = self.contour.point(START_OFFSET_M)
-        gap = -cfg.bias_force / self.stiffness if cfg.start == "contact" else cfg.approach_distance
-        self._origin = (px + nx * (cfg.tool_radius + gap), py + ny * (cfg.tool_radius + gap))
-        self.backend.reset(self.contour, self._origin)
-        self.tool = self._origin
-        self._frame = (nx, ny)
-        force = self._sense(self.law.force(self.contour, *self._origin, 0.0, 0.0, self._hint)[:2])
+        px, py = self.contour.point(START_OFFSET_M)
+        gap = -cfg.bias_force / stiffness if cfg.start == "contact" else cfg.approach_distance
+        origin = (px + nx * (cfg.tool_radius + gap), py + ny * (cfg.tool_radius + gap))
+        self.backend.reset(self.contour, origin)
+        state[[lay.S_ORIGIN_X, lay.S_ORIGIN_Y, lay.S_TOOL_X, lay.S_TOOL_Y]] = (*origin, *origin)
+        state[[lay.S_FRAME_X, lay.S_FRAME_Y, lay.S_POINT_X, lay.S_POINT_Y]] = (nx, ny, px, py)
+        state[[lay.S_ARC, lay.S_HINT, lay.S_SPEED, lay.S_STIFFNESS]] = (START_OFFSET_M, hint, speed, stiffness)
+        state[lay.S_NOISE_AT] = NOISE_BLOCK  # no draws yet: the first block is drawn at the first reading
+        fx, fy, _ = self.law.force(self.contour, *origin, 0.0, 0.0, hint)
+        self._refill_noise()
+        force = sk.read_sensor(state, self._params, self._noise, fx, fy)
         if cfg.start == "approach":
             force = self._approach()
-        # The sensor pipeline's extra delay: before the episode the reading was steady (design.md §1).
-        depth = cfg.measurement_delay + 1
-        self._readings = deque([(self._measured, force)] * depth, maxlen=depth)
-        # _errors holds e(k), e(k-1), ..., e(k-h); _commands holds v_n(k-1), ..., v_n(k-h).
-        self._errors = deque([self._error(force)] * (cfg.history + 1), maxlen=cfg.history + 1)
-        self._commands = deque([0.0] * cfg.history, maxlen=cfg.history)
+        obs = np.empty(self.layout.size, dtype=np.float32)
+        sk.start(*self._contour_arrays, state, self._params, self._buffers, self._scratch, obs)
         self._path = [(*self.tool, force)]
         self._reset_done = True
-        return self._observation(force), self._info(force, 0.0, "", False)
+        self._episode, self._bias_force = (speed, stiffness), cfg.bias_force
+        return obs, self._info(force, 0.0, "", False)
 
     def _approach(self) -> float:
         """Yong §2.1: move along the edge normal until the contact-force threshold, then stop."""
-        cfg = self.config
+        cfg, sk = self.config, self._step_kernel
         nx, ny = self._frame
         limit = int(math.ceil(3.0 * cfg.approach_distance / cfg.approach_speed / cfg.period))
         for _ in range(limit):
             force = self._advance(-cfg.approach_speed * nx, -cfg.approach_speed * ny)
             if force >= cfg.approach_force:
-                self._frame = constraint_frame(*self._measured, self._frame, cfg.min_force)
+                sk.update_frame(self._state, self._params, *self._measured)
                 return force
         raise RuntimeError(f"approach: no contact within {limit} periods; check approach_distance/approach_speed")
 
@@ -210,29 +227,46 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         """Apply the normal velocity command of this period; return the reading at its end."""
         if not self._reset_done:
             raise RuntimeError("step: call reset() before the first step()")
-        cfg = self.config
         a = self._action(action)
-        v_n = a * cfg.max_normal_speed
-        nx, ny = self._frame
-        tx, ty = -ny, nx  # t = rot90(n), Yong §2.2
-        force = self._advance(-v_n * nx + self.speed * tx, -v_n * ny + self.speed * ty)  # design.md §1 step 3
-        seen_vector, seen = self._delayed(force)
-        self._frame = constraint_frame(*seen_vector, self._frame, cfg.min_force)
-        self._errors.appendleft(self._error(seen))
-        self._commands.appendleft(v_n)
-        self.steps += 1
-        obs = self._observation(seen)
-        reason = self._termination(force, a)
-        reward_force = REWARD_FORCE_WEIGHT * math.exp(-(((force - cfg.bias_force) / REWARD_FORCE_SCALE_N) ** 2))
-        reward_effort = REWARD_EFFORT_WEIGHT * (1.0 - a * a)
+        state = self._state
+        if self._noisy and state[lay.S_NOISE_AT] >= NOISE_BLOCK:
+            self._refill_noise()
+        obs = np.empty(self._obs_size, dtype=np.float32)
+        if self._model:  # the whole period in one compiled call (step_kernel.model_step)
+            reward_force, reward_effort, code, truncated, force, v_n, arc, x, y = self._model_step(
+                *self._contour_arrays, state, self._params, self._buffers, self._noise, a, self._scratch, obs
+            )
+        else:
+            reward_force, reward_effort, code, truncated, force, v_n, arc, x, y = self._backend_step(a, obs)
         if self.render_mode is not None:
-            self._path.append((*self.tool, force))
+            self._path.append((x, y, force))
             if self.render_mode == "human":  # Gymnasium: human mode shows every step without a render() call
                 self.render()
-        info = self._info(force, v_n, reason, reason == "success")
-        info["reward_force"], info["reward_effort"] = reward_force, reward_effort
-        truncated = not reason and self.steps >= self.max_steps
-        return obs, reward_force + reward_effort, bool(reason), truncated, info
+        speed, stiffness = self._episode
+        info = {
+            "contact_force": force,
+            "force_error": force - self._bias_force,
+            "normal_velocity_command": v_n,
+            "arc_length": arc,
+            "tangential_speed": speed,
+            "stiffness": stiffness,
+            "tool_position": (x, y),
+            "is_success": code == 1,
+            "termination_reason": REASONS[code],
+            "reward_force": reward_force,
+            "reward_effort": reward_effort,
+        }
+        return obs, reward_force + reward_effort, code != 0, truncated, info
+
+    def _backend_step(self, a: float, obs: np.ndarray) -> tuple[Any, ...]:
+        """:func:`step_kernel.model_step`'s values with a simulating backend (PyBullet) moving the tool."""
+        sk, state = self._step_kernel, self._state
+        target_x, target_y, v_n = sk.command(state, self._params, a)
+        force = self._move((target_x, target_y))
+        finished = sk.finish(
+            *self._contour_arrays, state, self._params, self._buffers, a, v_n, force, self._scratch, obs
+        )
+        return (*finished, force, v_n, self.arc_length, *self.tool)
 
     def _action(self, action: Any) -> float:
         if type(action) is np.ndarray and action.size == 1:  # the common case, without the ravel
@@ -253,76 +287,68 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         return -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
 
     def _advance(self, vx: float, vy: float) -> float:
-        """Integrate, pass through G(z), move the backend, sense; return the measured force magnitude."""
-        ox, oy = self._origin
-        target = (ox + self._arm[0].step(vx), oy + self._arm[1].step(vy))
-        hint, law, kernels = self._hint, self.law, self._kernels
-        pieces, vertices, scratch = self._arrays.pieces, self._arrays.vertices, self._scratch
+        """One period under the Cartesian velocity command (vx, vy) m/s (the approach); returns the sensed |F| (N)."""
+        sk, state, (pieces, vertices, _, starts) = self._step_kernel, self._state, self._contour_arrays
+        if self._noisy and state[lay.S_NOISE_AT] >= NOISE_BLOCK:
+            self._refill_noise()
+        if self._model:
+            return sk.model_advance(pieces, vertices, starts, state, self._params, self._noise, vx, vy, self._scratch)
+        return self._move(sk.target(state, self._params, vx, vy))
+
+    def _move(self, target: tuple[float, float]) -> float:
+        """The backend moves the tool toward ``target`` (m) for one period; returns the sensed |F| (N)."""
+        (pieces, vertices, _, starts), state, kernels = self._contour_arrays, self._state, self._kernels
+        hint, law, scratch = int(state[lay.S_HINT]), self.law, self._scratch
         radius, stiffness, friction = law.tool_radius, law.stiffness, law.friction
 
         def contact(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
             fx, fy, _ = kernels.contact_force(
                 pieces, vertices, x, y, vx, vy, hint, radius, stiffness, friction, scratch
-            )  # the compiled law (kernels.py); the PyBullet backend calls it at every substep
+            )  # the compiled law (kernels.py), at every substep
             return fx, fy
 
-        self.tool, true_force = self.backend.step(target, contact)
-        self.arc_length, self._hint, px, py = kernels.closest_point(
-            self._arrays.pieces, self._arrays.starts, self.tool[0], self.tool[1], hint
-        )
-        self._contact_point = (px, py)
-        return self._sense(true_force)
+        (x, y), (fx, fy) = self.backend.step(target, contact)
+        return self._step_kernel.sense(pieces, starts, state, self._params, self._noise, x, y, fx, fy)
 
-    def _sense(self, force: tuple[float, float]) -> float:
-        cfg = self.config
-        fx, fy = force
-        if cfg.force_noise_std > 0.0:
-            fx += cfg.force_noise_std * self._normal()
-            fy += cfg.force_noise_std * self._normal()
-        lim = cfg.sensor_range
-        self._measured = (min(max(fx, -lim), lim), min(max(fy, -lim), lim))
-        self._last_force = math.hypot(*self._measured)
-        return self._last_force
+    def _refill_noise(self) -> None:
+        """A new block of standard normal draws for the sensor noise, from the episode's generator."""
+        if self._noisy and self._state[lay.S_NOISE_AT] >= NOISE_BLOCK:
+            self._noise = self.np_random.standard_normal(NOISE_BLOCK)
+            self._state[lay.S_NOISE_AT] = 0.0
 
-    def _delayed(self, force: float) -> tuple[tuple[float, float], float]:
-        """The reading the controller sees: ``measurement_delay`` periods old (the current one without delay).
+    # ------------------------------------------------------------------ state
+    tool = _StatePair(lay.S_TOOL_X, "Tool centre (m), plane coordinates.")
+    _frame = _StatePair(lay.S_FRAME_X, "The constraint-frame normal n (unit).")
+    _contact_point = _StatePair(lay.S_POINT_X, "The closest contour point (m).")
+    _measured = _StatePair(lay.S_MEASURED_X, "The sensor reading (N, per axis).")
 
-        The delay is the sensor pipeline's (filter, bus): it delays what the controller observes, the force
-        error and its history, and the force-estimated constraint frame. The reward, the termination checks
-        and ``info`` use the current reading: they describe the physical contact, not what the controller
-        knew. The approach (``start="approach"``) runs on the current reading.
-        """
-        if not self.config.measurement_delay:
-            return self._measured, force
-        self._readings.append((self._measured, force))
-        return self._readings[0]
+    @property
+    def arc_length(self) -> float:
+        """Arc length (m) of the closest contour point."""
+        return float(self._state[lay.S_ARC])
 
-    def _normal(self) -> float:
-        """A standard normal draw from the episode's generator (drawn in blocks for speed)."""
-        if self._noise_at >= len(self._noise):
-            self._noise, self._noise_at = self.np_random.standard_normal(NOISE_BLOCK).tolist(), 0
-        self._noise_at += 1
-        return self._noise[self._noise_at - 1]
+    @property
+    def _hint(self) -> int:
+        return int(self._state[lay.S_HINT])
 
-    def _error(self, force: float) -> float:
-        return min(max(force - self.config.bias_force, -FORCE_BOUND_N), FORCE_BOUND_N)
+    @_hint.setter
+    def _hint(self, value: int) -> None:
+        self._state[lay.S_HINT] = value
 
-    def _termination(self, force: float, a: float) -> str:
-        cfg = self.config
-        self._low_force_steps = self._low_force_steps + 1 if force < cfg.min_force else 0
-        self._saturated_steps = self._saturated_steps + 1 if abs(a) >= 1.0 else 0
-        px, py = self._contact_point  # the closest contour point
-        if self.arc_length >= self.contour.length - END_MARGIN_M:
-            return "success"
-        if force > cfg.force_ceiling:
-            return "excessive_force"
-        if self._low_force_steps >= cfg.contact_loss_steps:
-            return "contact_loss"
-        if self._saturated_steps >= cfg.saturation_steps:
-            return "saturation"
-        if math.hypot(self.tool[0] - px, self.tool[1] - py) > cfg.tool_radius + cfg.workspace_margin:
-            return "workspace"
-        return ""
+    @property
+    def speed(self) -> float:
+        """The episode's tangential speed v_d (m/s)."""
+        return float(self._state[lay.S_SPEED])
+
+    @property
+    def stiffness(self) -> float:
+        """The episode's total contact stiffness K_t (N/m)."""
+        return float(self._state[lay.S_STIFFNESS])
+
+    @property
+    def steps(self) -> int:
+        """Periods stepped in this episode."""
+        return int(self._state[lay.S_STEPS])
 
     # ------------------------------------------------------------ observation
     def preview(self) -> list[float]:
@@ -386,10 +412,6 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         if d > 0.0 and dx * fx + dy * fy > 0.0:
             return dx / d, dy / d
         return self.contour.normal(self.arc_length)
-
-    def _observation(self, force: float) -> np.ndarray:
-        values = [self._error(force), *self.preview(), *islice(self._errors, 1, None), *self._commands, self.speed]
-        return np.asarray(values, dtype=np.float32)
 
     def _info(self, force: float, v_n: float, reason: str, success: bool) -> dict[str, Any]:
         return {

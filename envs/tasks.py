@@ -291,9 +291,7 @@ def make_contour(task: str, rng: np.random.Generator | None = None, options: dic
     """
     options = dict(options or {})
     if task not in ALL_TASK_NAMES:
-        raise ValueError(
-            f"task: expected one of {ALL_TASK_NAMES}, got {task!r}.{suggest(str(task), ALL_TASK_NAMES)}"
-        )
+        raise ValueError(f"task: expected one of {ALL_TASK_NAMES}, got {task!r}.{suggest(str(task), ALL_TASK_NAMES)}")
     names = contour_option_names(task)
     for key in options:
         if key not in names:

@@ -9,6 +9,10 @@ bit (``tests/test_vector.py``), where the former NumPy bank did the law's arithm
 stiffness scaled afterwards, arc normals as d / |d| rather than (cos, sin), NumPy's summation order and
 libm's hypot). Its forces differed by at most 1.9e-13 N per evaluation (``benchmarks/compare_traces.py``'s
 note) and its rollouts here by at most 1.6e-12 N after 300 closed-loop steps, every episode ending alike.
+They were re-recorded once more when the batched step became the single env's compiled step
+(``envs/step_kernel.py``): its reward is now ``math.exp`` (libm) like the single env's, where NumPy's own
+``exp`` differed by at most 5.6e-17; the observations, forces and episode ends were identical
+(``python benchmarks/compare_traces.py 5f6802f``).
 """
 
 from __future__ import annotations
