@@ -4,12 +4,16 @@ numba compiles a kernel at its first call and, with ``cache=True``, stores the m
 ``NUMBA_CACHE_DIR`` (if set) or in ``__pycache__`` beside the source, so later processes load it in
 milliseconds. If the folder numba is pointed to cannot be written (or numba finds no cache folder at all),
 the kernels are compiled in memory in every process instead: one warning says so, nothing fails.
+A cached kernel is valid for the exact sources of ``edgefollow.envs`` it was compiled from (numba itself
+checks only the kernel's own file; see :func:`_stamp_with_sources`).
 No ``fastmath`` anywhere: the kernels must reproduce the Python arithmetic bit for bit.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
+import pathlib
 import tempfile
 import warnings
 from collections.abc import Callable
@@ -21,6 +25,8 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 #: Whether kernels are cached on disk (None: not decided yet); decided once per process.
 _disk_cache: bool | None = None
+#: The digest of the kernel sources every cached kernel is stamped with (:func:`_stamp_with_sources`).
+_digest: str | None = None
 
 # numba's own thread pool for the prange loops, unless NUMBA_THREADING_LAYER chooses: its idle threads
 # wait on a lock, where OpenMP's spin. On this shared 2-core machine, under load, OpenMP made the batched
@@ -70,7 +76,35 @@ def _compile(func: F, parallel: bool) -> F:
             _disk_cache = True
     if _disk_cache:
         try:
-            return cast(F, numba.njit(cache=True, parallel=parallel)(func))
+            dispatcher = numba.njit(cache=True, parallel=parallel)(func)
         except RuntimeError as error:  # numba: "cannot cache function ...: no locator available"
             _warn_in_memory(str(error))
+        else:
+            _stamp_with_sources(dispatcher)
+            return cast(F, dispatcher)
     return cast(F, numba.njit(parallel=parallel)(func))
+
+
+def _sources_digest() -> str:
+    """The sha256 of every module of ``edgefollow.envs`` (the kernels, and the constants they compile in)."""
+    digest = hashlib.sha256()
+    for path in sorted(pathlib.Path(__file__).parent.glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def _stamp_with_sources(dispatcher: Any) -> None:
+    """Key a kernel's disk cache on :func:`_sources_digest`, not on its own file's modification time.
+
+    numba checks a cached kernel against its own source file only, and compiles the kernels it calls into it.
+    A kernel in one file calling one in another (``step_kernel.py`` -> ``kernels.py``) would keep running
+    the callee's old machine code after the callee's file changed; measured here: a stale cached step kernel
+    wrote past a scratch array that had shrunk and crashed the process. With every module's source in the
+    stamp, any change to the package's kernel sources recompiles every kernel once.
+    """
+    global _digest
+    if _digest is None:
+        _digest = _sources_digest()
+    cache_file = dispatcher._cache._cache_file  # numba.core.caching.IndexDataCacheFile (numba >= 0.49)
+    cache_file._source_stamp = ("edgefollow", _digest)

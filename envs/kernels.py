@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numba
 import numpy as np
@@ -34,13 +35,16 @@ from edgefollow.envs.contact import FRICTION_REGULARIZATION_M_S, MAX_PENETRATION
 from edgefollow.envs.contours import SEARCH_WINDOW, TWO_PI, Arc, Contour
 from edgefollow.envs.jit import njit, njit_parallel
 from edgefollow.envs.loop import G_DEN, G_GAIN, G_NUM
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
 
 #: Column indices of the ``pieces`` table.
 IS_ARC, PX, PY, TX, TY, RADIUS, THETA0, TURN, LENGTH, SWEEP = range(10)
 #: The most features one contact query can return: SEARCH_WINDOW * 2 + 1 faces and one more vertex.
 MAX_FEATURES = 4 * SEARCH_WINDOW + 3
-#: Rows of a contact query's scratch array (:func:`scratch`): the features, then the vertex rule's flags.
-SCRATCH_ROWS = MAX_FEATURES + 2 * SEARCH_WINDOW + 5
+#: Rows of a contact query's scratch array (:func:`scratch`): its features.
+SCRATCH_ROWS = MAX_FEATURES
 #: Relative widening of the squared-distance vertex pre-test (rounding-safe against hypot's < radius).
 VERTEX_GUARD = 1.0 + 1e-9
 #: Veltkamp's splitting constant 2**27 + 1 (CPython's vector_norm).
@@ -82,11 +86,31 @@ class ContourArrays:
 
 
 def scratch() -> np.ndarray:
-    """The work array a contact query writes its features and flags to (SCRATCH_ROWS, 3)."""
+    """The work array a contact query writes its features to (SCRATCH_ROWS, 3)."""
     return np.empty((SCRATCH_ROWS, 3))
 
 
 # ----------------------------------------------------------------- Python's arithmetic
+@intrinsic
+def _bits(typingctx: Any, value: Any) -> Any:
+    """The IEEE 754 bits of a float64 as an int64 (an LLVM bitcast)."""
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.bitcast(args[0], ir.IntType(64))
+
+    return types.int64(types.float64), codegen
+
+
+@intrinsic
+def _float(typingctx: Any, value: Any) -> Any:
+    """The float64 of the given IEEE 754 bits (an int64; an LLVM bitcast)."""
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.bitcast(args[0], ir.DoubleType())
+
+    return types.float64(types.int64), codegen
+
+
 @njit
 def py_hypot(x: float, y: float) -> float:
     """Python 3.11's ``math.hypot(x, y)``: CPython's ``vector_norm`` (Modules/mathmodule.c), step by step."""
@@ -98,10 +122,11 @@ def py_hypot(x: float, y: float) -> float:
         return math.nan
     if big == 0.0:
         return big
-    max_e = math.frexp(big)[1]
-    if max_e < -1023:  # a subnormal maximum: CPython rescales by DBL_MIN first
+    biased = (_bits(big) >> 52) & 0x7FF  # frexp's exponent, read from the bits (libm's frexp is a call)
+    if biased == 0:  # a subnormal maximum: CPython rescales by DBL_MIN first
         return _DBL_MIN * py_hypot(ax / _DBL_MIN, ay / _DBL_MIN)
-    scale = math.ldexp(1.0, -max_e)
+    max_e = biased - 1022  # big = m 2**max_e, 0.5 <= m < 1
+    scale = _float(np.int64(1023 - max_e) << 52) if max_e < 1023 else math.ldexp(1.0, -max_e)  # 2**-max_e
     csum, frac1, frac2, frac3 = 1.0, 0.0, 0.0, 0.0
     for v in (ax, ay):
         v = v * scale
@@ -194,6 +219,23 @@ def signed_distance(pieces: np.ndarray, i: int, x: float, y: float) -> float:
     if pieces[i, IS_ARC] != 0.0:
         return pieces[i, TURN] * (py_hypot(dx, dy) - pieces[i, RADIUS])
     return dx * pieces[i, TY] - dy * pieces[i, TX]
+
+
+@njit
+def outside_band(pieces: np.ndarray, i: int, x: float, y: float, inner: float, outer: float) -> bool:
+    """Whether (x, y) is certainly outside ``inner < signed_distance < outer`` of arc i (no hypot needed).
+
+    The signed distance is turn (|c - x| - R); the test compares |c - x|^2 with the band's squared radii,
+    widened by :data:`VERTEX_GUARD` (far above the rounding of either side), so it never rejects a point
+    the exact test accepts.
+    """
+    dx, dy = x - pieces[i, PX], y - pieces[i, PY]
+    radius, turn = pieces[i, RADIUS], pieces[i, TURN]
+    near, far = (radius + inner, radius + outer) if turn > 0.0 else (radius - outer, radius - inner)
+    d2 = dx * dx + dy * dy
+    if d2 > far * far * VERTEX_GUARD and far >= 0.0:
+        return True
+    return near > 0.0 and d2 * VERTEX_GUARD < near * near
 
 
 @njit
@@ -298,15 +340,16 @@ def contact_features(
     """``ContactLaw.contacts``: the penetrating features of a tool of ``radius`` (m) centred at (x, y).
 
     Writes ``(delta, nx, ny)`` (penetration m, unit outward normal) to the first rows of ``out``
-    (a :func:`scratch` array), faces in window order then vertices, and returns their number; the rows
-    after MAX_FEATURES hold the pieces' foot flags (interior, past the end, before the start). The Voronoi vertex
-    rule: a concave vertex counts unless both faces touch inside; a convex or smooth one only beyond the
-    end of the face before it and before the start of the face after it.
+    (a :func:`scratch` array), faces in window order then vertices, and returns their number. The Voronoi
+    vertex rule: a concave vertex counts unless both faces touch inside; a convex or smooth one only beyond
+    the end of the face before it and before the start of the face after it.
     """
     n = pieces.shape[0]
     lo, hi = max(hint - SEARCH_WINDOW, 0), min(hint + SEARCH_WINDOW + 1, n)
     count, inner = 0, radius - MAX_PENETRATION_M
     for i in range(lo, hi):  # the faces: the signed distance first (on arcs the angle only within the band)
+        if pieces[i, IS_ARC] != 0.0 and outside_band(pieces, i, x, y, inner, radius):
+            continue  # certainly outside inner < dist < radius: the exact test below would reject it too
         dist = signed_distance(pieces, i, x, y)
         if inner < dist < radius:
             u = foot_u(pieces, i, x, y)
@@ -323,6 +366,13 @@ def contact_features(
 
 
 @njit
+def _foot_flags(pieces: np.ndarray, i: int, x: float, y: float) -> tuple[bool, bool, bool]:
+    """Where the foot of (x, y) lies on piece i: (interior 0 < u < length, past u >= length, short u <= 0)."""
+    u, length = foot_u(pieces, i, x, y), pieces[i, LENGTH]
+    return 0.0 < u < length, u >= length, u <= 0.0
+
+
+@njit
 def _with_vertices(
     pieces: np.ndarray,
     vertices: np.ndarray,
@@ -334,26 +384,24 @@ def _with_vertices(
     out: np.ndarray,
     count: int,
 ) -> int:
-    """The vertex features of :func:`contact_features` after its ``count`` face features (the Voronoi rule)."""
+    """The vertex features of :func:`contact_features` after its ``count`` face features (the Voronoi rule).
+
+    The rule needs the feet of the two faces at a vertex (interior, past its end, short of its start); they
+    are computed for the vertices the tool touches only, a missing face (before the first vertex, after the
+    last) counting as neither interior nor touching.
+    """
     n = pieces.shape[0]
-    first, last = max(lo - 1, 0), min(hi + 1, n)  # feet one wider than the faces: the vertex rule needs them
-    size = last - first + 2  # row MAX_FEATURES + i - first + 1; the two ends stand for "no piece"
-    flags = out[MAX_FEATURES : MAX_FEATURES + size]
-    flags[:, 0], flags[:, 1], flags[:, 2] = 0.0, 1.0, 1.0  # interior, past (u >= length), short (u <= 0)
-    for i in range(first, last):
-        u, length = foot_u(pieces, i, x, y), pieces[i, LENGTH]
-        k = i - first + 1
-        flags[k, 0], flags[k, 1], flags[k, 2] = 0.0 < u < length, u >= length, u <= 0.0
+    near = radius * radius * VERTEX_GUARD
     for j in range(lo, hi + 1):
         px, py = vertices[j, 0], vertices[j, 1]
+        if (x - px) * (x - px) + (y - py) * (y - py) >= near:
+            continue  # certainly d >= radius (the pre-test of contact_features)
         d = py_hypot(x - px, y - py)
         if not 0.0 < d < radius:
             continue
-        b, a = j - first, j - first + 1  # the faces ending / starting at vertex j
-        if vertices[j, 2] != 0.0:
-            counts = not (flags[b, 0] != 0.0 and flags[a, 0] != 0.0)
-        else:
-            counts = flags[b, 1] != 0.0 and flags[a, 2] != 0.0
+        inside_b, past_b, _ = _foot_flags(pieces, j - 1, x, y) if j >= 1 else (False, True, True)  # face before j
+        inside_a, _, short_a = _foot_flags(pieces, j, x, y) if j < n else (False, True, True)  # face after j
+        counts = not (inside_b and inside_a) if vertices[j, 2] != 0.0 else past_b and short_a
         if counts:
             out[count, 0], out[count, 1], out[count, 2] = radius - d, (x - px) / d, (y - py) / d
             count += 1

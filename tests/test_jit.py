@@ -56,3 +56,30 @@ def test_a_writable_cache_dir_is_used_without_warning(tmp_path: pathlib.Path, ba
     *warned, _ = _run("", {**base_env, "NUMBA_CACHE_DIR": str(tmp_path / "cache")})
     assert warned == []
     assert list((tmp_path / "cache").rglob("*.nbi"))  # the kernels' index files were written
+
+
+def test_cached_kernels_are_stamped_with_every_kernel_source(tmp_path: pathlib.Path, base_env) -> None:
+    """A kernel compiled into another (step_kernel -> kernels) must not outlive a change of the callee's file."""
+    import pickle
+
+    from edgefollow.envs import jit
+
+    _run("", {**base_env, "NUMBA_CACHE_DIR": str(tmp_path / "cache")})
+    indexes = list((tmp_path / "cache").rglob("*.nbi"))
+    assert indexes
+    for index in indexes:
+        with index.open("rb") as handle:
+            pickle.load(handle)  # numba's format version
+            stamp, _ = pickle.loads(handle.read())
+        assert stamp == ("edgefollow", jit._sources_digest())
+
+
+def test_the_sources_digest_follows_every_envs_module(tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from edgefollow.envs import jit
+
+    for name in ("kernels.py", "step_kernel.py"):
+        (tmp_path / name).write_text("x = 1\n")
+    monkeypatch.setattr(jit, "__file__", str(tmp_path / "jit.py"))
+    before = jit._sources_digest()
+    (tmp_path / "kernels.py").write_text("x = 2\n")
+    assert jit._sources_digest() != before
