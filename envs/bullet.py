@@ -35,18 +35,18 @@ those of a sensor enabled throughout; measured).
 
 from __future__ import annotations
 
-import functools
 import itertools
 import math
 import time
 import warnings
 from collections.abc import Callable
 
+import numba
 import numpy as np
 from edgefollow.envs import puma560
+from edgefollow.envs.jit import njit
 from edgefollow.envs.quiet import quiet_native_output
 from edgefollow.envs.render import display_connection, draw_force, force_rgb, project
-from scipy.linalg import lapack
 
 with quiet_native_output():  # "pybullet build time: ..." on import
     import pybullet as p
@@ -77,6 +77,9 @@ MAX_PHYSICS_CLIENTS = 1024  # PyBullet's client-table size (for connection count
 SENSOR_SIGN = -1.0  # PyBullet reports the wrist's force on the tool (tool frame); the contact force opposes it
 TIP_ORIGIN = (0.0, 0.0, 0.0)  # the Jacobian's point in the tip frame
 ZEROS_6 = [0.0] * puma560.N_JOINTS  # joint velocities/accelerations for calculateJacobian (only positions matter)
+# setJointMotorControlArray's velocity gains, passed positionally with the client id: PyBullet's default (1.0) for
+# VELOCITY_CONTROL, whose motors ignore the target positions and position gains passed before them (ZEROS_6).
+MOTOR_VELOCITY_GAINS = [1.0] * puma560.N_JOINTS
 TABLE_RGBA = (0.55, 0.4, 0.25, 1.0)
 TABLE_RGB_U8 = tuple(round(255 * c) for c in TABLE_RGBA[:3])  # render_rgb's background
 WORKPIECE_RGBA = (0.3, 0.45, 0.7, 1.0)
@@ -138,17 +141,74 @@ def connected_clients() -> int:
     return sum(p.getConnectionInfo(physicsClientId=i)["isConnected"] for i in range(MAX_PHYSICS_CLIENTS))
 
 
-def _quat_error(target: tuple, current: tuple) -> tuple[float, float, float]:
-    """Rotation vector (rad, world frame, small angle) taking quaternion ``current`` to ``target``."""
-    tx, ty, tz, tw = target
-    cx, cy, cz, cw = -current[0], -current[1], -current[2], current[3]  # conjugate
+@njit
+def _pose_error(target: tuple, pos: tuple, orn: tuple) -> tuple[float, float, float, float, float, float]:
+    """Tip pose error (world frame): ``target`` minus ``pos`` (m), then the rotation vector to the tool's orientation.
+
+    The rotation vector (rad, small angle) takes the tip quaternion ``orn`` (x, y, z, w) to :data:`TOOL_QUATERNION`.
+    """
+    tx, ty, tz, tw = TOOL_QUATERNION
+    cx, cy, cz, cw = -orn[0], -orn[1], -orn[2], orn[3]  # conjugate
     w = tw * cw - tx * cx - ty * cy - tz * cz
     s = 2.0 if w >= 0.0 else -2.0
     return (
+        target[0] - pos[0],
+        target[1] - pos[1],
+        target[2] - pos[2],
         s * (tw * cx + tx * cw + ty * cz - tz * cy),
         s * (tw * cy - tx * cz + ty * cw + tz * cx),
         s * (tw * cz + tx * cy - ty * cx + tz * cw),
     )
+
+
+@njit
+def _square_newton_rates(linear: tuple, angular: tuple, pos: tuple, orn: tuple, target: tuple, period: float) -> tuple:
+    """The square Newton step ``J dq = e`` (:func:`_pose_error`) as joint rates ``dq / period``, and its usability.
+
+    ``linear`` and ``angular`` are PyBullet's tip Jacobian (3 x 6 each; rows m/rad, rad/rad). numba's
+    ``np.linalg.solve`` is LAPACK ``dgesv`` from scipy's LAPACK (``scipy.linalg.cython_lapack``), the routine
+    and library of ``scipy.linalg.lapack.dgesv``: the rates are bit for bit theirs. Returns ``(rates, usable)``:
+    the six increments dq (rad) divided by ``period``, and False (rates zero) if J is singular (or not finite) or
+    if the largest ``|dq|`` (as Python's ``max`` finds it) exceeds :data:`IK_MAX_STEP_RAD`.
+    """
+    jac, err = np.empty((6, 6)), np.empty(6)
+    for i in range(3):
+        for j in range(6):
+            jac[i, j], jac[3 + i, j] = linear[i][j], angular[i][j]
+    for i, e in enumerate(_pose_error(target, pos, orn)):
+        err[i] = e
+    try:
+        dq = np.linalg.solve(jac, err)
+    except Exception:  # numba's LinAlgError: dgesv's info > 0 (singular), or a NaN or inf entry
+        return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), False
+    largest = abs(dq[0])
+    for d in dq[1:]:
+        largest = abs(d) if abs(d) > largest else largest
+    rates = (dq[0] / period, dq[1] / period, dq[2] / period, dq[3] / period, dq[4] / period, dq[5] / period)
+    return rates, not largest > IK_MAX_STEP_RAD
+
+
+def _machine_code(kernel: Callable, *example: object) -> Callable:
+    """``kernel`` compiled (or loaded from numba's cache) for the types of ``example``, as its machine-code entry.
+
+    The entry skips numba's per-call type dispatch, ~1 us of a call with nested tuples when the caches are
+    cold, as after a period's physics (measured); it does not check tuple lengths, so the arguments must have
+    the example's. Where numba offers no such entry, the dispatcher itself.
+    """
+    kernel(*example)
+    overload = getattr(kernel, "overloads", {}).get(tuple(map(numba.typeof, example)))
+    return getattr(overload, "entry_point", kernel)
+
+
+#: Arguments of the types :func:`_square_newton_rates` is called with: PyBullet's tip Jacobian (3 x 6, twice), the tip
+#: position (m) and quaternion, the world target (m), the period (s).
+_JACOBIAN_EXAMPLE = ((0.0,) * puma560.N_JOINTS,) * 3
+NEWTON_EXAMPLE = (_JACOBIAN_EXAMPLE, _JACOBIAN_EXAMPLE, (0.0,) * 3, (0.0,) * 4, (0.0,) * 3, 1.0)
+
+
+def _jacobian_matrix(linear: tuple, angular: tuple) -> np.ndarray:
+    """PyBullet's linear and angular tip Jacobian (3 x 6 each) as one 6 x 6 array (rows m/rad, rad/rad)."""
+    return np.fromiter(itertools.chain(*linear, *angular), float, 36).reshape(6, 6)
 
 
 def _resample(points: np.ndarray, spacing: float) -> np.ndarray:
@@ -233,6 +293,8 @@ class PyBulletBackend:
         self._tip = names.index(puma560.TIP_JOINT)
         # The F/T sensor is enabled only for the substep whose reading is reported (step, _tare).
         self._forces = list(puma560.TORQUE_LIMITS_NM)
+        self._sensed = (False,) * (self.n_substeps - 1) + (True,)  # per substep: is its sensor reading reported
+        self._newton_rates = _machine_code(_square_newton_rates, *NEWTON_EXAMPLE)
         self._table: int | None = None  # GUI only: the camera paints the background in the table's colour
         self._workpiece: int | None = None
         self._scene_shown = False  # the visual bodies exist (built at the first render_rgb, at once with the GUI)
@@ -241,7 +303,11 @@ class PyBulletBackend:
         self._gui_shown_at = self._gui_drawn_at = -math.inf  # time.monotonic() of the last update, redraw; s
         self._bias = (0.0, 0.0, 0.0)
         self._state: tuple = ()
-        self._bind_hot_calls()
+        # The calls of a period are PyBullet's module functions with this client's id passed positionally (the
+        # last parameter of each): BulletClient.__getattr__ costs ~2 us per call, and a functools.partial with the
+        # physicsClientId keyword ~0.3 us (~2 us around setJointMotorControlArray; measured). tests/test_bullet.py
+        # checks that two backends stepped interleaved do not disturb each other.
+        self._cid = self._c._client
         self._set_joints(np.array(NOMINAL_Q_RAD))
         if self.gui:
             self._c.configureDebugVisualizer(p.COV_ENABLE_GUI, 0)  # the scene alone, without the side panels
@@ -293,23 +359,24 @@ class PyBulletBackend:
         if not self._connected:
             raise RuntimeError("step: the backend is closed; create a new PyBulletBackend")
         ox, oy = PLANE_ORIGIN_WORLD_M
-        period = self.period
-        velocities = [d / period for d in self._newton_step((target[0] + ox, target[1] + oy, TIP_HEIGHT_M)).tolist()]
-        self._motor(self._robot, self._joints, p.VELOCITY_CONTROL, targetVelocities=velocities, forces=self._forces)
-        robot, tip, state, world, cid = self._robot, self._tip, self._state, p.WORLD_FRAME, self._cid
-        step_simulation, link_state, apply_force = p.stepSimulation, p.getLinkState, p.applyExternalForce
-        last = self.n_substeps - 1
-        for k in range(self.n_substeps):  # the client id is passed positionally: see _bind_hot_calls
+        robot, tip, ft, state, world, cid = self._robot, self._tip, self._ft, self._state, p.WORLD_FRAME, self._cid
+        rates = self._newton_step((target[0] + ox, target[1] + oy, TIP_HEIGHT_M), self.period)
+        p.setJointMotorControlArray(
+            robot, self._joints, p.VELOCITY_CONTROL, ZEROS_6, rates, self._forces, ZEROS_6, MOTOR_VELOCITY_GAINS, cid
+        )
+        apply_force, enable_sensor = p.applyExternalForce, p.enableJointForceTorqueSensor
+        step_simulation, link_state = p.stepSimulation, p.getLinkState
+        for sensed in self._sensed:
             pos, vel = state[0], state[6]
             fx, fy = contact_force(pos[0] - ox, pos[1] - oy, vel[0], vel[1])
             apply_force(robot, tip, (fx, fy, 0.0), pos, world, cid)
-            if k == last:  # the F/T sensor costs ~5 us per substep; only the last one's reading is reported
-                p.enableJointForceTorqueSensor(robot, self._ft, 1, cid)
+            if sensed:  # the F/T sensor costs ~5 us per substep; only the last one's reading is reported
+                enable_sensor(robot, ft, 1, cid)
             step_simulation(cid)
             state = link_state(robot, tip, 1, 1, cid)  # with velocity and FK: the cached link state lags a substep
         self._state = state
         force = self._sensor_force()
-        p.enableJointForceTorqueSensor(robot, self._ft, 0, cid)
+        enable_sensor(robot, ft, 0, cid)
         return (state[0][0] - ox, state[0][1] - oy), force
 
     def bare_period(self) -> None:
@@ -319,10 +386,12 @@ class PyBulletBackend:
         and a zero external force is applied each substep.
         """
         robot, tip, joints, cid = self._robot, self._tip, self._joints, self._cid
-        states = self._joint_states(robot, joints)
+        states = p.getJointStates(robot, joints, cid)
         q, qd = [s[0] for s in states], [s[1] for s in states]
-        self._jacobian_call(robot, tip, TIP_ORIGIN, q, qd, qd)
-        self._motor(robot, joints, p.VELOCITY_CONTROL, targetVelocities=qd, forces=self._forces)
+        p.calculateJacobian(robot, tip, TIP_ORIGIN, q, qd, qd, cid)
+        p.setJointMotorControlArray(
+            robot, joints, p.VELOCITY_CONTROL, ZEROS_6, qd, self._forces, ZEROS_6, MOTOR_VELOCITY_GAINS, cid
+        )
         pos = self._state[0]
         for k in range(self.n_substeps):
             p.applyExternalForce(robot, tip, (0.0, 0.0, 0.0), pos, p.WORLD_FRAME, cid)
@@ -330,8 +399,8 @@ class PyBulletBackend:
                 p.enableJointForceTorqueSensor(robot, self._ft, 1, cid)
             p.stepSimulation(cid)
             p.getLinkState(robot, tip, 1, 1, cid)
-        self._joint_state(robot, self._ft)
-        self._matrix(self._state[1])
+        p.getJointState(robot, self._ft, cid)
+        p.getMatrixFromQuaternion(self._state[1])
         p.enableJointForceTorqueSensor(robot, self._ft, 0, cid)
 
     def mirror(self, other: PyBulletBackend) -> None:
@@ -340,28 +409,11 @@ class PyBulletBackend:
         In free space that is the whole state of the multibody, so :meth:`bare_period` here does the same
         PyBullet work as on ``other`` while ``other``'s own simulation is left untouched.
         """
-        states = other._joint_states(other._robot, other._joints)
+        states = p.getJointStates(other._robot, other._joints, other._cid)
         self._c.resetJointStatesMultiDof(
             self._robot, self._joints, [[s[0]] for s in states], targetVelocities=[[s[1]] for s in states]
         )
         self._state = other._state
-
-    def _bind_hot_calls(self) -> None:
-        """The PyBullet functions of a period, bound to this client at the least cost per call.
-
-        ``BulletClient.__getattr__`` costs ~2 us per call and the ``functools.partial`` it returns, with its
-        ``physicsClientId`` keyword, ~0.3 us even when cached (measured). The per-substep calls in :meth:`step` are the
-        module's own functions with the client id passed positionally (it is the last parameter of each);
-        ``tests/test_bullet.py`` checks that two backends stepped interleaved do not disturb each other.
-        """
-        cid = self._cid = self._c._client
-        self._motor = functools.partial(p.setJointMotorControlArray, physicsClientId=cid)
-        self._joint_states = lambda body, joints: p.getJointStates(body, joints, cid)
-        self._joint_state = lambda body, joint: p.getJointState(body, joint, cid)
-        self._jacobian_call = lambda body, link, local, q, qd, qdd: p.calculateJacobian(
-            body, link, local, q, qd, qdd, cid
-        )
-        self._matrix = p.getMatrixFromQuaternion  # pure arithmetic, no client
 
     def tool_position(self) -> Vec2:
         """Current tip position in plane coordinates, m."""
@@ -477,29 +529,29 @@ class PyBulletBackend:
 
     # ------------------------------------------------------------------ kinematics
     def _tip_error(self, target_world: tuple[float, float, float]) -> np.ndarray:
-        pos, orn = self._state[0], self._state[1]
-        rot = _quat_error(TOOL_QUATERNION, orn)
-        return np.array([target_world[0] - pos[0], target_world[1] - pos[1], target_world[2] - pos[2], *rot])
+        """Measured tip pose error (m, rad) to the world target with the tool vertical (:func:`_pose_error`)."""
+        return np.array(_pose_error(target_world, self._state[0], self._state[1]))
 
     def _jacobian(self, q: list[float]) -> np.ndarray:
-        linear, angular = self._jacobian_call(self._robot, self._tip, TIP_ORIGIN, q, ZEROS_6, ZEROS_6)
-        return np.fromiter(itertools.chain(*linear, *angular), float, 36).reshape(6, 6)
+        linear, angular = p.calculateJacobian(self._robot, self._tip, TIP_ORIGIN, q, ZEROS_6, ZEROS_6, self._cid)
+        return _jacobian_matrix(linear, angular)
 
-    def _newton_step(self, target_world: tuple[float, float, float]) -> np.ndarray:
-        """Joint increment (rad) taking the measured tip pose to the target pose (one Newton step).
+    def _newton_step(self, target_world: tuple[float, float, float], period: float = 1.0) -> tuple[float, ...]:
+        """Joint increment (rad) taking the measured tip pose to the target pose (one Newton step), over ``period``.
 
-        The square solve (LAPACK ``dgesv``, ~3 us against ~15 us for numpy's damped form) is used when the
-        Jacobian is regular and the step is small; otherwise the damped least-squares step.
+        The square solve (compiled, LAPACK ``dgesv``: :func:`_square_newton_rates`) is used when the Jacobian is
+        regular and the step is small; otherwise the damped least-squares step (NumPy). ``period`` (s) makes the
+        increments joint velocities (rad/s); the default 1.0 leaves them the increments, bit for bit.
         """
-        q = [s[0] for s in self._joint_states(self._robot, self._joints)]
-        jac = self._jacobian(q)
-        err = self._tip_error(target_world)
-        # overwrite_a: jac (C order) is copied to Fortran order by the wrapper all the same; overwrite_b:
-        # the solution replaces a copy of err, kept for the damped step.
-        dq, info = lapack.dgesv(jac, err.copy(), overwrite_a=1, overwrite_b=1)[2:]
-        if info != 0 or max(map(abs, dq.tolist())) > IK_MAX_STEP_RAD:
-            dq = jac.T @ np.linalg.solve(jac @ jac.T + IK_DAMPING**2 * np.eye(6), err)
-        return dq
+        robot, cid, (pos, orn) = self._robot, self._cid, self._state[:2]
+        q = [s[0] for s in p.getJointStates(robot, self._joints, cid)]
+        linear, angular = p.calculateJacobian(robot, self._tip, TIP_ORIGIN, q, ZEROS_6, ZEROS_6, cid)
+        rates, usable = self._newton_rates(linear, angular, pos, orn, target_world, period)
+        if usable:
+            return rates
+        jac, err = _jacobian_matrix(linear, angular), np.array(_pose_error(target_world, pos, orn))
+        dq = jac.T @ np.linalg.solve(jac @ jac.T + IK_DAMPING**2 * np.eye(6), err)
+        return tuple(d / period for d in dq.tolist())
 
     def _solve_ik(self, xy: Vec2 | np.ndarray, q0: np.ndarray, what: str) -> np.ndarray:
         """Iterate Newton steps from ``q0`` (rad) until the tip is at plane point ``xy`` (m), tool vertical."""
@@ -510,7 +562,7 @@ class PyBulletBackend:
             self._set_joints(q)
             if np.linalg.norm(self._tip_error(world)) < IK_TOLERANCE:
                 break
-            dq = self._newton_step(world)
+            dq = np.array(self._newton_step(world))
             q += dq * min(1.0, IK_MAX_STEP_RAD / max(float(np.abs(dq).max()), IK_TOLERANCE))
         residual = float(np.linalg.norm(self._tip_error(world)))
         if residual > IK_TOLERANCE or not puma560.within_limits(q):
@@ -561,9 +613,9 @@ class PyBulletBackend:
 
     def _sensor_force(self) -> Vec2:
         """Tared F/T sensor force, world frame -> plane (x, y), N (force of the workpiece on the tool)."""
-        reading, (bx, by, bz) = self._joint_state(self._robot, self._ft)[2], self._bias
+        reading, (bx, by, bz) = p.getJointState(self._robot, self._ft, self._cid)[2], self._bias
         lx, ly, lz = reading[0] - bx, reading[1] - by, reading[2] - bz
-        rot = self._matrix(self._state[1])
+        rot = p.getMatrixFromQuaternion(self._state[1])
         return (
             SENSOR_SIGN * (rot[0] * lx + rot[1] * ly + rot[2] * lz),
             SENSOR_SIGN * (rot[3] * lx + rot[4] * ly + rot[5] * lz),
