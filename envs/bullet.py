@@ -192,8 +192,9 @@ def _machine_code(kernel: Callable, *example: object) -> Callable:
     """``kernel`` compiled (or loaded from numba's cache) for the types of ``example``, as its machine-code entry.
 
     The entry skips numba's per-call type dispatch, ~1 us of a call with nested tuples when the caches are
-    cold, as after a period's physics (measured); it does not check tuple lengths, so the arguments must have
-    the example's. Where numba offers no such entry, the dispatcher itself.
+    cold, as after a period's physics (measured). It converts each argument to the example's type but does
+    not check tuple lengths (a shorter tuple is read past its end), so callers must pass the example's
+    shapes. Where numba offers no such entry, the dispatcher itself.
     """
     kernel(*example)
     overload = getattr(kernel, "overloads", {}).get(tuple(map(numba.typeof, example)))
@@ -546,6 +547,8 @@ class PyBulletBackend:
         robot, cid, (pos, orn) = self._robot, self._cid, self._state[:2]
         q = [s[0] for s in p.getJointStates(robot, self._joints, cid)]
         linear, angular = p.calculateJacobian(robot, self._tip, TIP_ORIGIN, q, ZEROS_6, ZEROS_6, cid)
+        # The shapes _newton_rates needs (NEWTON_EXAMPLE): PyBullet refuses q of another length than the arm's
+        # 6 degrees of freedom, so its Jacobian is 3 x 6 twice; link states hold 3-vectors and quaternions.
         rates, usable = self._newton_rates(linear, angular, pos, orn, target_world, period)
         if usable:
             return rates

@@ -1,3 +1,4 @@
+import itertools
 import math
 import pathlib
 import re
@@ -8,6 +9,7 @@ import pytest
 from edgefollow.envs import bullet, render, tasks
 from edgefollow.envs.bullet import PyBulletBackend
 from edgefollow.envs.edge_env import EdgeFollowEnv
+from scipy.linalg import lapack
 
 STRAIGHT = np.array([[0.0, 0.0], [0.3, 0.0]])
 START = (0.0, -0.002)
@@ -78,7 +80,7 @@ def test_contact_callback_sees_the_actual_tip_state(backend: PyBulletBackend) ->
 
 
 def test_backends_stepped_interleaved_do_not_disturb_each_other() -> None:
-    # The per-substep calls pass the client id positionally (bullet._bind_hot_calls): a wrong client
+    # The calls of a period pass the client id positionally (see PyBulletBackend.__init__): a wrong client
     # would step or read the other simulation. Both clients hold a body with the same ids.
     def run(backends: list[PyBulletBackend], pushes: list[float]) -> list[list[tuple]]:
         traces: list[list[tuple]] = [[] for _ in backends]
@@ -308,3 +310,74 @@ def test_random_contours_reset_on_pybullet():
             env.reset(seed=seed)
     finally:
         env.close()
+
+
+def python_newton_rates(linear, angular, pos, orn, target, period) -> tuple[list[float], bool]:
+    """The square Newton step as bullet.py computed it in Python before issue 18 (NumPy, scipy's dgesv)."""
+    tx, ty, tz, tw = bullet.TOOL_QUATERNION
+    cx, cy, cz, cw = -orn[0], -orn[1], -orn[2], orn[3]
+    s = 2.0 if tw * cw - tx * cx - ty * cy - tz * cz >= 0.0 else -2.0
+    rot = (
+        s * (tw * cx + tx * cw + ty * cz - tz * cy),
+        s * (tw * cy - tx * cz + ty * cw + tz * cx),
+        s * (tw * cz + tx * cy - ty * cx + tz * cw),
+    )
+    err = np.array([target[0] - pos[0], target[1] - pos[1], target[2] - pos[2], *rot])
+    jac = np.fromiter(itertools.chain(*linear, *angular), float, 36).reshape(6, 6)
+    dq, info = lapack.dgesv(jac, err.copy(), overwrite_a=1, overwrite_b=1)[2:]
+    usable = info == 0 and not max(map(abs, dq.tolist())) > bullet.IK_MAX_STEP_RAD
+    return [d / period for d in dq.tolist()], usable
+
+
+def newton_cases(rng: np.random.Generator, n: int) -> Iterator[tuple]:
+    """Jacobians, tip poses and targets around the servo's: small steps, large ones, both quaternion signs."""
+    for k in range(n):
+        jac = rng.standard_normal((6, 6)) * rng.choice([0.05, 0.5, 1.0])
+        if k % 10 == 0:
+            jac[5] = 2.0 * jac[4]  # singular
+        quat = np.array([0.0, 1.0, 0.0, 0.0]) + rng.standard_normal(4) * rng.choice([1e-6, 1e-3, 1e-1])
+        quat *= rng.choice([-1.0, 1.0]) / np.linalg.norm(quat)
+        pos = (0.2 + rng.uniform(-0.1, 0.1), -0.52 + rng.uniform(-0.1, 0.1), 0.4 + rng.uniform(-1e-4, 1e-4))
+        target = tuple((np.array(pos) + rng.standard_normal(3) * rng.choice([1e-5, 1e-3, 3e-2])).tolist())
+        rows = tuple(map(tuple, jac.tolist()))
+        yield rows[:3], rows[3:], pos, tuple(quat.tolist()), target, float(rng.choice([1.0, bullet.PERIOD_S]))
+
+
+def test_compiled_newton_step_is_the_python_one_bit_for_bit() -> None:
+    # The servo's numbers must not change: numba's np.linalg.solve is scipy's LAPACK dgesv.
+    entry = bullet._machine_code(bullet._square_newton_rates, *bullet.NEWTON_EXAMPLE)
+    assert entry is not bullet._square_newton_rates  # the machine-code entry (numba has one)
+    usable = []
+    for case in newton_cases(np.random.default_rng(18), 3000):
+        expected, expected_usable = python_newton_rates(*case)
+        for kernel in (entry, bullet._square_newton_rates):
+            rates, ok = kernel(*case)
+            assert ok == expected_usable, case
+            if ok:
+                assert list(rates) == expected, case  # exact
+        usable.append(expected_usable)
+    assert 0.3 < np.mean(usable) < 0.9  # both branches are exercised
+
+
+def test_machine_code_falls_back_to_the_callable_itself() -> None:
+    def plain(x: float) -> float:
+        return 2.0 * x
+
+    assert bullet._machine_code(plain, 1.0) is plain
+
+
+def test_newton_step_on_the_arm_is_the_python_one_bit_for_bit(backend: PyBulletBackend) -> None:
+    # PyBullet's own Jacobians and tip states along a move, small and large target offsets.
+    backend.reset(STRAIGHT, START)
+    for k in range(1, 30):
+        backend.step((START[0] + 0.0004 * k, START[1]), lambda x, y, vx, vy: (0.0, -2.0))
+        q = [s[0] for s in bullet.p.getJointStates(backend._robot, backend._joints, backend._cid)]
+        linear, angular = bullet.p.calculateJacobian(
+            backend._robot, backend._tip, bullet.TIP_ORIGIN, q, bullet.ZEROS_6, bullet.ZEROS_6, backend._cid
+        )
+        pos, orn = backend._state[:2]
+        for offset in (1e-5, 1e-3, 0.05):
+            target = (pos[0] + offset, pos[1] - offset, bullet.TIP_HEIGHT_M)
+            expected, usable = python_newton_rates(linear, angular, pos, orn, target, backend.period)
+            if usable:
+                assert list(backend._newton_step(target, backend.period)) == expected
