@@ -393,16 +393,18 @@ class PyBulletBackend:
         p.setJointMotorControlArray(
             robot, joints, p.VELOCITY_CONTROL, ZEROS_6, qd, self._forces, ZEROS_6, MOTOR_VELOCITY_GAINS, cid
         )
-        pos = self._state[0]
-        for k in range(self.n_substeps):
-            p.applyExternalForce(robot, tip, (0.0, 0.0, 0.0), pos, p.WORLD_FRAME, cid)
-            if k == self.n_substeps - 1:
-                p.enableJointForceTorqueSensor(robot, self._ft, 1, cid)
-            p.stepSimulation(cid)
-            p.getLinkState(robot, tip, 1, 1, cid)
-        p.getJointState(robot, self._ft, cid)
+        pos, ft, world, zero = self._state[0], self._ft, p.WORLD_FRAME, (0.0, 0.0, 0.0)
+        apply_force, enable_sensor = p.applyExternalForce, p.enableJointForceTorqueSensor
+        step_simulation, link_state = p.stepSimulation, p.getLinkState
+        for sensed in self._sensed:  # the loop of step, with its Python lookups hoisted the same way
+            apply_force(robot, tip, zero, pos, world, cid)
+            if sensed:
+                enable_sensor(robot, ft, 1, cid)
+            step_simulation(cid)
+            link_state(robot, tip, 1, 1, cid)
+        p.getJointState(robot, ft, cid)
         p.getMatrixFromQuaternion(self._state[1])
-        p.enableJointForceTorqueSensor(robot, self._ft, 0, cid)
+        enable_sensor(robot, ft, 0, cid)
 
     def mirror(self, other: PyBulletBackend) -> None:
         """Benchmark reference: put this arm in the joint state (positions and velocities) of ``other``'s.
