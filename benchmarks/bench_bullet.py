@@ -10,18 +10,20 @@ same run):
     solver costs more in motion), so the episode itself goes on undisturbed. (Saving and restoring the
     env's own state instead, with ``saveState``, would evict the caches and inflate (a) by ~20 %.)
 (b) ``PyBulletBackend.step`` alone, on a second backend, with a trivial contact callback (a linear spring
-    on y = 0).
+    on y = 0), and (a') ``bare_period`` on the twin put in (b)'s state just before: b - a' is the backend's
+    own Python, both sides doing the same physics. (b - a is not: the two simulations are in different states,
+    whose physics differed by 3-13 us a period in runs of 5, measured.)
 (c) ``EdgeFollowEnv.step`` on the PyBullet backend: the whole env step (G(z), the analytic contact law at
     every substep, the sensor, the frame, the preview, observation, reward, termination), driven by the
     lead compensator of Yong eq. (17) along each paper task at 20 mm/s; resets are not timed.
 
-Each period of a run times (c), then (a) in the state (c) left, then (b): the three of one period are
+Each period of a run times (c), then (a) in the state (c) left, then (a') and (b): the four of one period are
 measured within about a millisecond of each other, so a change of the shared machine's speed (which
 shifts the costs by up to 1.5x within seconds) cancels in the period's own ratio c/a. A run's figures are
 the medians over its periods; the reported ones the medians over the runs. Interleaving makes each call
 ~3 % dearer (the three simulations share the caches), so the env's rate (steps/s) is measured apart:
 each run first steps the env alone for the same number of periods. The split of (c) is: PyBullet
-calls (a), the backend's Python (b - a), the env's Python (c - b). Run:
+calls (a), the backend's Python (b - a'), the env's Python (the rest, c - a - (b - a')). Run:
 ``python benchmarks/bench_bullet.py [--periods N] [--runs R] [--clock process|wall]``; the default clock is
 this process's CPU time.
 """
@@ -50,6 +52,7 @@ MAX_NORMAL_SPEED_M_S = EnvConfig().max_normal_speed  # the action is v_n scaled 
 TASKS = ("straight", "step", "curved")
 LINE = np.array([[0.0, 0.0], [0.3, 0.0]])  # the workpiece edge of run (b), m
 CLOCKS = {"process": time.process_time, "wall": time.perf_counter}
+WIDTHS = (11, 14, 10, 8, 8, 6)  # the table's columns after the task's
 
 
 def spring_contact(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
@@ -89,26 +92,51 @@ def timed(fn: Callable[[], None], periods: int, clock: Callable[[], float]) -> f
     return (clock() - start) / periods
 
 
+def timed_bare(twin: PyBulletBackend, original: PyBulletBackend, clock: Callable[[], float]) -> float:
+    """Time (s) of one ``bare_period`` on ``twin`` put in the state of ``original`` (left undisturbed)."""
+    twin.mirror(original)
+    start = clock()
+    twin.bare_period()
+    return clock() - start
+
+
 def interleaved(
     run: LeadRun, twin: PyBulletBackend, spring: PyBulletBackend, periods: int, clock: Callable[[], float]
-) -> tuple[list[float], list[float], list[float]]:
-    """Per-period times (s) of (a), (b), (c) over ``periods`` periods of one run, interleaved (module doc)."""
+) -> tuple[list[float], list[float], list[float], list[float]]:
+    """Per-period times (s) of (a), (a'), (b), (c) over ``periods`` periods of one run, interleaved (module doc)."""
     spring.reset(LINE, (0.0, 0.0))
     advance = SPEED_M_S * spring.period
-    bare, back, full = [], [], []
+    bare, bare_b, back, full = [], [], [], []
     for k in range(periods):
         start = clock()
         run.step()
         full.append(clock() - start)
-        twin.mirror(run.env.backend)
-        start = clock()
-        twin.bare_period()
-        bare.append(clock() - start)
+        bare.append(timed_bare(twin, run.env.backend, clock))
+        bare_b.append(timed_bare(twin, spring, clock))
         target = (k * advance, 0.0008)
         start = clock()
         spring.step(target, spring_contact)
         back.append(clock() - start)
-    return bare, back, full
+    return bare, bare_b, back, full
+
+
+def measure(task: str, twin: PyBulletBackend, spring: PyBulletBackend, args: argparse.Namespace) -> dict[str, float]:
+    """One task's figures: medians over the runs of (a), (b), (c), b - a' (s), c/a, and the env's rate (steps/s)."""
+    clock, run = CLOCKS[args.clock], LeadRun(task)
+    alone, per_run = [], []
+    for _ in range(args.runs):
+        run.restart()
+        alone.append(timed(run.step, args.periods, clock))
+        run.restart()
+        a_k, a2_k, b_k, c_k = interleaved(run, twin, spring, args.periods, clock)
+        backend = statistics.median(b - a2 for b, a2 in zip(b_k, a2_k, strict=True))
+        ratio = statistics.median(c / a for c, a in zip(c_k, a_k, strict=True))
+        per_run.append((statistics.median(a_k), statistics.median(b_k), statistics.median(c_k), backend, ratio))
+    run.env.close()
+    names = ("a", "b", "c", "backend", "ratio")
+    out = {name: statistics.median(r[i] for r in per_run) for i, name in enumerate(names)}
+    ratios = [r[4] for r in per_run]
+    return out | {"rate": 1 / statistics.median(alone), "ratio_min": min(ratios), "ratio_max": max(ratios)}
 
 
 def main() -> None:
@@ -117,32 +145,20 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=7, help="runs per task; the median is reported")
     parser.add_argument("--clock", choices=sorted(CLOCKS), default="process", help="timer")
     args = parser.parse_args()
-    clock = CLOCKS[args.clock]
     spring, twin = PyBulletBackend(), PyBulletBackend()
     twin.reset(LINE, (0.0, 0.0))
     print(f"substeps/period: {spring.n_substeps}; {args.runs} runs x {args.periods} periods; {args.clock} clock")
-    print(f"{'task':9s} {'(a) bare us':>11s} {'(b) backend us':>14s} {'(c) env us':>10s} {'steps/s':>8s} {'c/a':>6s}")
-    print(f"{'':9s} (a)-(c) and c/a interleaved; steps/s: the env stepped alone")
+    names = ("(a) bare us", "(b) backend us", "(c) env us", "b-a' us", "steps/s", "c/a")
+    print(f"{'task':9s} " + " ".join(f"{n:>{w}s}" for n, w in zip(names, WIDTHS, strict=True)))
+    print(f"{'':9s} (a)-(c), b-a' and c/a interleaved; steps/s: the env stepped alone")
     worst_rate, worst_ratio = float("inf"), 0.0
     for task in TASKS:
-        run = LeadRun(task)
-        alone, bare, back, full, ratios = [], [], [], [], []
-        for _ in range(args.runs):
-            run.restart()
-            alone.append(timed(run.step, args.periods, clock))
-            run.restart()
-            a_k, b_k, c_k = interleaved(run, twin, spring, args.periods, clock)
-            bare.append(statistics.median(a_k))
-            back.append(statistics.median(b_k))
-            full.append(statistics.median(c_k))
-            ratios.append(statistics.median(c / a for c, a in zip(c_k, a_k, strict=True)))
-        run.env.close()
-        a, b, c = statistics.median(bare), statistics.median(back), statistics.median(full)
-        ratio, rate = statistics.median(ratios), 1 / statistics.median(alone)
-        worst_rate, worst_ratio = min(worst_rate, rate), max(worst_ratio, ratio)
-        spread = f"runs {min(ratios):.3f}-{max(ratios):.3f}"
-        print(f"{task:9s} {a * 1e6:11.1f} {b * 1e6:14.1f} {c * 1e6:10.1f} {rate:8.0f} {ratio:6.3f}  ({spread})")
-        split = f"PyBullet {a / c:.0%}, backend Python {(b - a) / c:.0%}, env Python {(c - b) / c:.0%}"
+        m = measure(task, twin, spring, args)
+        a, b, c, backend = m["a"], m["b"], m["c"], m["backend"]
+        worst_rate, worst_ratio = min(worst_rate, m["rate"]), max(worst_ratio, m["ratio"])
+        figures = f"{a * 1e6:11.1f} {b * 1e6:14.1f} {c * 1e6:10.1f} {backend * 1e6:8.1f} {m['rate']:8.0f}"
+        print(f"{task:9s} {figures} {m['ratio']:6.3f}  (runs {m['ratio_min']:.3f}-{m['ratio_max']:.3f})")
+        split = f"PyBullet {a / c:.0%}, backend Python {backend / c:.0%}, env Python {(c - a - backend) / c:.0%}"
         print(f"{'':9s} split of (c): {split}")
     spring.close()
     twin.close()
