@@ -15,7 +15,8 @@ same run):
     whose physics differed by 3-13 us a period in runs of 5, measured.)
 (c) ``EdgeFollowEnv.step`` on the PyBullet backend: the whole env step (G(z), the analytic contact law at
     every substep, the sensor, the frame, the preview, observation, reward, termination), driven by the
-    lead compensator of Yong eq. (17) along each paper task at 20 mm/s; resets are not timed.
+    lead compensator of Yong eq. (17) along each paper task at 20 mm/s; the compensator's own arithmetic and
+    resets are not timed.
 
 Each period of a run times (c), then (a) in the state (c) left, then (a') and (b): the four of one period are
 measured within about a millisecond of each other, so a change of the shared machine's speed (which
@@ -44,7 +45,7 @@ from edgefollow.envs.edge_env import EdgeFollowEnv
 STIFFNESS_N_M = 13_850.0  # Yong's total stiffness K_t, N/m
 SPEED_M_S = 0.05  # tangential travel speed of the backend-only run (b), m/s
 TARGET_STEPS_PER_S = 1_500.0
-TARGET_RATIO = 1.3
+TARGET_RATIO = 1.15  # issue #18
 WARM_UP_PERIODS = 20
 #: Yong eq. (17): gain (m/s)/N, zero, pole of the lead compensator H(z), as the baselines define them.
 LEAD = (plants.LEAD_GAIN_M_PER_S_PER_N, plants.LEAD_ZERO, plants.LEAD_POLE)
@@ -75,10 +76,18 @@ class LeadRun:
             self.step()
 
     def step(self) -> None:
+        self.command()
+        self.advance()
+
+    def command(self) -> None:
+        """The lead compensator's action for the current observation (eq. 17)."""
         fe = -float(self.obs[0])
         self.v = LEAD[2] * self.v + LEAD[0] * (fe - LEAD[1] * self.fe)
         self.fe = fe
         self.act[0] = max(-1.0, min(1.0, self.v / MAX_NORMAL_SPEED_M_S))
+
+    def advance(self) -> None:
+        """``env.step`` with the action of :meth:`command`."""
         self.obs, _, terminated, truncated, _ = self.env.step(self.act)
         if terminated or truncated:
             raise RuntimeError("the lead compensator ended the episode early; shorten --periods")
@@ -108,8 +117,9 @@ def interleaved(
     advance = SPEED_M_S * spring.period
     bare, bare_b, back, full = [], [], [], []
     for k in range(periods):
+        run.command()  # the controller's arithmetic is not the env's: (c) times env.step alone
         start = clock()
-        run.step()
+        run.advance()
         full.append(clock() - start)
         bare.append(timed_bare(twin, run.env.backend, clock))
         bare_b.append(timed_bare(twin, spring, clock))

@@ -41,10 +41,9 @@ import time
 import warnings
 from collections.abc import Callable
 
-import numba
 import numpy as np
 from edgefollow.envs import puma560
-from edgefollow.envs.jit import njit
+from edgefollow.envs.jit import machine_code, njit
 from edgefollow.envs.quiet import quiet_native_output
 from edgefollow.envs.render import display_connection, draw_force, force_rgb, project
 
@@ -188,19 +187,6 @@ def _square_newton_rates(linear: tuple, angular: tuple, pos: tuple, orn: tuple, 
     return rates, not largest > IK_MAX_STEP_RAD
 
 
-def _machine_code(kernel: Callable, *example: object) -> Callable:
-    """``kernel`` compiled (or loaded from numba's cache) for the types of ``example``, as its machine-code entry.
-
-    The entry skips numba's per-call type dispatch, ~1 us of a call with nested tuples when the caches are
-    cold, as after a period's physics (measured). It converts each argument to the example's type but does
-    not check tuple lengths (a shorter tuple is read past its end), so callers must pass the example's
-    shapes. Where numba offers no such entry, the dispatcher itself.
-    """
-    kernel(*example)
-    overload = getattr(kernel, "overloads", {}).get(tuple(map(numba.typeof, example)))
-    return getattr(overload, "entry_point", kernel)
-
-
 #: Arguments of the types :func:`_square_newton_rates` is called with: PyBullet's tip Jacobian (3 x 6, twice), the tip
 #: position (m) and quaternion, the world target (m), the period (s).
 _JACOBIAN_EXAMPLE = ((0.0,) * puma560.N_JOINTS,) * 3
@@ -295,7 +281,7 @@ class PyBulletBackend:
         # The F/T sensor is enabled only for the substep whose reading is reported (step, _tare).
         self._forces = list(puma560.TORQUE_LIMITS_NM)
         self._sensed = (False,) * (self.n_substeps - 1) + (True,)  # per substep: is its sensor reading reported
-        self._newton_rates = _machine_code(_square_newton_rates, *NEWTON_EXAMPLE)
+        self._newton_rates = machine_code(_square_newton_rates, *NEWTON_EXAMPLE)
         self._table: int | None = None  # GUI only: the camera paints the background in the table's colour
         self._workpiece: int | None = None
         self._scene_shown = False  # the visual bodies exist (built at the first render_rgb, at once with the GUI)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from typing import Any
@@ -146,7 +147,10 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
 
         self._kernels, self._step_kernel = kernels, step_kernel
         self._scratch = kernels.scratch()
-        self._model_step = step_kernel.model_step
+        # The per-step kernels without numba's type dispatch (their argument types are fixed here).
+        entries = step_kernel.single_env_entries()
+        self._model_step, self._substep_force = entries["model_step"], entries["substep_force"]
+        self._command, self._backend_finish = entries["command"], entries["backend_finish"]
         self._obs_size = self.layout.size
         self._buffer_size = buffer_layout(config.preview_steps, config.history, config.measurement_delay)[-1]
         self._noisy = config.force_noise_std > 0.0
@@ -186,6 +190,11 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         self._arrays = arrays = self._kernels.ContourArrays.of(self.contour)
         self._contour_arrays = (arrays.pieces, arrays.vertices, arrays.ends, arrays.starts)
         self._params = lay.params_of(cfg, self.contour.length - END_MARGIN_M, self.max_steps)
+        law = self.law
+        self._callback_arguments = (
+            (arrays.pieces, arrays.vertices),
+            (law.tool_radius, stiffness, law.friction, self._scratch),
+        )
         self._state = state = np.zeros(lay.STATE_SIZE)
         self._buffers = np.zeros(self._buffer_size)
         hint = self.contour.index(START_OFFSET_M)  # the piece of the start point
@@ -260,13 +269,14 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _backend_step(self, a: float, obs: np.ndarray) -> tuple[Any, ...]:
         """:func:`step_kernel.model_step`'s values with a simulating backend (PyBullet) moving the tool."""
-        sk, state = self._step_kernel, self._state
-        target_x, target_y, v_n = sk.command(state, self._params, a)
-        force = self._move((target_x, target_y))
-        finished = sk.finish(
-            *self._contour_arrays, state, self._params, self._buffers, a, v_n, force, self._scratch, obs
+        state, params = self._state, self._params
+        target_x, target_y, v_n = self._command(state, params, a)
+        (x, y), (fx, fy) = self.backend.step((target_x, target_y), self._contact_callback())
+        finished = self._backend_finish(
+            *self._contour_arrays, state, params, self._buffers, self._noise, a, v_n, x, y, fx, fy, self._scratch, obs
         )
-        return (*finished, force, v_n, self.arc_length, *self.tool)
+        *values, force, arc = finished
+        return (*values, force, v_n, arc, x, y)
 
     def _action(self, action: Any) -> float:
         if type(action) is np.ndarray and action.size == 1:  # the common case, without the ravel
@@ -297,18 +307,18 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _move(self, target: tuple[float, float]) -> float:
         """The backend moves the tool toward ``target`` (m) for one period; returns the sensed |F| (N)."""
-        (pieces, vertices, _, starts), state, kernels = self._contour_arrays, self._state, self._kernels
-        hint, law, scratch = int(state[lay.S_HINT]), self.law, self._scratch
-        radius, stiffness, friction = law.tool_radius, law.stiffness, law.friction
-
-        def contact(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
-            fx, fy, _ = kernels.contact_force(
-                pieces, vertices, x, y, vx, vy, hint, radius, stiffness, friction, scratch
-            )  # the compiled law (kernels.py), at every substep
-            return fx, fy
-
-        (x, y), (fx, fy) = self.backend.step(target, contact)
+        (pieces, _, _, starts), state = self._contour_arrays, self._state
+        (x, y), (fx, fy) = self.backend.step(target, self._contact_callback())
         return self._step_kernel.sense(pieces, starts, state, self._params, self._noise, x, y, fx, fy)
+
+    def _contact_callback(self) -> Any:
+        """The backend's contact law for this period, called at every substep (PyBullet's force callback).
+
+        The compiled :func:`step_kernel.substep_force` with the period's arguments bound; the piece hint is
+        the one of the period's start.
+        """
+        head, tail = self._callback_arguments
+        return functools.partial(self._substep_force, *head, int(self._state[lay.S_HINT]), *tail)
 
     def _refill_noise(self) -> None:
         """A new block of standard normal draws for the sensor noise, from the episode's generator."""

@@ -108,3 +108,22 @@ def _stamp_with_sources(dispatcher: Any) -> None:
         _digest = _sources_digest()
     cache_file = dispatcher._cache._cache_file  # numba.core.caching.IndexDataCacheFile (numba >= 0.49)
     cache_file._source_stamp = ("edgefollow", _digest)
+
+
+def machine_code(kernel: Callable, *example: object) -> Callable:
+    """``kernel`` compiled (or loaded from the disk cache) for the types of ``example``, as its machine-code entry.
+
+    The entry skips numba's per-call type dispatch: ~0.4 us of a call with eleven arguments (0.61 against
+    1.04 us, measured), ~1 us with nested tuples when the caches are cold, as after a period's physics. It
+    converts each argument to the example's type but checks neither array ranks and dtypes nor tuple lengths
+    (a shorter tuple is read past its end), so callers must pass arguments of the example's types and shapes;
+    the example values only give the types (nothing is run). Where numba offers no such entry (a plain
+    Python function), the callable itself.
+    """
+    compile_for = getattr(kernel, "compile", None)
+    if compile_for is None:
+        return kernel
+    signature = tuple(map(numba.typeof, example))
+    compile_for(signature)
+    overload = kernel.overloads.get(signature)  # type: ignore[attr-defined]
+    return getattr(overload, "entry_point", kernel)

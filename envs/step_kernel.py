@@ -29,12 +29,13 @@ Exactness: every operation is the Python env's, in its order (``x ** 2`` as :fun
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numba
 import numpy as np
 from edgefollow.envs import kernels as k
 from edgefollow.envs.edge_env import REWARD_EFFORT_WEIGHT, REWARD_FORCE_SCALE_N, REWARD_FORCE_WEIGHT
-from edgefollow.envs.jit import njit, njit_parallel
+from edgefollow.envs.jit import machine_code, njit, njit_parallel
 from edgefollow.envs.loop import G_DEN, G_GAIN, G_NUM
 from edgefollow.envs.observation import FORCE_BOUND_N
 from edgefollow.envs.step_layout import (
@@ -367,6 +368,59 @@ def model_step(
 
 
 @njit
+def substep_force(
+    pieces: np.ndarray,
+    vertices: np.ndarray,
+    hint: int,
+    radius: float,
+    stiffness: float,
+    friction: float,
+    scratch: np.ndarray,
+    x: float,
+    y: float,
+    vx: float,
+    vy: float,
+) -> tuple[float, float]:
+    """A simulating backend's contact callback: the force (N) on the tool at (x, y) m moving with (vx, vy) m/s.
+
+    :func:`~edgefollow.envs.kernels.contact_force` with the period's arguments first, so that
+    ``functools.partial`` binds them once per period and PyBullet's substep loop calls it with the tip state.
+    """
+    fx, fy, _ = k.contact_force(pieces, vertices, x, y, vx, vy, hint, radius, stiffness, friction, scratch)
+    return fx, fy
+
+
+@njit
+def backend_finish(
+    pieces: np.ndarray,
+    vertices: np.ndarray,
+    ends: np.ndarray,
+    starts: np.ndarray,
+    state: np.ndarray,
+    params: np.ndarray,
+    buffers: np.ndarray,
+    noise: np.ndarray,
+    a: float,
+    v_n: float,
+    x: float,
+    y: float,
+    fx: float,
+    fy: float,
+    scratch: np.ndarray,
+    obs: np.ndarray,
+) -> tuple[float, float, int, bool, float, float]:
+    """After a simulating backend's period (tool at (x, y) m feeling (fx, fy) N): :func:`sense`, then :func:`finish`.
+
+    Returns :func:`finish`'s values, then |F| (N) and the arc length (m).
+    """
+    force = sense(pieces, starts, state, params, noise, x, y, fx, fy)
+    reward_force, reward_effort, code, truncated = finish(
+        pieces, vertices, ends, starts, state, params, buffers, a, v_n, force, scratch, obs
+    )
+    return reward_force, reward_effort, code, truncated, force, state[S_ARC]
+
+
+@njit
 def start(
     pieces: np.ndarray,
     vertices: np.ndarray,
@@ -490,3 +544,20 @@ def batched_rows(
             update_frame(state[i], params[i], state[i, S_MEASURED_X], state[i, S_MEASURED_Y])
         else:
             start(pieces, vertices, pool_ends[c, :n], starts, state[i], params[i], buffers[i], scratch[i], obs[i])
+
+
+def single_env_entries() -> dict[str, Any]:
+    """The machine-code entries (:func:`~edgefollow.envs.jit.machine_code`) of the kernels a single env calls per step.
+
+    The example arguments give their types: the contour arrays, ``state``, ``params``, ``buffers``, ``noise``
+    and ``scratch`` float64 (C order), ``obs`` float32, the piece hint an int, the rest floats.
+    """
+    table, vector, obs = np.zeros((1, 1)), np.zeros(1), np.zeros(1, dtype=np.float32)
+    contour = (table, table, table, vector)
+    examples: dict[str, tuple[Any, ...]] = {
+        "model_step": (*contour, vector, vector, vector, vector, 0.0, table, obs),
+        "command": (vector, vector, 0.0),
+        "backend_finish": (*contour, vector, vector, vector, vector, *(0.0,) * 6, table, obs),
+        "substep_force": (table, table, 0, 0.0, 0.0, 0.0, table, 0.0, 0.0, 0.0, 0.0),
+    }
+    return {name: machine_code(globals()[name], *example) for name, example in examples.items()}

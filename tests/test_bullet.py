@@ -9,6 +9,7 @@ import pytest
 from edgefollow.envs import bullet, render, tasks
 from edgefollow.envs.bullet import PyBulletBackend
 from edgefollow.envs.edge_env import EdgeFollowEnv
+from edgefollow.envs.jit import machine_code
 from scipy.linalg import lapack
 
 STRAIGHT = np.array([[0.0, 0.0], [0.3, 0.0]])
@@ -345,7 +346,7 @@ def newton_cases(rng: np.random.Generator, n: int) -> Iterator[tuple]:
 
 def test_compiled_newton_step_is_the_python_one_bit_for_bit() -> None:
     # The servo's numbers must not change: numba's np.linalg.solve is scipy's LAPACK dgesv.
-    entry = bullet._machine_code(bullet._square_newton_rates, *bullet.NEWTON_EXAMPLE)
+    entry = machine_code(bullet._square_newton_rates, *bullet.NEWTON_EXAMPLE)
     assert entry is not bullet._square_newton_rates  # the machine-code entry (numba has one)
     usable = []
     for case in newton_cases(np.random.default_rng(18), 3000):
@@ -363,7 +364,7 @@ def test_machine_code_falls_back_to_the_callable_itself() -> None:
     def plain(x: float) -> float:
         return 2.0 * x
 
-    assert bullet._machine_code(plain, 1.0) is plain
+    assert machine_code(plain, 1.0) is plain
 
 
 def test_newton_step_on_the_arm_is_the_python_one_bit_for_bit(backend: PyBulletBackend) -> None:
