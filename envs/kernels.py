@@ -122,7 +122,7 @@ def py_hypot(x: float, y: float) -> float:
         return math.nan
     if big == 0.0:
         return big
-    biased = (_bits(big) >> 52) & 0x7FF  # frexp's exponent, read from the bits (libm's frexp is a call)
+    biased = (_bits(big) >> 52) & 0x7FF  # type: ignore[call-arg]  # frexp's exponent, read from the bits (libm's frexp is a call)
     if biased == 0:  # a subnormal maximum: CPython rescales by DBL_MIN first
         return _DBL_MIN * py_hypot(ax / _DBL_MIN, ay / _DBL_MIN)
     max_e = biased - 1022  # big = m 2**max_e, 0.5 <= m < 1
