@@ -465,6 +465,21 @@ def static_contact(
     The engagement is |Σ δ_j n_j| in contact, else minus the gap, ``radius - distance``.
     """
     count = contact_features(pieces, vertices, x, y, hint, radius, scratch)
+    return static_of_features(pieces, ends, x, y, hint, radius, scratch, count)
+
+
+@njit
+def static_of_features(
+    pieces: np.ndarray,
+    ends: np.ndarray,
+    x: float,
+    y: float,
+    hint: int,
+    radius: float,
+    scratch: np.ndarray,
+    count: int,
+) -> tuple[float, float, float]:
+    """:func:`static_contact` from the ``count`` features :func:`contact_features` wrote to ``scratch``."""
     if count == 0:
         return radius - distance(pieces, ends, x, y, hint), 0.0, 0.0
     sx = sy = 0.0
@@ -497,6 +512,7 @@ def preview_window(
     point_y: float,
     out: np.ndarray,
     scratch: np.ndarray,
+    known: int = -1,
 ) -> None:
     """``EdgeFollowEnv.preview``: ``out[i - 1] = gain (p(c) - p(c + i step t))``, i = 1..len(out) (Yong eq. 2).
 
@@ -504,9 +520,13 @@ def preview_window(
     on piece ``hint``, t = rot90(n): n the force frame (``frame_x``, ``frame_y``) with ``path``, else the
     true edge normal (the static resultant's direction; out of contact the direction from the closest
     point (``point_x``, ``point_y``) to the tool if that is on the frame's side, else the contour normal).
-    ``scratch``: a :func:`scratch` array.
+    ``scratch``: a :func:`scratch` array; ``known`` >= 0: it already holds that many features, the contact
+    features at (x, y) with this ``hint`` (the period's contact force found them), else -1.
     """
-    now, rx, ry = static_contact(pieces, vertices, ends, x, y, hint, radius, scratch)
+    if known >= 0:
+        now, rx, ry = static_of_features(pieces, ends, x, y, hint, radius, scratch, known)
+    else:
+        now, rx, ry = static_contact(pieces, vertices, ends, x, y, hint, radius, scratch)
     if path:
         nx, ny = frame_x, frame_y
     elif rx != 0.0 or ry != 0.0:

@@ -139,24 +139,18 @@ def model_contact(
     x: float,
     y: float,
     scratch: np.ndarray,
-) -> tuple[float, float]:
-    """The model backend: the contact force (N) on the tool moved to (x, y) m, at its mean velocity over the period."""
+) -> tuple[float, float, int]:
+    """The model backend: ``(fx, fy, count)``, the contact force (N) on the tool moved to (x, y) m.
+
+    The force is :func:`~edgefollow.envs.kernels.contact_force` at the tool's mean velocity over the period;
+    ``count``: the number of its contact features, left in ``scratch``.
+    """
     period = params[P_PERIOD]
     vx, vy = (x - state[S_TOOL_X]) / period, (y - state[S_TOOL_Y]) / period
-    fx, fy, _ = k.contact_force(
-        pieces,
-        vertices,
-        x,
-        y,
-        vx,
-        vy,
-        int(state[S_HINT]),
-        params[P_RADIUS],
-        state[S_STIFFNESS],
-        params[P_FRICTION],
-        scratch,
-    )
-    return fx, fy
+    hint, radius, stiffness = int(state[S_HINT]), params[P_RADIUS], state[S_STIFFNESS]
+    count = k.contact_features(pieces, vertices, x, y, hint, radius, scratch)  # = kernels.contact_force
+    fx, fy, _ = k.feature_force(scratch, count, vx, vy, stiffness, params[P_FRICTION])
+    return fx, fy, count
 
 
 @njit
@@ -231,8 +225,12 @@ def observe(
     seen: float,
     scratch: np.ndarray,
     obs: np.ndarray,
+    known: int = -1,
 ) -> None:
-    """The observation (:mod:`edgefollow.envs.observation`) into ``obs`` (float32) for the reading ``seen``."""
+    """The observation (:mod:`edgefollow.envs.observation`) into ``obs`` (float32) for the reading ``seen``.
+
+    ``known``: see :func:`~edgefollow.envs.kernels.preview_window`.
+    """
     n_p, h = int(params[P_PREVIEW]), int(params[P_HISTORY])
     errors, commands, at, _, _ = buffer_layout(n_p, h, int(params[P_DELAY]))
     preview = buffers[at : at + n_p]
@@ -255,6 +253,7 @@ def observe(
         state[S_POINT_Y],
         preview,
         scratch,
+        known,
     )  # Yong eq. (2); each probe searched around the piece i v_d T further on
     obs[0] = error(params, seen)
     for i in range(n_p):
@@ -279,11 +278,13 @@ def finish(
     force: float,
     scratch: np.ndarray,
     obs: np.ndarray,
+    known: int = -1,
 ) -> tuple[float, float, int, bool]:
     """Step 3, after the backend and :func:`sense`: ``(reward_force, reward_effort, code, truncated)``; fills ``obs``.
 
     ``code`` indexes :data:`REASONS` (0: not terminated); ``truncated``: not terminated and the episode's
-    period limit reached.
+    period limit reached. ``known``: the number of contact features ``scratch`` holds for the tool's position
+    and piece (see :func:`~edgefollow.envs.kernels.preview_window`), -1 if it holds none.
     """
     fx, fy, seen = delayed(state, params, buffers)
     update_frame(state, params, fx, fy)
@@ -297,7 +298,7 @@ def finish(
     if h:
         buffers[commands] = v_n
     state[S_STEPS] += 1.0
-    observe(pieces, vertices, ends, starts, state, params, buffers, seen, scratch, obs)
+    observe(pieces, vertices, ends, starts, state, params, buffers, seen, scratch, obs, known)
     code = termination(state, params, force, a)
     reward_force = REWARD_FORCE_WEIGHT * math.exp(-k.py_square((force - params[P_BIAS]) / REWARD_FORCE_SCALE_N))
     truncated = code == 0 and state[S_STEPS] >= params[P_MAX_STEPS]
@@ -336,7 +337,7 @@ def model_advance(
 ) -> float:
     """One model-backend period under the Cartesian velocity command (vx, vy) m/s; returns the sensed |F| (N)."""
     x, y = target(state, params, vx, vy)
-    fx, fy = model_contact(pieces, vertices, state, params, x, y, scratch)
+    fx, fy, _ = model_contact(pieces, vertices, state, params, x, y, scratch)
     return sense(pieces, starts, state, params, noise, x, y, fx, fy)
 
 
@@ -359,10 +360,12 @@ def model_step(
     Returns :func:`finish`'s values, then |F| (N), v_n (m/s), the arc length (m) and the tool centre (m).
     """
     x, y, v_n = command(state, params, a)
-    fx, fy = model_contact(pieces, vertices, state, params, x, y, scratch)
+    hint = state[S_HINT]
+    fx, fy, count = model_contact(pieces, vertices, state, params, x, y, scratch)
     force = sense(pieces, starts, state, params, noise, x, y, fx, fy)
+    known = count if state[S_HINT] == hint else -1  # the preview's contact now: these features, if on that piece
     reward_force, reward_effort, code, truncated = finish(
-        pieces, vertices, ends, starts, state, params, buffers, a, v_n, force, scratch, obs
+        pieces, vertices, ends, starts, state, params, buffers, a, v_n, force, scratch, obs, known
     )
     return reward_force, reward_effort, code, truncated, force, v_n, state[S_ARC], x, y
 
