@@ -108,6 +108,7 @@ class BatchedController:
                 f"are discrete at this T), got {config.period} s"
             )
         self.layout = ObservationLayout(config.preview_steps, config.history)
+        self._parts = tuple(self.layout.slices.items())
         self.max_normal_speed = float(config.max_normal_speed)  # m/s, actuator limit
         self.num_envs = 0
 
@@ -139,9 +140,9 @@ class BatchedController:
                 f"(preview_steps={self.layout.preview_steps}, history={self.layout.history}), got {obs.shape}"
             )
         self._start(batch.shape[0], episode_start)
-        parts = self.layout.split(batch)
+        parts = {name: batch[:, part] for name, part in self._parts}  # the layout's split, shape checked above
         v_raw = self._command(parts)
-        v_n = np.clip(v_raw, -self.max_normal_speed, self.max_normal_speed)  # actuator limit
+        v_n = np.minimum(np.maximum(v_raw, -self.max_normal_speed), self.max_normal_speed)  # actuator limit (clip)
         self._apply(parts, v_n)
         actions = (v_n / self.max_normal_speed).astype(np.float32)[:, None]
         return (actions[0] if single else actions), state

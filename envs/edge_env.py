@@ -177,7 +177,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         check_no_reset_options(options)
         super().reset(seed=seed)
         self._reset_done = False  # until this reset completes
-        cfg, sk = self.config, self._step_kernel
+        cfg = self.config
         if self._fixed_contour is None and self.task == "random":
             self.contour = make_contour("random", self.np_random, cfg.contour_options)
         rng = self.np_random
@@ -187,13 +187,28 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         )
         stiffness = float(cfg.draw_stiffness(rng))
         self.law = ContactLaw(stiffness, cfg.friction, cfg.tool_radius)
+        force = self._place(speed, stiffness)
+        if cfg.start == "approach":
+            force = self._approach()
+        obs = np.empty(self.layout.size, dtype=np.float32)
+        self._step_kernel.start(*self._contour_arrays, self._state, self._params, self._buffers, self._scratch, obs)
+        self._path = [(*self.tool, force)]
+        self._reset_done = True
+        self._episode, self._bias_force = (speed, stiffness), cfg.bias_force
+        return obs, self._info(force, 0.0, "", False)
+
+    def _place(self, speed: float, stiffness: float) -> float:
+        """The episode's state: the tool at rest ``START_OFFSET_M`` along the contour; returns the first reading (N).
+
+        In contact at the bias force (``start="contact"``) or ``approach_distance`` off the edge.
+        """
+        cfg, law = self.config, self.law
         self._arrays = arrays = self._kernels.ContourArrays.of(self.contour)
         self._contour_arrays = (arrays.pieces, arrays.vertices, arrays.ends, arrays.starts)
         self._params = lay.params_of(cfg, self.contour.length - END_MARGIN_M, self.max_steps)
-        law = self.law
         self._callback_arguments = (
             (arrays.pieces, arrays.vertices),
-            (law.tool_radius, stiffness, law.friction, self._scratch),
+            (cfg.tool_radius, stiffness, cfg.friction, self._scratch),
         )
         self._state = state = np.zeros(lay.STATE_SIZE)
         self._buffers = np.zeros(self._buffer_size)
@@ -207,17 +222,9 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         state[[lay.S_FRAME_X, lay.S_FRAME_Y, lay.S_POINT_X, lay.S_POINT_Y]] = (nx, ny, px, py)
         state[[lay.S_ARC, lay.S_HINT, lay.S_SPEED, lay.S_STIFFNESS]] = (START_OFFSET_M, hint, speed, stiffness)
         state[lay.S_NOISE_AT] = NOISE_BLOCK  # no draws yet: the first block is drawn at the first reading
-        fx, fy, _ = self.law.force(self.contour, *origin, 0.0, 0.0, hint)
+        fx, fy, _ = law.force(self.contour, *origin, 0.0, 0.0, hint)
         self._refill_noise()
-        force = sk.read_sensor(state, self._params, self._noise, fx, fy)
-        if cfg.start == "approach":
-            force = self._approach()
-        obs = np.empty(self.layout.size, dtype=np.float32)
-        sk.start(*self._contour_arrays, state, self._params, self._buffers, self._scratch, obs)
-        self._path = [(*self.tool, force)]
-        self._reset_done = True
-        self._episode, self._bias_force = (speed, stiffness), cfg.bias_force
-        return obs, self._info(force, 0.0, "", False)
+        return self._step_kernel.read_sensor(state, self._params, self._noise, fx, fy)
 
     def _approach(self) -> float:
         """Yong §2.1: move along the edge normal until the contact-force threshold, then stop."""

@@ -17,7 +17,11 @@ functions that are *not* the C library's: Python's ``math.hypot`` is CPython's o
 algorithm; and Python's ``x ** 2`` calls libm's ``pow``, which is not always ``x * x`` (about 1 in 1,200
 random values differ in the last bit on glibc), so :func:`py_square` calls ``pow`` with an exponent the
 compiler cannot see is 2 (a constant 2.0 would be turned into a multiplication). Sums keep the order of
-the Python code; no ``fastmath`` (no reassociation, no fused multiply-add).
+the Python code; no ``fastmath`` (no reassociation, no fused multiply-add). Cheap pre-tests skip work the
+exact test would reject (an arc far outside the contact band, a vertex farther than the tool radius), with
+a relative margin of 1e-9 far above rounding, so they never change a result.
+
+The loop around the law (G(z), sensor, frame, preview, observation, reward) is :mod:`edgefollow.envs.step_kernel`.
 
 Compilation. Every kernel is ``@numba.njit(cache=True)``: compiled on its first call and cached on disk
 (``NUMBA_CACHE_DIR`` or ``__pycache__`` beside this file); see :func:`edgefollow.envs.jit.njit`.
@@ -29,12 +33,10 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import numba
 import numpy as np
 from edgefollow.envs.contact import FRICTION_REGULARIZATION_M_S, MAX_PENETRATION_M
 from edgefollow.envs.contours import SEARCH_WINDOW, TWO_PI, Arc, Contour
-from edgefollow.envs.jit import njit, njit_parallel
-from edgefollow.envs.loop import G_DEN, G_GAIN, G_NUM
+from edgefollow.envs.jit import njit
 from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
@@ -267,21 +269,6 @@ def edge_normal_at(pieces: np.ndarray, starts: np.ndarray, s: float) -> tuple[fl
     i = index(starts, s)
     tx, ty = tangent_at(pieces, i, py_min(py_max(s - starts[i], 0.0), pieces[i, LENGTH]))
     return ty, -tx
-
-
-@njit
-def indices_ahead(starts: np.ndarray, s0: float, step: float, count: int, start: int, out: np.ndarray) -> None:
-    """``Contour.indices_ahead``: ``out[i - 1] = index(s0 + i * step)`` for i = 1..count."""
-    last = len(starts) - 2
-    if not (step >= 0.0 and 0 <= start <= last and starts[start] <= s0):
-        for i in range(1, count + 1):
-            out[i - 1] = index(starts, s0 + i * step)
-        return
-    for i in range(1, count + 1):
-        s = s0 + i * step
-        while start < last and starts[start + 1] <= s:
-            start += 1
-        out[i - 1] = start
 
 
 @njit
@@ -552,7 +539,7 @@ def preview_window(
         out[i - 1] = gain * (now - probe[0])
 
 
-# ------------------------------------------------------------------ batched model
+# ------------------------------------------------------------------ contour pool
 @dataclass(frozen=True)
 class ContourPool:
     """Several contours as padded arrays (contour c first; the layouts of :class:`ContourArrays`).
@@ -606,170 +593,3 @@ class ContourPool:
             np.array([k.point(start) for k in contours]),
             np.array([k.normal(start) for k in contours]),
         )
-
-
-@njit_parallel
-def batched_force(
-    pool_pieces: np.ndarray,
-    pool_vertices: np.ndarray,
-    count: np.ndarray,
-    cid: np.ndarray,
-    rows: np.ndarray,
-    hint: np.ndarray,
-    position: np.ndarray,
-    stiffness: np.ndarray,
-    radius: float,
-    friction: float,
-    force: np.ndarray,
-    scratch: np.ndarray,
-) -> None:
-    """:func:`contact_force` at rest for the envs ``rows``: ``force[r] = (fx, fy)`` of env ``rows[r]``."""
-    for r in numba.prange(len(rows)):
-        i = rows[r]
-        c, n = cid[i], count[cid[i]]
-        fx, fy, _ = contact_force(
-            pool_pieces[c, :n],
-            pool_vertices[c, : n + 1],
-            position[i, 0],
-            position[i, 1],
-            0.0,
-            0.0,
-            hint[i],
-            radius,
-            stiffness[i],
-            friction,
-            scratch[i],
-        )
-        force[r, 0], force[r, 1] = fx, fy
-
-
-@njit_parallel
-def batched_advance(
-    pool_pieces: np.ndarray,
-    pool_vertices: np.ndarray,
-    pool_starts: np.ndarray,
-    count: np.ndarray,
-    cid: np.ndarray,
-    rows: np.ndarray,
-    velocity: np.ndarray,
-    origin: np.ndarray,
-    pc: np.ndarray,
-    pa: np.ndarray,
-    v_prev: np.ndarray,
-    tool: np.ndarray,
-    hint: np.ndarray,
-    s: np.ndarray,
-    point: np.ndarray,
-    gap: np.ndarray,
-    stiffness: np.ndarray,
-    period: float,
-    radius: float,
-    friction: float,
-    force: np.ndarray,
-    scratch: np.ndarray,
-) -> None:
-    """One model-backend period (``EdgeFollowEnv._advance`` before sensing) for the envs ``rows``, in parallel.
-
-    Per env i = rows[r]: the Tustin integrator and G(z) (:class:`ArmChannel`, Yong eq. 15) on each axis
-    from the velocity command ``velocity[r]`` (m/s); the tool moves to origin + p_a; the contact force at
-    its mean velocity over the period (``force[r]``, N); the closest point (``s``, ``hint``, ``point``)
-    and the tool's distance to it (``gap``, m). State arrays have the env axis first.
-    """
-    half = 0.5 * period
-    for r in numba.prange(len(rows)):
-        i = rows[r]
-        c, n = cid[i], count[cid[i]]
-        for axis in range(2):
-            v = velocity[r, axis]
-            pcn = pc[i, 0, axis] + half * (v + v_prev[i, axis])
-            pan = (
-                G_DEN[0] * pa[i, 0, axis]
-                + G_DEN[1] * pa[i, 1, axis]
-                + G_DEN[2] * pa[i, 2, axis]
-                + G_GAIN * (G_NUM[0] * pcn + G_NUM[1] * pc[i, 0, axis] + G_NUM[2] * pc[i, 1, axis])
-            )
-            pc[i, 1, axis], pc[i, 0, axis] = pc[i, 0, axis], pcn
-            pa[i, 2, axis], pa[i, 1, axis], pa[i, 0, axis] = pa[i, 1, axis], pa[i, 0, axis], pan
-            v_prev[i, axis] = v
-        x, y = origin[i, 0] + pa[i, 0, 0], origin[i, 1] + pa[i, 0, 1]
-        vx, vy = (x - tool[i, 0]) / period, (y - tool[i, 1]) / period
-        tool[i, 0], tool[i, 1] = x, y
-        fx, fy, _ = contact_force(
-            pool_pieces[c, :n],
-            pool_vertices[c, : n + 1],
-            x,
-            y,
-            vx,
-            vy,
-            hint[i],
-            radius,
-            stiffness[i],
-            friction,
-            scratch[i],
-        )
-        force[r, 0], force[r, 1] = fx, fy
-        s[i], hint[i], px, py = closest_point(pool_pieces[c, :n], pool_starts[c, : n + 1], x, y, hint[i])
-        point[i, 0], point[i, 1] = px, py
-        gap[i] = py_hypot(x - px, y - py)
-
-
-@njit_parallel
-def batched_preview(
-    pool_pieces: np.ndarray,
-    pool_vertices: np.ndarray,
-    pool_ends: np.ndarray,
-    pool_starts: np.ndarray,
-    count: np.ndarray,
-    cid: np.ndarray,
-    rows: np.ndarray,
-    tool: np.ndarray,
-    hint: np.ndarray,
-    s: np.ndarray,
-    speed: np.ndarray,
-    period: float,
-    gain: float,
-    radius: float,
-    path: bool,
-    frame: np.ndarray,
-    point: np.ndarray,
-    out: np.ndarray,
-    scratch: np.ndarray,
-) -> None:
-    """:func:`preview_window` of the envs ``rows`` in parallel: ``out[r]`` (N_p,) for env ``rows[r]``."""
-    for r in numba.prange(len(rows)):
-        i = rows[r]
-        c, n = cid[i], count[cid[i]]
-        preview_window(
-            pool_pieces[c, :n],
-            pool_vertices[c, : n + 1],
-            pool_ends[c, :n],
-            pool_starts[c, : n + 1],
-            tool[i, 0],
-            tool[i, 1],
-            hint[i],
-            s[i],
-            speed[i] * period,
-            gain,
-            radius,
-            path,
-            frame[i, 0],
-            frame[i, 1],
-            point[i, 0],
-            point[i, 1],
-            out[r],
-            scratch[i],
-        )
-
-
-@njit_parallel
-def norms(vectors: np.ndarray, out: np.ndarray) -> None:
-    """``out[i] = math.hypot(*vectors[i])`` (Python's hypot, :func:`py_hypot`) for (M, 2) ``vectors``."""
-    for i in numba.prange(vectors.shape[0]):
-        out[i] = py_hypot(vectors[i, 0], vectors[i, 1])
-
-
-def python_norms(vectors: np.ndarray) -> np.ndarray:
-    """``[math.hypot(x, y) for x, y in vectors]`` for an (M, 2) array, compiled (:func:`norms`)."""
-    out = np.empty(len(vectors))
-    norms(np.ascontiguousarray(vectors, dtype=np.float64), out)
-    return out

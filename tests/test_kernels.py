@@ -160,3 +160,24 @@ def test_a_finely_sampled_straight_edge_presses_like_one_segment():
         fx, fy, _ = LAW.force(fine, x, y, 0.01, 0.0, hint)
         assert (fx, fy) == pytest.approx(LAW.force(coarse, x, y, 0.01, 0.0, 0)[:2], rel=1e-9, abs=1e-9)
         assert fx * fx + fy * fy > 0.0
+
+
+def test_the_step_kernels_arm_and_frame_are_the_loop_modules() -> None:
+    """step_kernel.arm / update_frame against ArmChannel.step / constraint_frame (envs/loop.py), with ==."""
+    from edgefollow.envs import step_kernel
+    from edgefollow.envs import step_layout as lay
+    from edgefollow.envs.config import EnvConfig
+    from edgefollow.envs.loop import PERIOD_S, ArmChannel, constraint_frame
+
+    rng = np.random.default_rng(18)
+    state, params = np.zeros(lay.STATE_SIZE), lay.params_of(EnvConfig())
+    channels = (ArmChannel(PERIOD_S), ArmChannel(PERIOD_S))
+    for v in (rng.standard_normal((500, 2)) * 0.05).tolist():
+        for axis in (0, 1):
+            assert step_kernel.arm(state, axis, v[axis], PERIOD_S) == channels[axis].step(v[axis])
+    frame = (0.0, 1.0)
+    for fx, fy in (rng.standard_normal((500, 2)) * rng.choice([0.1, 1.0, 20.0], (500, 1))).tolist():
+        state[lay.S_FRAME_X], state[lay.S_FRAME_Y] = frame
+        step_kernel.update_frame(state, params, fx, fy)
+        frame = constraint_frame(fx, fy, frame, float(params[lay.P_MIN_FORCE]))
+        assert (state[lay.S_FRAME_X], state[lay.S_FRAME_Y]) == frame
