@@ -148,9 +148,9 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         self._kernels, self._step_kernel = kernels, step_kernel
         self._scratch = kernels.scratch()
         # The per-step kernels without numba's type dispatch (their argument types are fixed here).
-        entries = step_kernel.single_env_entries()
-        self._model_step, self._substep_force = entries["model_step"], entries["substep_force"]
-        self._command, self._backend_finish = entries["command"], entries["backend_finish"]
+        entries = step_kernel.single_env_entries(config.backend)
+        self._model_step, self._substep_force = entries.get("model_step"), entries.get("substep_force")
+        self._command, self._backend_finish = entries.get("command"), entries.get("backend_finish")
         self._obs_size = self.layout.size
         self._buffer_size = buffer_layout(config.preview_steps, config.history, config.measurement_delay)[-1]
         self._noisy = config.force_noise_std > 0.0

@@ -549,18 +549,22 @@ def batched_rows(
             start(pieces, vertices, pool_ends[c, :n], starts, state[i], params[i], buffers[i], scratch[i], obs[i])
 
 
-def single_env_entries() -> dict[str, Any]:
+def single_env_entries(backend: str) -> dict[str, Any]:
     """The machine-code entries (:func:`~edgefollow.envs.jit.machine_code`) of the kernels a single env calls per step.
 
+    ``"model"``: ``model_step``; a simulating backend: ``command``, ``substep_force`` and ``backend_finish``.
     The example arguments give their types: the contour arrays, ``state``, ``params``, ``buffers``, ``noise``
     and ``scratch`` float64 (C order), ``obs`` float32, the piece hint an int, the rest floats.
     """
     table, vector, obs = np.zeros((1, 1)), np.zeros(1), np.zeros(1, dtype=np.float32)
     contour = (table, table, table, vector)
-    examples: dict[str, tuple[Any, ...]] = {
-        "model_step": (*contour, vector, vector, vector, vector, 0.0, table, obs),
-        "command": (vector, vector, 0.0),
-        "backend_finish": (*contour, vector, vector, vector, vector, *(0.0,) * 6, table, obs),
-        "substep_force": (table, table, 0, 0.0, 0.0, 0.0, table, 0.0, 0.0, 0.0, 0.0),
-    }
+    examples: dict[str, tuple[Any, ...]] = (
+        {"model_step": (*contour, vector, vector, vector, vector, 0.0, table, obs)}
+        if backend == "model"
+        else {
+            "command": (vector, vector, 0.0),
+            "backend_finish": (*contour, vector, vector, vector, vector, *(0.0,) * 6, table, obs),
+            "substep_force": (table, table, 0, 0.0, 0.0, 0.0, table, 0.0, 0.0, 0.0, 0.0),
+        }
+    )
     return {name: machine_code(globals()[name], *example) for name, example in examples.items()}
