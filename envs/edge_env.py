@@ -222,9 +222,12 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         state[[lay.S_FRAME_X, lay.S_FRAME_Y, lay.S_POINT_X, lay.S_POINT_Y]] = (nx, ny, px, py)
         state[[lay.S_ARC, lay.S_HINT, lay.S_SPEED, lay.S_STIFFNESS]] = (START_OFFSET_M, hint, speed, stiffness)
         state[lay.S_NOISE_AT] = NOISE_BLOCK  # no draws yet: the first block is drawn at the first reading
-        fx, fy, _ = law.force(self.contour, *origin, 0.0, 0.0, hint)
+        return self._sense(law.force(self.contour, *origin, 0.0, 0.0, hint)[:2])
+
+    def _sense(self, force: tuple[float, float]) -> float:
+        """The wrist sensor's reading of the true contact force ``force`` (N): noise, saturation; returns |F| (N)."""
         self._refill_noise()
-        return self._step_kernel.read_sensor(state, self._params, self._noise, fx, fy)
+        return self._step_kernel.read_sensor(self._state, self._params, self._noise, *force)
 
     def _approach(self) -> float:
         """Yong §2.1: move along the edge normal until the contact-force threshold, then stop."""
