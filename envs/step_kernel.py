@@ -11,9 +11,9 @@ functions; they are the loop of design.md §1 written once:
 2. The backend moves the tool: on the model backend (:func:`model_step`) the tool is exactly at the target
    and the contact law of :mod:`edgefollow.envs.kernels` is evaluated there at the period's mean velocity;
    PyBullet simulates the arm and calls the law at every substep.
-3. :func:`finish`: the closest contour point, the wrist sensor (noise, saturation), the sensor delay, the
-   constraint frame n = F/|F|, the histories, the preview window (Yong eq. 2), the observation, the
-   termination checks and the reward terms.
+3. :func:`sense`: the closest contour point and the wrist sensor (noise, saturation); then :func:`finish`:
+   the sensor delay, the constraint frame n = F/|F|, the histories, the preview window (Yong eq. 2), the
+   observation, the termination checks and the reward terms.
 
 The state of one env is three float64 arrays: ``state`` (:data:`STATE_SIZE`, named by the ``S_`` indices;
 integers such as the piece index are stored exactly as floats), ``buffers`` (the force-error history
@@ -21,9 +21,12 @@ e(k)..e(k-h), the command history v_n(k-1)..v_n(k-h), the preview window and the
 offsets :func:`buffer_layout` gives) and ``params`` (the episode's constants, ``P_`` indices). Sensor noise
 comes from ``noise``, a block of standard normal draws read from ``state[S_NOISE_AT]`` on, two per reading.
 
-Exactness: every operation is the Python env's, in its order (``x ** 2`` as :func:`~kernels.py_square`,
-``math.hypot`` as :func:`~kernels.py_hypot`, ``min``/``max`` as :func:`~kernels.py_min`/``py_max``); no
-``fastmath``. ``tests/test_kernel_hashes.py`` holds the trace hashes recorded before this module existed.
+Exactness: every operation is the one of the Python step this module replaced (``edge_env.py`` at 5f6802f),
+in its order (``x ** 2`` as :func:`~kernels.py_square`, ``math.hypot`` as :func:`~kernels.py_hypot`,
+``min``/``max`` as :func:`~kernels.py_min`/``py_max``); no ``fastmath``. ``tests/test_kernel_hashes.py``
+holds the trace hashes recorded before the kernels existed; :class:`~edgefollow.envs.loop.ArmChannel` and
+:func:`~edgefollow.envs.loop.constraint_frame` stay as the references :func:`arm` and :func:`update_frame`
+are tested against (``tests/test_kernels.py``).
 """
 
 from __future__ import annotations
