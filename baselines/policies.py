@@ -63,6 +63,11 @@ def env_config(env: Any) -> EnvConfig:
     )
 
 
+def lead_output(u: Any, u_prev: Any, v_prev: Any) -> Any:
+    """Yong eq. (17): v(k) = p v(k-1) + g (u(k) - z0 u(k-1)), elementwise (arrays or floats alike)."""
+    return LEAD_POLE * v_prev + LEAD_GAIN_M_PER_S_PER_N * (u - LEAD_ZERO * u_prev)
+
+
 class LeadFilter:
     """Yong eq. (17), H(z) = g (z - z0)/(z - p): v(k) = p v(k-1) + g (u(k) - z0 u(k-1)), per env.
 
@@ -81,7 +86,7 @@ class LeadFilter:
 
     def output(self, u: FloatArray) -> FloatArray:
         """v(k) for input u(k), without committing the state."""
-        return LEAD_POLE * self.v_prev + LEAD_GAIN_M_PER_S_PER_N * (u - LEAD_ZERO * self.u_prev)  # eq. (17)
+        return lead_output(u, self.u_prev, self.v_prev)
 
     def inverse(self, v: FloatArray) -> FloatArray:
         """The input u(k) that makes H(z) output v(k) from the current state (eq. 17 solved for u)."""
@@ -183,6 +188,28 @@ class StandardController(BatchedController):
     v_n(k) = -0.5650 v_n(k-1) + 2.058e-3 (f_e(k) - 0.5890 f_e(k-1)), v_n in m/s, f_e in N; the clipped
     v_n(k) is what the filter remembers as v_n(k-1) (anti-windup).
     """
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """:meth:`BatchedController.predict`; one env's observation after the first in Python floats.
+
+        The same arithmetic in the same order (eq. 17, the clip, the float32 action), so the actions are
+        bit for bit the batched path's (``tests/test_policies.py``); about 2 µs instead of ~14.
+        """
+        if self.num_envs != 1 or episode_start is not None or type(observation) is not np.ndarray:
+            return super().predict(observation, state, episode_start, deterministic)
+        if observation.shape != (self.layout.size,):
+            return super().predict(observation, state, episode_start, deterministic)
+        lead, limit = self.lead, self.max_normal_speed
+        u = -float(observation[0])  # f_e = -e
+        v_n = min(max(lead_output(u, float(lead.u_prev[0]), float(lead.v_prev[0])), -limit), limit)
+        lead.u_prev[0], lead.v_prev[0] = u, v_n
+        return np.array([v_n / limit], dtype=np.float32), state
 
     def _allocate(self, num_envs: int) -> None:
         self.lead = LeadFilter(num_envs)

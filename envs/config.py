@@ -84,7 +84,7 @@ class EnvConfig:
     ``2 tool_radius + workspace_margin`` (the episode would end at once); :meth:`validate` says which.
     """
 
-    backend: str = "pybullet"  # "pybullet" (PUMA 560) or "model" (the planar model, pure Python)
+    backend: str = "pybullet"  # "pybullet" (PUMA 560) or "model" (the planar model of design.md §1, compiled)
     tangential_speed: float = 0.020  # m/s, v_d (Yong §5: 15-93 mm/s)
     tangential_speed_range: tuple[float, float] | None = None  # m/s, per-episode uniform draw of v_d
     preview_steps: int = 5  # N_p, Yong §3 (5 was best on the robot); 0 = no preview

@@ -37,6 +37,7 @@ import numpy as np
 from edgefollow.envs.contact import FRICTION_REGULARIZATION_M_S, MAX_PENETRATION_M
 from edgefollow.envs.contours import SEARCH_WINDOW, TWO_PI, Arc, Contour
 from edgefollow.envs.jit import njit
+from edgefollow.envs.tasks import COLLINEAR_TOL_SQUARED
 from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
@@ -593,3 +594,44 @@ class ContourPool:
             np.array([k.point(start) for k in contours]),
             np.array([k.normal(start) for k in contours]),
         )
+
+
+# ------------------------------------------------------------------ contour checks
+@njit
+def _orientation(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> float:
+    """``tasks._segments_intersect``'s ``orient``: the sign of (b - a) x (c - a), 0 within rounding of collinear."""
+    ux, uy, vx, vy = bx - ax, by - ay, cx - ax, cy - ay
+    cross = ux * vy - uy * vx
+    if cross * cross <= COLLINEAR_TOL_SQUARED * (ux * ux + uy * uy) * (vx * vx + vy * vy):
+        return 0.0
+    return 1.0 if cross > 0.0 else (-1.0 if cross < 0.0 else 0.0)
+
+
+@njit
+def _segments_cross(pts: np.ndarray, i: int, j: int) -> bool:
+    """``tasks._segments_intersect`` of segments i and j of the polyline ``pts`` (the same arithmetic)."""
+    px, py, qx, qy = pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1]
+    rx, ry, sx, sy = pts[j, 0], pts[j, 1], pts[j + 1, 0], pts[j + 1, 1]
+    o1, o2 = _orientation(px, py, qx, qy, rx, ry), _orientation(px, py, qx, qy, sx, sy)
+    o3, o4 = _orientation(rx, ry, sx, sy, px, py), _orientation(rx, ry, sx, sy, qx, qy)
+    if o1 == 0.0 and o2 == 0.0 and o3 == 0.0 and o4 == 0.0:  # on one line: do the projections overlap?
+        dx, dy = qx - px, qy - py
+        along_r, along_s = (rx - px) * dx + (ry - py) * dy, (sx - px) * dx + (sy - py) * dy
+        return py_max(py_min(along_r, along_s), 0.0) <= py_min(py_max(along_r, along_s), dx * dx + dy * dy)
+    return o1 != o2 and o3 != o4
+
+
+@njit
+def self_intersects(pts: np.ndarray, closed: bool) -> bool:
+    """Whether two non-adjacent segments of the polyline ``pts`` (M, 2) cross or touch.
+
+    ``closed``: the first and last segments share the closing point, which is not a crossing.
+    """
+    n = pts.shape[0] - 1
+    for i in range(n - 2):
+        for j in range(i + 2, n):
+            if closed and i == 0 and j == n - 1:
+                continue
+            if _segments_cross(pts, i, j):
+                return True
+    return False

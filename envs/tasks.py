@@ -208,36 +208,23 @@ def user_contour(contour: Any, tool_radius: float, travel: float = 0.0) -> Conto
     return built
 
 
-#: Segment pairs tested per block by the self-intersection check.
-SELF_INTERSECTION_BLOCK = 1 << 18
-
-
 def _polyline_self_intersects(pts: np.ndarray) -> bool:
-    """True if two non-adjacent segments of the polyline cross or touch.
+    """True if two non-adjacent segments of the polyline cross or touch (:func:`_segments_intersect`).
 
-    All pairs (i, j >= i + 2) of segments are tested at once, in blocks of rows i of about
-    SELF_INTERSECTION_BLOCK pairs (bounded memory for long user polylines); a closed polyline's first and
-    last segments share the closing point and are not a crossing.
+    Every pair (i, j >= i + 2) of segments is tested, compiled (:func:`edgefollow.envs.kernels.self_intersects`,
+    the same arithmetic as :func:`_segments_intersect`, which the tests hold it to); a closed polyline's first
+    and last segments share the closing point and are not a crossing.
     """
-    a, b = pts[:-1], pts[1:]
-    n = len(a)
-    closed = n > 0 and bool(np.allclose(pts[0], pts[-1]))
-    rows = max(1, SELF_INTERSECTION_BLOCK // max(n, 1))
-    later = np.arange(n)
-    for start in range(0, max(n - 2, 0), rows):
-        first = np.arange(start, min(start + rows, n - 2))
-        k, j = np.nonzero(later[None, :] >= first[:, None] + 2)
-        i = first[k]
-        if closed and start == 0:
-            keep = (i != 0) | (j != n - 1)
-            i, j = i[keep], j[keep]
-        if np.any(_segments_intersect(a[i], b[i], a[j], b[j])):
-            return True
-    return False
+    from edgefollow.envs import kernels  # numba is imported with the first contour check, not with edgefollow
+
+    points = np.ascontiguousarray(pts, dtype=np.float64)
+    closed = len(points) > 1 and bool(np.allclose(points[0], points[-1]))
+    return bool(kernels.self_intersects(points, closed))
 
 
 #: Relative size of a cross product below which three points count as collinear (rounding of coordinates).
 COLLINEAR_TOL = 1e-12
+COLLINEAR_TOL_SQUARED = COLLINEAR_TOL**2
 
 
 def _segments_intersect(p: np.ndarray, q: np.ndarray, r: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -250,7 +237,7 @@ def _segments_intersect(p: np.ndarray, q: np.ndarray, r: np.ndarray, s: np.ndarr
     def orient(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
         ux, uy, vx, vy = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1], c[..., 0] - a[..., 0], c[..., 1] - a[..., 1]
         cross = ux * vy - uy * vx
-        flat = cross * cross <= COLLINEAR_TOL**2 * (ux * ux + uy * uy) * (vx * vx + vy * vy)
+        flat = cross * cross <= COLLINEAR_TOL_SQUARED * (ux * ux + uy * uy) * (vx * vx + vy * vy)
         return np.where(flat, 0.0, np.sign(cross))
 
     o1, o2 = orient(p, q, r), orient(p, q, s)

@@ -153,20 +153,21 @@ def pairwise_self_intersects(pts: np.ndarray) -> bool:
     return False
 
 
-@pytest.mark.parametrize("block", [tasks.SELF_INTERSECTION_BLOCK, 5])  # 5: many blocks per polyline
-def test_self_intersection_check_equals_the_pairwise_reference(monkeypatch, block):
-    monkeypatch.setattr(tasks, "SELF_INTERSECTION_BLOCK", block)
+def test_self_intersection_check_equals_the_pairwise_reference():
+    """The compiled check (kernels.self_intersects) against tasks._segments_intersect (NumPy), pair by pair."""
     rng = np.random.default_rng(0)
     answers = []
-    for trial in range(400):
+    for trial in range(1500):
         pts = np.cumsum(rng.normal(size=(int(rng.integers(2, 25)), 2)), axis=0)
         if trial % 3 == 0:
             pts = np.round(pts)  # collinear, touching and overlapping segments
         if trial % 5 == 0:
             pts[-1] = pts[0]  # closed
+        if trial % 7 == 0:  # nearly collinear: the rounding tolerance of the orientation decides
+            pts = pts[:1] + np.outer(np.cumsum(rng.random(len(pts))), [1.0, 0.3]) + rng.normal(size=pts.shape) * 1e-13
         answers.append(tasks._polyline_self_intersects(pts))
         assert answers[-1] == pairwise_self_intersects(pts), trial
-    assert 0 < sum(answers) < len(answers)  # both outcomes were exercised
+    assert 0.1 < np.mean(answers) < 0.9  # both outcomes were exercised
 
 
 @pytest.mark.parametrize(

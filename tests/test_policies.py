@@ -10,6 +10,7 @@ from edgefollow.baselines.policies import integrator_direction
 from edgefollow.baselines.registry import CONTROLLERS
 from edgefollow.envs import ENV_IDS, PAPER_TASKS, TASK_IDS
 from edgefollow.envs.config import PREVIEW_MODELS
+from edgefollow.envs.edge_env import EdgeFollowEnv
 
 TASK_ENV_IDS = {task: env_id for env_id, task in TASK_IDS.items()}
 PAPER_ENV_IDS = [TASK_ENV_IDS[task] for task in PAPER_TASKS]
@@ -22,7 +23,7 @@ HOLD_TOL_N = 0.05
 
 
 def make_env(env_id: str, **kwargs) -> gym.Env:
-    """The env on the planar model backend (the fast, pure-Python loop of design.md §1)."""
+    """The env on the planar model backend (the compiled loop of design.md §1)."""
     return gym.make(env_id, **{"backend": "model", **kwargs})
 
 
@@ -264,3 +265,20 @@ def test_register_controller_adds_a_factory() -> None:
         assert make_controller("test_dummy", make_env(TASK_ENV_IDS["straight"]), gain=2.0) is not None
     finally:
         del CONTROLLERS["test_dummy"]
+
+
+@pytest.mark.parametrize("task", ["straight", "step", "random"])
+def test_the_standard_controllers_one_env_path_is_the_batched_path_bit_for_bit(task: str) -> None:
+    """StandardController.predict on one env's observation (Python floats) against the batched NumPy path."""
+    env = EdgeFollowEnv(task=task, backend="model", tangential_speed=0.04)
+    fast, batched = make_controller("standard", env), make_controller("standard", env)
+    obs, _ = env.reset(seed=2)
+    for _ in range(400):
+        action, _ = fast.predict(obs)
+        reference, _ = batched.predict(obs, episode_start=np.array([False]))  # the batched path
+        assert action.dtype == reference.dtype == np.float32 and action.shape == reference.shape == (1,)
+        assert action.tobytes() == reference.tobytes()
+        obs, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            break
+    assert fast.num_envs == 1 and fast.lead.v_prev.tolist() == batched.lead.v_prev.tolist()
