@@ -149,17 +149,12 @@ class BatchedEdgeModel:
 
     def _rows(self, what: int, rows: np.ndarray, velocity: np.ndarray | None = None, noisy: bool = True) -> None:
         """:func:`step_kernel.batched_rows` for ``rows``, with their sensor-noise draws (if ``noisy``)."""
-        bank, m = self.bank, len(rows)
+        m = len(rows)
         noise = self._draws(m) if noisy else self._quiet[:m]
         self._numba.set_num_threads(self.num_threads)
         self._step.batched_rows(
             what,
-            bank.pieces,
-            bank.vertices,
-            bank.ends,
-            bank.starts,
-            bank.count,
-            self.cid,
+            *self._pool_arrays(),
             rows,
             self.state,
             self.params,
@@ -169,6 +164,11 @@ class BatchedEdgeModel:
             self._scratch,
             self.obs,
         )
+
+    def _pool_arrays(self) -> tuple[np.ndarray, ...]:
+        """The contour pool's arrays and every env's contour, the kernels' first arguments."""
+        bank = self.bank
+        return bank.pieces, bank.vertices, bank.ends, bank.starts, bank.count, self.cid
 
     def _draws(self, m: int) -> np.ndarray:
         """(m, 2) standard normal draws for m sensor readings (zeros without sensor noise)."""
@@ -185,15 +185,10 @@ class BatchedEdgeModel:
         a = a.reshape(self.n)
         if not np.isfinite(a).all():
             raise ValueError("actions: expected finite numbers, found NaN or infinity")
-        bank, out = self.bank, self._out
+        out = self._out
         self._numba.set_num_threads(self.num_threads)
         self._step.batched_step(
-            bank.pieces,
-            bank.vertices,
-            bank.ends,
-            bank.starts,
-            bank.count,
-            self.cid,
+            *self._pool_arrays(),
             self.state,
             self.params,
             self.buffers,
