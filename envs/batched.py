@@ -2,13 +2,13 @@
 
 It simulates exactly the loop of :class:`~edgefollow.envs.edge_env.EdgeFollowEnv` on the model backend
 (same contours, contact law, G(z), frame, observation, reward and termination; the tests compare both
-step by step): the per-env work (arm, contact, closest point, preview window) is the compiled kernels of
-:mod:`edgefollow.envs.kernels`, run for every env in a ``numba.prange`` loop on ``num_threads`` threads
-(default: all of numba's); sensing, frame, histories, reward and termination are a few NumPy calls on
-the whole batch. Every env's numbers are those of the single env (the same kernels), whatever the
-thread count. Finished environments are reset in the same step
-(the final observation is kept). The Random task draws contours from a seeded pool of
-``random_pool_size`` contours (generating a contour costs about a millisecond, too slow per reset).
+step by step): each env's whole period is the single env's compiled step
+(:func:`edgefollow.envs.step_kernel.model_step`), run for every env in one ``numba.prange`` loop on
+``num_threads`` threads (default: all of numba's); the sensor noise is drawn for the batch from one
+generator. Every env's numbers are those of the single env (the same kernel), whatever the thread count.
+Finished environments are reset in the same step (the final observation is kept). The Random task draws
+contours from a seeded pool of ``random_pool_size`` contours (generating a contour costs about a
+millisecond, too slow per reset).
 """
 
 from __future__ import annotations
