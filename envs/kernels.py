@@ -125,11 +125,15 @@ def py_hypot(x: float, y: float) -> float:
         return math.nan
     if big == 0.0:
         return big
-    biased = (_bits(big) >> 52) & 0x7FF  # type: ignore[call-arg]  # frexp's exponent, read from the bits (libm's frexp is a call)
-    if biased == 0:  # a subnormal maximum: CPython rescales by DBL_MIN first
-        return _DBL_MIN * py_hypot(ax / _DBL_MIN, ay / _DBL_MIN)
-    max_e = biased - 1022  # big = m 2**max_e, 0.5 <= m < 1
-    scale = _float(np.int64(1023 - max_e) << 52) if max_e < 1023 else math.ldexp(1.0, -max_e)  # 2**-max_e
+    biased = (_bits(big) >> 52) & 0x7FF  # type: ignore[call-arg]  # the exponent from the bits (frexp is a call)
+    if biased != 0 and biased < 2045:  # big = m 2**max_e, 0.5 <= m < 1, and 2**-max_e is a normal float
+        max_e = biased - 1022
+        scale = _float(np.int64(1023 - max_e) << 52)  # 2**-max_e
+    else:  # subnormal or near-overflow: frexp and ldexp, as CPython does
+        max_e = math.frexp(big)[1]
+        if max_e < -1023:  # CPython rescales by DBL_MIN first
+            return _DBL_MIN * py_hypot(ax / _DBL_MIN, ay / _DBL_MIN)
+        scale = math.ldexp(1.0, -max_e)
     csum, frac1, frac2, frac3 = 1.0, 0.0, 0.0, 0.0
     for v in (ax, ay):
         v = v * scale
