@@ -282,8 +282,21 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         state, params = self._state, self._params
         target_x, target_y, v_n = self._command(state, params, a)
         (x, y), (fx, fy) = self.backend.step((target_x, target_y), self._contact_callback())
-        finished = self._backend_finish(
-            *self._contour_arrays, state, params, self._buffers, self._noise, a, v_n, x, y, fx, fy, self._scratch, obs
+        finished = self._backend_finish(  # -1: the substeps' contact features are not at the final position
+            *self._contour_arrays,
+            state,
+            params,
+            self._buffers,
+            self._noise,
+            a,
+            v_n,
+            x,
+            y,
+            fx,
+            fy,
+            self._scratch,
+            obs,
+            -1,
         )
         *values, force, arc = finished
         return (*values, force, v_n, arc, x, y)

@@ -363,14 +363,11 @@ def model_step(
     Returns :func:`finish`'s values, then |F| (N), v_n (m/s), the arc length (m) and the tool centre (m).
     """
     x, y, v_n = command(state, params, a)
-    hint = state[S_HINT]
     fx, fy, count = model_contact(pieces, vertices, state, params, x, y, scratch)
-    force = sense(pieces, starts, state, params, noise, x, y, fx, fy)
-    known = count if state[S_HINT] == hint else -1  # the preview's contact now: these features, if on that piece
-    reward_force, reward_effort, code, truncated = finish(
-        pieces, vertices, ends, starts, state, params, buffers, a, v_n, force, scratch, obs, known
+    reward_force, reward_effort, code, truncated, force, arc = backend_finish(
+        pieces, vertices, ends, starts, state, params, buffers, noise, a, v_n, x, y, fx, fy, scratch, obs, count
     )
-    return reward_force, reward_effort, code, truncated, force, v_n, state[S_ARC], x, y
+    return reward_force, reward_effort, code, truncated, force, v_n, arc, x, y
 
 
 @njit
@@ -414,14 +411,20 @@ def backend_finish(
     fy: float,
     scratch: np.ndarray,
     obs: np.ndarray,
+    count: int = -1,
 ) -> tuple[float, float, int, bool, float, float]:
-    """After a simulating backend's period (tool at (x, y) m feeling (fx, fy) N): :func:`sense`, then :func:`finish`.
+    """After the backend's period (tool at (x, y) m feeling (fx, fy) N): :func:`sense`, then :func:`finish`.
 
-    Returns :func:`finish`'s values, then |F| (N) and the arc length (m).
+    ``count``: the number of contact features the backend left in ``scratch`` for (x, y) on the period's
+    starting piece (the model backend's :func:`model_contact`), -1 if none (PyBullet); the preview reuses
+    them if the tool is still on that piece. Returns :func:`finish`'s values, then |F| (N) and the arc
+    length (m).
     """
+    hint = state[S_HINT]
     force = sense(pieces, starts, state, params, noise, x, y, fx, fy)
+    known = count if state[S_HINT] == hint else -1  # the preview's contact now: these features, if on that piece
     reward_force, reward_effort, code, truncated = finish(
-        pieces, vertices, ends, starts, state, params, buffers, a, v_n, force, scratch, obs
+        pieces, vertices, ends, starts, state, params, buffers, a, v_n, force, scratch, obs, known
     )
     return reward_force, reward_effort, code, truncated, force, state[S_ARC]
 
@@ -566,7 +569,7 @@ def single_env_entries(backend: str) -> dict[str, Any]:
         if backend == "model"
         else {
             "command": (vector, vector, 0.0),
-            "backend_finish": (*contour, vector, vector, vector, vector, *(0.0,) * 6, table, obs),
+            "backend_finish": (*contour, vector, vector, vector, vector, *(0.0,) * 6, table, obs, -1),
             "substep_force": (table, table, 0, 0.0, 0.0, 0.0, table, 0.0, 0.0, 0.0, 0.0),
         }
     )
