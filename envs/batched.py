@@ -17,7 +17,7 @@ import numbers
 from typing import Any
 
 import numpy as np
-from edgefollow.envs import step_layout
+from edgefollow.envs import step_layout as lay
 from edgefollow.envs.config import EnvConfig
 from edgefollow.envs.contours import Contour
 from edgefollow.envs.edge_env import (
@@ -30,7 +30,7 @@ from edgefollow.envs.tasks import make_contour, user_contour
 
 #: Seed of the Random pool when none is given (the evaluation's Random contours come from reset seeds).
 RANDOM_POOL_SEED = 20260101
-REASONS = np.array(step_layout.REASONS, dtype=object)
+REASONS = np.array(lay.REASONS, dtype=object)
 
 
 class BatchedEdgeModel:
@@ -60,19 +60,18 @@ class BatchedEdgeModel:
             )
         import numba  # imported with the first batched env, not with edgefollow
         from edgefollow.envs import kernels, step_kernel
-        from edgefollow.envs import step_layout as lay
 
         most = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
         if num_threads is not None and not (isinstance(num_threads, int) and 1 <= num_threads <= most):
             raise ValueError(f"num_threads: expected None (all) or an integer in 1..{most}, got {num_threads!r}")
         self.n, self.task, self.cfg = num_envs, task, config
         self.num_threads = most if num_threads is None else num_threads
-        self._numba, self._kernels, self._step, self._layout = numba, kernels, step_kernel, lay
+        self._numba, self._step = numba, step_kernel
         self.layout = ObservationLayout(config.preview_steps, config.history)
         self.rng = np.random.default_rng(seed)
         self.pool_seed = RANDOM_POOL_SEED if seed is None else seed
         self.bank = kernels.ContourPool.of(self._contours(task, contour, random_pool_size), START_OFFSET_M)
-        n, lay = num_envs, self._layout
+        n = num_envs
         self.cid = np.zeros(n, dtype=np.int64)
         self.state = np.zeros((n, lay.STATE_SIZE))  # per env: the state of step_kernel (S_ layout)
         self.params = np.zeros((n, lay.PARAMS_SIZE))  # per env: the episode's constants (P_ layout)
@@ -102,7 +101,7 @@ class BatchedEdgeModel:
                     f"no per-env seeds), got {seed!r}"
                 )
             self.rng = np.random.default_rng(seed)
-        cfg, lay, index = self.cfg, self._layout, self._all[rows]
+        cfg, index = self.cfg, self._all[rows]
         m = len(index)
         if m == 0:
             return
@@ -135,7 +134,7 @@ class BatchedEdgeModel:
 
     def _approach(self, rows: np.ndarray) -> None:
         """Yong §2.1 for the envs ``rows``: along the edge normal until the contact-force threshold."""
-        cfg, lay = self.cfg, self._layout
+        cfg = self.cfg
         velocity = -cfg.approach_speed * self.state[rows, lay.S_FRAME_X : lay.S_FRAME_X + 2]
         limit = int(np.ceil(3.0 * cfg.approach_distance / cfg.approach_speed / cfg.period))
         for _ in range(limit):
@@ -208,17 +207,17 @@ class BatchedEdgeModel:
     def observe(self, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Observations (N, size) float32 and the current contact points (N, 2); of ``rows`` only if given."""
         sel = slice(None) if rows is None else rows
-        point = self._layout.S_POINT_X
+        point = lay.S_POINT_X
         return self.obs[sel].copy(), self.state[sel, point : point + 2].copy()
 
     @property
     def k(self) -> np.ndarray:
         """Every env's total contact stiffness K_t (N/m) of its episode."""
-        return self.state[:, self._layout.S_STIFFNESS].copy()
+        return self.state[:, lay.S_STIFFNESS].copy()
 
     def info(self, v_n: np.ndarray, code: np.ndarray) -> dict[str, Any]:
         """Per-env info arrays (the same keys as the single env's ``info``)."""
-        lay, state = self._layout, self.state
+        state = self.state
         force = state[:, lay.S_FORCE].copy()
         return {
             "contact_force": force,
