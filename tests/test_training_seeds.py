@@ -1,4 +1,4 @@
-"""Issue 17, items 1 and 6: the zoo over training seeds, multi-seed training (local / Ray), reproducible training."""
+"""Multi-seed training (local and Ray) and its reproducibility; the zoo over training seeds."""
 
 from __future__ import annotations
 
@@ -52,7 +52,7 @@ def assert_same_agent(first: pathlib.Path, second: pathlib.Path) -> None:
     assert not different, f"{len(different)} of {len(a)} arrays differ, e.g. {different[:3]}"
 
 
-# ------------------------------------------------------------------ 6. reproducible training
+# ------------------------------------------------------------------ reproducible training
 @pytest.fixture(scope="module")
 def ppo_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, pathlib.Path]:
     """Seed 0 of the tiny PPO trained twice in this process and once in a worker process of the local executor."""
@@ -103,7 +103,7 @@ def test_meta_json_records_what_reproduces_a_run(ppo_runs: dict[str, pathlib.Pat
     assert (out / seeds.LOG_FILE).is_file()
 
 
-# ------------------------------------------------------------------ 1. the train CLI over seeds
+# ------------------------------------------------------------------ the train CLI over seeds
 @pytest.mark.parametrize(
     ("text", "expected"),
     [("0-4", (0, 1, 2, 3, 4)), ("3", (3,)), ("0,2,7", (0, 2, 7)), ("7,0-2", (0, 1, 2, 7)), (" 1 - 2 ", None)],
@@ -192,7 +192,7 @@ def test_single_seed_train_records_its_command(tmp_path: pathlib.Path, monkeypat
     assert calls[1][1] == tmp_path / "r" / "tiny_ppo" / "seed0"
 
 
-# ------------------------------------------------------------------ 1. the zoo over seeds
+# ------------------------------------------------------------------ the zoo over seeds
 def test_every_zoo_config_has_seed_0_and_names_resolve() -> None:
     assert set(zoo.ZOO_NAMES) == set(zoo.zoo_agents())
     for name in zoo.ZOO_NAMES:

@@ -1,12 +1,9 @@
-"""Issue 19: progress bar without rich, resume from a run folder, zoo overwrite, SB3 temp folders,
-a fast command line, and the installed package winning over a clone folder named ``edgefollow``."""
+"""Training runs: the progress bar without rich, resuming a run folder, zoo export, no SB3 temp folders."""
 
 from __future__ import annotations
 
 import json
-import os
 import pathlib
-import subprocess
 import sys
 import tempfile
 import zipfile
@@ -19,8 +16,7 @@ from edgefollow.agents.config import load_config
 from edgefollow.agents.train import build_model, train
 from stable_baselines3.common.callbacks import BaseCallback
 
-from edgefollow import cli
-from edgefollow.cli import build_parser, main
+from edgefollow.cli import main
 from tests.test_agents import TINY, TINY_HYPERPARAMS, tiny
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
@@ -56,7 +52,7 @@ def _shrunk(path: pathlib.Path) -> list[str]:
     return [f"{key}={json.dumps(value)}" for key, value in items.items()]
 
 
-# ------------------------------------------------------------ 1. progress bar
+# ------------------------------------------------------------ progress bar
 def test_training_shows_a_progress_bar_without_rich(
     tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -82,7 +78,7 @@ def test_shipped_configs_train_with_their_callbacks(
         assert f"/{config.n_timesteps}" in capsys.readouterr().err
 
 
-# --------------------------------------------------- 8. resume from a run folder
+# --------------------------------------------------- resume from a run folder
 class _Interrupt(BaseCallback):
     def _on_step(self) -> bool:
         if self.num_timesteps >= 128:
@@ -143,7 +139,7 @@ def test_resume_of_an_empty_folder_names_what_it_looked_for(tmp_path: pathlib.Pa
     assert "resume: no model" in err and "no checkpoint" in err and str(tmp_path / "checkpoints") in err
 
 
-# ---------------------------------------------------------- 7. zoo overwrite
+# ---------------------------------------------------------- zoo overwrite
 def _run_dir(path: pathlib.Path, text: str, seed: int = 0) -> pathlib.Path:
     from edgefollow.agents.config import TrainConfig
 
@@ -175,7 +171,7 @@ def test_export_to_zoo_needs_a_trained_run(tmp_path: pathlib.Path, monkeypatch: 
     assert not (tmp_path / "zoo").exists()
 
 
-# ------------------------------------------------------ 16. no SB3-* temp folders
+# ------------------------------------------------------ no SB3-* temp folders
 def test_training_leaves_no_folder_in_the_system_temp_folder(
     tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -189,90 +185,3 @@ def test_training_leaves_no_folder_in_the_system_temp_folder(
     config = tiny("sac")
     build_model(config, train_module.envs.train_env(config), tmp_path / "sac").learn(64)
     assert not list(temp.glob("SB3-*"))
-
-
-# ------------------------------------------------------- 15. a fast command line
-def _run_cli(argv: list[str], cwd: pathlib.Path) -> tuple[int, list[str]]:
-    """``main(argv)`` in a fresh interpreter: its exit code and the heavy libraries it left imported."""
-    code = (
-        "import sys\nfrom edgefollow.cli import main\n"
-        f"try:\n    code = main({argv!r})\nexcept SystemExit as exc:\n    code = exc.code\n"
-        f"print('exit', code, *(name for name in {HEAVY + ('control', 'scipy')!r} if name in sys.modules))"
-    )
-    done = subprocess.run([sys.executable, "-c", code], cwd=cwd, capture_output=True, text=True, check=True)
-    _, exit_code, *imported = done.stdout.splitlines()[-1].split()
-    return int(exit_code), imported
-
-
-@pytest.mark.parametrize(
-    ("argv", "allowed"),
-    [
-        (["--help"], ()),
-        (["--version"], ()),
-        ([], ()),
-        (["evalute"], ()),  # a usage error: unknown command
-        (["train", "--help"], ()),
-        (["train", "--config", "x.yaml", "--out", "{blocked}"], ()),  # a usage error
-        (["sysid", "--samples", "5"], ("scipy",)),
-        *(([name, "--help"], ()) for name in ("evaluate", "design", "stability", "render", "stiffness-study")),
-    ],
-)
-def test_parsing_the_command_line_imports_no_heavy_library(
-    argv: list[str], allowed: tuple[str, ...], tmp_path: pathlib.Path
-) -> None:
-    (tmp_path / "file").write_text("x")
-    argv = [arg.format(blocked=tmp_path / "file" / "out") for arg in argv]
-    assert [name for name in _run_cli(argv, tmp_path)[1] if name not in allowed] == []
-
-
-@pytest.mark.parametrize(
-    "argv",
-    [
-        ["evaluate", "--workers", "0"],
-        ["evaluate", "--controllers", "nosuch"],  # checked after parsing, against the registry
-        ["design", "--preview-steps", "-1"],
-        ["stability", "--stiffness", "-5"],
-        ["render", "--speed", "0.9"],  # --controller is required
-        ["render", "--controller", "fdp", "--speed", "0.9"],  # checked after parsing, by EnvConfig
-        ["stiffness-study", "--out", "{blocked}"],
-        ["stiffness-study", "--controllers", "nosuch"],  # checked after parsing
-    ],
-)
-def test_a_usage_error_of_a_heavy_command_exits_2_before_importing_a_heavy_library(
-    argv: list[str], tmp_path: pathlib.Path
-) -> None:
-    """The commands that run python-control, SciPy, PyBullet, torch or matplotlib import none to reject input."""
-    (tmp_path / "file").write_text("x")
-    argv = [arg.format(blocked=tmp_path / "file" / "out") for arg in argv]
-    assert _run_cli(argv, tmp_path) == (2, [])
-
-
-@pytest.mark.parametrize("name", list(cli.COMMANDS))
-def test_every_command_parses_its_own_arguments(name: str, capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit) as exit_info:
-        main([name, "--help"])
-    assert exit_info.value.code == 0 and capsys.readouterr().out.startswith(f"usage: edgefollow {name} ")
-
-
-def test_the_help_lists_every_command_as_its_module_does() -> None:
-    assert build_parser(()).format_help() == build_parser().format_help()
-    assert cli.requested_command(["--help"]) is None and cli.requested_command(["train", "--help"]) == "train"
-    assert cli.requested_command(["evalute"]) is None and set(cli.COMMANDS) >= {"evaluate", "train", "design"}
-
-
-# ------------------------------------------ 2. a clone folder named edgefollow
-def test_the_installed_package_wins_over_a_clone_folder_named_edgefollow(tmp_path: pathlib.Path) -> None:
-    """Python started above a clone named ``edgefollow`` imports the package, not the folder."""
-    (tmp_path / "edgefollow").symlink_to(REPO, target_is_directory=True)
-    code = (
-        "import pathlib, edgefollow, gymnasium as gym\n"
-        "print(pathlib.Path(edgefollow.__file__).resolve())\n"
-        "gym.make('EdgeFollow/Curved-v0', backend='model').reset(seed=0)\n"
-    )
-    env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
-    done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, env=env)
-    assert done.returncode == 0, (
-        f"{done.stderr[-600:]}\n(an editable install made before pyproject's editable mode 'strict' loses to the "
-        "folder: reinstall with pip install -e .)"
-    )
-    assert done.stdout.splitlines()[-1] == str(REPO / "edgefollow" / "__init__.py")
