@@ -117,7 +117,7 @@ class LearnedController:
         base: The base controller of a residual agent, or None.
         preview_steps: N_p of the observations the agent expects.
         history: h of the observations the agent expects.
-        preview_model: The preview window it was trained on ("geometry" or "path", design.md §2).
+        preview_model: The preview window it was trained on ("geometry" or "path", docs/design.md §2).
         training_budget: "<timesteps> env steps" (read by the evaluation's leaderboard).
     """
 

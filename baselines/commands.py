@@ -133,7 +133,7 @@ def feedback_controller(name: str) -> Any:
 def stability_report(name: str, stiffness: float) -> str:
     """Margins of a controller's loop in the env at ``stiffness`` and Kazerooni's bounds.
 
-    The env's plant from v_n (m/s) to e (N) is P(z) = E (T/2)(z+1)/(z-1) G(z) (design.md §1), E the
+    The env's plant from v_n (m/s) to e (N) is P(z) = E (T/2)(z+1)/(z-1) G(z) (docs/design.md §1), E the
     total stiffness in N/m; the loop gain is -C(z) P(z) with C of :func:`feedback_controller`. Since
     P ∝ E, the gain margin at E is E_max / E, E_max the stiffness at which the closed-loop poles leave
     the unit circle (:func:`~edgefollow.baselines.stability.stiffness_limit`, from the stable design

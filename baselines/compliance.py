@@ -1,6 +1,6 @@
 """A compliance controller after Kazerooni: e = r - H f around the position-controlled arm.
 
-Kazerooni's architecture (design.md §4): the arm is a positioning system y = G(e) + S(-f) in contact
+Kazerooni's architecture (docs/design.md §4): the arm is a positioning system y = G(e) + S(-f) in contact
 with an environment f = E(y - x0); the compliance H (m/N) turns the measured force into a position
 offset, e = r - H f. In the benchmark's loop the arm is driven through the accommodation integrator, so
 the controller realizes the position command e with an inner law on the integrator:

@@ -250,7 +250,7 @@ class PreviewController(BatchedController):
         u(k)  = -K x̂(k) - K_p x̄_p(k)                    (eq. 7)
         FEP: v_n(k) = H(z) u(k) (eq. 17);   FDP: v_n(k) = u(k) / K_t
 
-    Frames (design.md §2): the window is relative to the current contact point in the current frame,
+    Frames (docs/design.md §2): the window is relative to the current contact point in the current frame,
     so the estimator's origin is the contact point too. Between k-1 and k that origin moves by the
     workpiece displacement step k-1 predicted, x_p(k|k-1), so the predicted state is shifted by
     -x_p(k|k-1) along v (Φ v = v, H v = 1). Because K v = -Σ K_p (an optimal law ignores a constant

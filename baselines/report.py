@@ -115,7 +115,7 @@ def _standard_report(png: pathlib.Path) -> str:
             f"  phase margin {pm:.2f} deg at {wcp:.4g} rad/s",
             f"  closed-loop poles {_fmt_poles(poles)}",
         ]
-    lines += ["The environment uses the Tustin integrator (design.md §1).", ""]
+    lines += ["The environment uses the Tustin integrator (docs/design.md §1).", ""]
     _plot_root_locus(png)
     lines.append(f"Root locus of eq. (16) written to {png}")
     return "\n".join(lines)

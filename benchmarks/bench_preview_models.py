@@ -1,4 +1,4 @@
-"""The cost of the two preview windows (design.md §2), measured side by side: CPU time, medians of 5 paired runs.
+"""The cost of the two preview windows (docs/design.md §2), measured side by side: CPU time, medians of 5 paired runs.
 
 Usage: python benchmarks/bench_preview_models.py
 """

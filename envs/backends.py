@@ -38,7 +38,7 @@ class Backend(Protocol):
 
 
 class ModelBackend:
-    """The planar model (design.md §1): the tool tip is exactly where G(z) puts it; quasi-static contact.
+    """The planar model (docs/design.md §1): the tool tip is exactly where G(z) puts it; quasi-static contact.
 
     The sliding velocity for friction is the tool's mean velocity over the period.
     """

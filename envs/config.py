@@ -52,7 +52,7 @@ NORMAL_SPEED_RANGE_M_S = (1.0e-4, 1.0)
 PERIOD_RANGE_S = (1.0e-4, 0.1)
 BACKENDS = ("model", "pybullet")
 STARTS = ("contact", "approach")
-#: What fills the preview window (design.md §2): "geometry" (the paper's: the contour ahead along the true
+#: What fills the preview window (docs/design.md §2): "geometry" (the paper's: the contour ahead along the true
 #: edge tangent at the contact) or "path" (along the force-estimated tangent: the tool's own commanded path).
 PREVIEW_MODELS = ("geometry", "path")
 
@@ -84,7 +84,7 @@ class EnvConfig:
     ``2 tool_radius + workspace_margin`` (the episode would end at once); :meth:`validate` says which.
     """
 
-    backend: str = "pybullet"  # "pybullet" (PUMA 560) or "model" (the planar model of design.md §1, compiled)
+    backend: str = "pybullet"  # "pybullet" (PUMA 560) or "model" (the planar model of docs/design.md §1, compiled)
     tangential_speed: float = 0.020  # m/s, v_d (Yong §5: 15-93 mm/s)
     tangential_speed_range: tuple[float, float] | None = None  # m/s, per-episode uniform draw of v_d
     preview_steps: int = 5  # N_p, Yong §3 (5 was best on the robot); 0 = no preview

@@ -1,4 +1,4 @@
-"""Analytic contact law between a spherical tool tip and the workpiece edge (design.md §1, step 5).
+"""Analytic contact law between a spherical tool tip and the workpiece edge (docs/design.md §1, step 5).
 
 The tool tip is a disc of radius ``r`` in the plane of the edge. Every contact feature (the interior of
 a piece, or a convex vertex) that the disc penetrates by ``delta > 0`` pushes back with

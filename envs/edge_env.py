@@ -100,7 +100,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
     ``task`` (``"straight"``, ``"step"``, ``"curved"``, ``"random"``), ``contour`` (a
     :class:`~edgefollow.envs.contours.Contour` or an (M, 2) polyline in m), and every field of
     :class:`~edgefollow.envs.config.EnvConfig` (``backend``, ``tangential_speed`` m/s, ``preview_steps``,
-    ``preview_model`` (``"geometry"``, the default, or ``"path"``; design.md §2),
+    ``preview_model`` (``"geometry"``, the default, or ``"path"``; docs/design.md §2),
     ``bias_force`` N, ``stiffness`` N/m, ``friction``, ``force_noise_std`` N, ``measurement_delay`` (extra
     control periods between the force reading and the controller's observation and frame; default 0; the
     reward, termination and ``info`` use the current reading), ``history``, ``start``,
@@ -390,7 +390,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         x_p(k+i) = K_t (p(c) - p(c + i v_d T t)): how much less the workpiece would press on the tool
         after i periods of travel along the tangent t without normal correction, p being the static
         engagement of :meth:`ContactLaw.engagement` (|F| / K_t in contact, minus the gap otherwise).
-        ``preview_model`` chooses t (design.md §2):
+        ``preview_model`` chooses t (docs/design.md §2):
 
         - ``"geometry"`` (the paper's reading of eq. 2, the default): t = t_e, the true edge tangent at
           the current contact (:meth:`edge_normal`, the frictionless contact normal, rotated by 90°): the
@@ -427,7 +427,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         return out.tolist()
 
     def edge_normal(self) -> tuple[float, float]:
-        """The true outward edge normal at the contact (unit; workpiece -> tool centre), design.md §2.
+        """The true outward edge normal at the contact (unit; workpiece -> tool centre), docs/design.md §2.
 
         In contact: the direction of the static (frictionless) contact resultant
         (:meth:`ContactLaw.static_contact`): the face or arc normal, the rolling direction at a convex

@@ -1,4 +1,4 @@
-"""The compiled contact law and preview window (numba), the one copy every backend calls (design.md §5).
+"""The compiled contact law and preview window (numba), the one copy every backend calls (docs/design.md §5).
 
 The kernels work on a contour stored as plain arrays (:class:`ContourArrays`):
 

@@ -1,6 +1,6 @@
 """The edge-following loop of Yong §2.2 (Fig. 2): Tustin integrator, arm dynamics G(z), constraint frame.
 
-Per control period k (design.md §1): the normal velocity command v_n(k) and the commanded tangential
+Per control period k (docs/design.md §1): the normal velocity command v_n(k) and the commanded tangential
 speed v_d form the Cartesian velocity command ``v = -v_n n + v_d t`` in the force-estimated constraint
 frame ``R = [n t]``; the Tustin integrator (T/2)(z+1)/(z-1) turns it into a position command p_c(k);
 the closed-loop arm dynamics G(z) of Yong eq. (15), identical on x and y, move the arm to p_a(k+1).

@@ -12,7 +12,7 @@ One flat ``Box`` in physical units, for preview length N_p and history h::
 Sign convention: e > 0 means pressing too hard (the paper writes f_e = f_d - f = -e). The preview
 x_p(k+i) = K_t (p(c) - p(c + i v_d T t)) is the force error the workpiece alone would cause i steps
 ahead, relative to the current contact (p: the static engagement, c: the tool centre). The env
-argument ``preview_model`` says which tangent t filled it (design.md §2): ``"geometry"`` (default, Yong
+argument ``preview_model`` says which tangent t filled it (docs/design.md §2): ``"geometry"`` (default, Yong
 eq. 2: the true edge tangent at the contact, so the contour's own geometry; 0 on a straight edge) or
 ``"path"`` (the force-estimated frame's tangent, the tool's own commanded path; it also shows the
 friction drift). The layout is the same for both.

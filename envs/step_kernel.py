@@ -2,7 +2,7 @@
 
 :class:`~edgefollow.envs.edge_env.EdgeFollowEnv` (both backends) and
 :class:`~edgefollow.envs.batched.BatchedEdgeModel` (one env per ``numba.prange`` iteration) run these
-functions; they are the loop of design.md §1 written once:
+functions; they are the loop of docs/design.md §1 written once:
 
 1. :func:`command`: the normal velocity command v_n = a * max_normal_speed and the Cartesian command
    ``v = -v_n n + v_d t`` in the force-estimated frame (t = rot90(n), Yong §2.2), through the Tustin
@@ -102,7 +102,7 @@ def command(state: np.ndarray, params: np.ndarray, a: float) -> tuple[float, flo
     nx, ny = state[S_FRAME_X], state[S_FRAME_Y]
     tx, ty = -ny, nx  # t = rot90(n), Yong §2.2
     speed = state[S_SPEED]
-    x, y = target(state, params, -v_n * nx + speed * tx, -v_n * ny + speed * ty)  # design.md §1 step 3
+    x, y = target(state, params, -v_n * nx + speed * tx, -v_n * ny + speed * ty)  # docs/design.md §1 step 3
     return x, y, v_n
 
 
@@ -444,7 +444,7 @@ def start(
     """After the reset's reading: fill the delay ring and the histories with it; the first observation into ``obs``."""
     n_p, h, delay = int(params[P_PREVIEW]), int(params[P_HISTORY]), int(params[P_DELAY])
     errors, commands, _, ring, _ = buffer_layout(n_p, h, delay)
-    for j in range(delay + 1):  # before the episode the reading was steady (design.md §1)
+    for j in range(delay + 1):  # before the episode the reading was steady (docs/design.md §1)
         buffers[ring + 3 * j], buffers[ring + 3 * j + 1] = state[S_MEASURED_X], state[S_MEASURED_Y]
         buffers[ring + 3 * j + 2] = state[S_FORCE]
     state[S_RING_AT] = 0.0

@@ -28,7 +28,7 @@ CLASSICAL_CONTROLLERS = ("standard", "fep", "fdp", "fep_nopreview", "fdp_noprevi
 #: ``--protocol full`` (or ``--controllers ...``): five training seeds x 2 and 5 mm/s of every one would
 #: take the main command past its 15-minute budget on PyBullet.
 DEFAULT_LEARNED = ("ppo",)
-#: Also evaluated with the path preview window (design.md §2), beside the default geometry window.
+#: Also evaluated with the path preview window (docs/design.md §2), beside the default geometry window.
 PATH_CONTROLLERS = ("fep", "fdp")
 #: Zoo agents trained on the path window: ``--controllers`` runs them with that window only.
 PATH_AGENTS = ("ppo_path",)

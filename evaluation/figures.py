@@ -71,7 +71,7 @@ def trace_figure(
 
 
 def row_label(row: Row) -> str:
-    """A row's controller, marked " (path)" for rows of the path preview window (design.md §2)."""
+    """A row's controller, marked " (path)" for rows of the path preview window (docs/design.md §2)."""
     model = row.get("preview_model", DEFAULT_PREVIEW_MODEL) or DEFAULT_PREVIEW_MODEL
     return row["controller"] if model == DEFAULT_PREVIEW_MODEL else f"{row['controller']} ({model})"
 

@@ -1,4 +1,4 @@
-"""Provenance of result rows: git commit, package versions and date (design.md; style rule 9)."""
+"""Provenance of result rows: git commit, package versions and date (docs/design.md; style rule 9)."""
 
 from __future__ import annotations
 

@@ -31,7 +31,7 @@ class Setting:
         backend: Env backend.
         preview_steps: N_p of env and controller.
         env_options: Extra env kwargs as sorted (name, value) pairs (hashable).
-        preview_model: The env's preview window, "geometry" (default) or "path" (design.md §2).
+        preview_model: The env's preview window, "geometry" (default) or "path" (docs/design.md §2).
     """
 
     controller: str

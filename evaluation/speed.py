@@ -1,4 +1,4 @@
-"""Tolerable tangential speed: the search procedure (Yong §5, design.md §3).
+"""Tolerable tangential speed: the search procedure (Yong §5, docs/design.md §3).
 
 Definition. The tolerable speed of a controller on a task is the highest tangential speed v_d, on a
 grid of ``resolution`` (1 mm/s) up to ``maximum`` (500 mm/s), at which the controller completes the

@@ -1,4 +1,4 @@
-"""Environment-stiffness robustness study (Kazerooni §5-8, design.md §4): bounds vs simulation.
+"""Environment-stiffness robustness study (Kazerooni §5-8, docs/design.md §4): bounds vs simulation.
 
 Every controller is designed for Yong's K_t = 13,850 N/m; the environment's total stiffness E is swept
 from soft to rigid (the preview keeps its nominal scale K_t, ``preview_stiffness``, as a real look-ahead

@@ -1,4 +1,4 @@
-"""``edgefollow stiffness-study``: run the stiffness study, write its CSVs and figures (design.md §4).
+"""``edgefollow stiffness-study``: run the stiffness study, write its CSVs and figures (docs/design.md §4).
 
 Rows carry their seeds and the provenance columns of the leaderboard (``config_sha256`` of the study's
 settings and the resolved env arguments, git commit, package versions, date). ``--quick`` (three

@@ -26,7 +26,7 @@ from edgefollow.evaluation.speed import SpeedResult
 from edgefollow.evaluation.statistics import iqm, iqm_interval, probability_of_improvement
 from edgefollow.evaluation.sweep import EvaluationResults, Study
 
-#: The env's default preview window (design.md §2); rows of another model are labelled with it.
+#: The env's default preview window (docs/design.md §2); rows of another model are labelled with it.
 DEFAULT_PREVIEW_MODEL = EnvConfig.preview_model
 #: mm per m, for display columns.
 MM_PER_M = 1000.0

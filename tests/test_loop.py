@@ -1,4 +1,4 @@
-"""Physics of the loop against closed forms (design.md §1)."""
+"""Physics of the loop against closed forms (docs/design.md §1)."""
 
 import numpy as np
 import pytest

@@ -23,7 +23,7 @@ HOLD_TOL_N = 0.05
 
 
 def make_env(env_id: str, **kwargs) -> gym.Env:
-    """The env on the planar model backend (the compiled loop of design.md §1)."""
+    """The env on the planar model backend (the compiled loop of docs/design.md §1)."""
     return gym.make(env_id, **{"backend": "model", **kwargs})
 
 
@@ -137,7 +137,7 @@ def test_the_two_windows_coincide_where_the_force_is_the_edge_normal() -> None:
 
 @pytest.mark.parametrize("model", PREVIEW_MODELS)
 def test_rebase_lowers_the_corner_peak_of_fep(model: str) -> None:
-    """design.md §2: the estimator's origin moves with the window's; without the shift FEP's corner peak grows."""
+    """docs/design.md §2: the estimator's origin moves with the window's; without the shift FEP's corner peak grows."""
     kwargs = {"friction": 0.0, "force_noise_std": 0.0, "tangential_speed": CURVED_SPEED_M_S, "preview_model": model}
     runs = [rollout("fep", TASK_ENV_IDS["step"], controller_kwargs={"rebase": r}, **kwargs) for r in (True, False)]
     peaks = [np.max(np.abs(errors[TRANSIENT_STEPS:])) for _, errors, _ in runs]

@@ -1,4 +1,4 @@
-"""The two preview models of design.md §2: the paper's geometry window (default) and the path window."""
+"""The two preview models of docs/design.md §2: the paper's geometry window (default) and the path window."""
 
 from __future__ import annotations
 
