@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import yaml
-from edgefollow.envs.tasks import suggest
+
+from edgefollow.validation import suggest
 
 #: Supported algorithms: config name -> stable-baselines3 class name.
 ALGORITHMS = {"ppo": "PPO", "sac": "SAC"}

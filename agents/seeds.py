@@ -155,7 +155,7 @@ def _train_or_report(job: SeedJob) -> SeedOutcome:
 
 def check_executor(name: str) -> None:
     """Raise ``ValueError`` for an unknown executor and ``ImportError`` (how to install it) if Ray is missing."""
-    from edgefollow.envs.tasks import suggest
+    from edgefollow.validation import suggest
 
     if name not in EXECUTORS:
         raise ValueError(f"executor: expected one of {EXECUTORS}, got {name!r}.{suggest(name, EXECUTORS)}")

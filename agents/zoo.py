@@ -35,10 +35,10 @@ from edgefollow.agents.policies import (
     LearnedController,
     inference_env_config,
 )
-from edgefollow.envs.tasks import suggest
 
 from edgefollow import atomic
 from edgefollow.atomic import atomic_path
+from edgefollow.validation import suggest
 
 #: Directory of the committed agents.
 ZOO_DIR = pathlib.Path(__file__).resolve().parent / "zoo"

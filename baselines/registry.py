@@ -30,7 +30,8 @@ from edgefollow.baselines.design import (
     design_fep,
 )
 from edgefollow.baselines.policies import Policy, PreviewController, StandardController, env_config
-from edgefollow.envs.tasks import suggest
+
+from edgefollow.validation import suggest
 
 ControllerFactory = Callable[..., Policy]
 """``factory(env, **kwargs) -> Policy``."""

@@ -11,10 +11,10 @@ import pathlib
 import control
 import numpy as np
 from edgefollow.baselines import design, plants
-from edgefollow.envs.tasks import suggest
 from matplotlib.figure import Figure  # pyplot-free: renders with Agg, no global backend switch
 
 from edgefollow.atomic import atomic_path
+from edgefollow.validation import suggest
 
 APPENDIX_A: dict[str, dict[str, list[float]]] = {
     "fep": {  # Yong (A.1)-(A.2)

@@ -12,7 +12,8 @@ from collections.abc import Callable
 from typing import Protocol
 
 from edgefollow.envs.contours import Contour
-from edgefollow.envs.tasks import suggest
+
+from edgefollow.validation import suggest
 
 #: ``(x, y, vx, vy) -> (fx, fy)``: the contact force (N) on a tool at (x, y) m moving with (vx, vy) m/s.
 ContactCallback = Callable[[float, float, float, float], tuple[float, float]]

@@ -9,8 +9,9 @@ from typing import Any
 
 import numpy as np
 from edgefollow.envs.loop import PERIOD_S, STIFFNESS_N_M
-from edgefollow.envs.tasks import is_number as _is_number
-from edgefollow.envs.tasks import suggest
+
+from edgefollow.validation import is_number as _is_number
+from edgefollow.validation import suggest
 
 #: Highest commanded tangential speed the benchmark accepts (m/s), the speed search's cap: at 500 mm/s the
 #: paper's shortest contour (Straight/Step, 140 mm between the start offset and the end margin) takes 10

@@ -16,8 +16,10 @@ from edgefollow.envs.contact import ContactLaw
 from edgefollow.envs.contours import Contour
 from edgefollow.envs.observation import ObservationLayout
 from edgefollow.envs.step_layout import REASONS, buffer_layout
-from edgefollow.envs.tasks import TASK_NAMES, make_contour, suggest, user_contour
+from edgefollow.envs.tasks import TASK_NAMES, make_contour, user_contour
 from gymnasium import spaces
+
+from edgefollow.validation import suggest
 
 #: Reward weights (dimensionless, sum 1) and the force-error scale (N) of the regulation term.
 REWARD_FORCE_WEIGHT = 0.9
@@ -192,7 +194,8 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
             force = self._approach()
         obs = np.empty(self.layout.size, dtype=np.float32)
         self._step_kernel.start(*self._contour_arrays, self._state, self._params, self._buffers, self._scratch, obs)
-        self._path = [(*self.tool, force)]
+        x, y = self.tool
+        self._path = [(x, y, force)]
         self._reset_done = True
         self._episode, self._bias_force = (speed, stiffness), cfg.bias_force
         return obs, self._info(force, 0.0, "", False)

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import difflib
 import inspect
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,6 +22,8 @@ from edgefollow.envs.contours import (
     tool_pocket,
 )
 from edgefollow.envs.test_split import TEST_TASK, split_contour
+
+from edgefollow.validation import is_number, suggest
 
 #: Where Random contours may go, as (cx, cy, r_min, r_max) in plane coordinates (m): an annulus around the
 #: PUMA 560's base. The PyBullet backend puts the plane origin at world (0.20, -0.52) m (its
@@ -82,11 +83,6 @@ class RandomContourSpec:
         w = self.workspace
         if w is not None and not (_numbers(w, 4) and 0.0 <= w[2] < w[3]):
             raise ValueError(f"workspace: expected None or (cx, cy, r_min, r_max) in m, 0 <= r_min < r_max, got {w!r}")
-
-
-def is_number(value: Any) -> bool:
-    """A finite real number (int or float, not bool)."""
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def _numbers(value: Any, count: int) -> bool:
@@ -259,12 +255,6 @@ TASKS: dict[str, Callable[..., Contour]] = {
 TASK_NAMES = ("straight", "step", "curved", "random")
 #: Every task with a contour, including the public test split (``"test"``, ``EdgeFollow/Test-v0``; envs/test_split.py).
 ALL_TASK_NAMES = (*TASK_NAMES, TEST_TASK)
-
-
-def suggest(name: str, options: Sequence[str]) -> str:
-    """A " Did you mean ...?" suffix for an unknown name (empty if nothing is close)."""
-    close = difflib.get_close_matches(name, list(options), n=1)
-    return f" Did you mean {close[0]!r}?" if close else ""
 
 
 def make_contour(task: str, rng: np.random.Generator | None = None, options: dict[str, Any] | None = None) -> Contour:

@@ -178,7 +178,7 @@ def split_contour(name: str = TEST_SPLIT[0].name) -> Contour:
     Raises:
         ValueError: an unknown name (with a "did you mean").
     """
-    from edgefollow.envs.tasks import suggest
+    from edgefollow.validation import suggest
 
     if not isinstance(name, str) or name not in _ENTRIES:
         raise ValueError(

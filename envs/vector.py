@@ -24,12 +24,14 @@ import gymnasium as gym
 import numpy as np
 from edgefollow.envs.batched import BatchedEdgeModel
 from edgefollow.envs.config import EnvConfig, check_no_reset_options
-from edgefollow.envs.tasks import TASK_NAMES, suggest
+from edgefollow.envs.tasks import TASK_NAMES
 from gymnasium import spaces
 from gymnasium.vector import VectorEnv
 from gymnasium.vector.utils import batch_space
 from gymnasium.vector.vector_env import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn
+
+from edgefollow.validation import suggest
 
 
 def _make_model(num_envs: int, task: str, contour: Any, kwargs: dict[str, Any]) -> BatchedEdgeModel:

@@ -18,8 +18,10 @@ from typing import Any
 import yaml
 from edgefollow.agents.config import describe_value
 from edgefollow.envs.config import MAX_TANGENTIAL_SPEED_M_S, PREVIEW_MODELS, EnvConfig
-from edgefollow.envs.tasks import TASK_NAMES, is_number, suggest
+from edgefollow.envs.tasks import TASK_NAMES
 from edgefollow.envs.test_split import TEST_SPLIT_NAMES, TEST_TASK
+
+from edgefollow.validation import is_number, suggest
 
 #: Classical controllers of the baselines registry: the paper's, then Kazerooni's compliance controller.
 CLASSICAL_CONTROLLERS = ("standard", "fep", "fdp", "fep_nopreview", "fdp_nopreview", "compliance")

@@ -130,7 +130,7 @@ def check_registered_name(name: str, alternatives: str = "") -> None:
 
     ``alternatives``: the other accepted forms, named in the message (e.g. "a saved model path").
     """
-    from edgefollow.envs.tasks import suggest
+    from edgefollow.validation import suggest
 
     names = _registered(name)
     if name not in names:

@@ -29,7 +29,6 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from types import TracebackType
 from typing import Any, Protocol
 
-from edgefollow.envs.tasks import suggest
 from edgefollow.evaluation.config import EXECUTORS
 from edgefollow.evaluation.metrics import EpisodeMetrics
 from edgefollow.evaluation.provenance import git_commit, package_versions
@@ -37,6 +36,7 @@ from edgefollow.evaluation.runner import EpisodeJob, JobResult, run_job
 from tqdm import tqdm
 
 from edgefollow import atomic
+from edgefollow.validation import suggest
 
 JobFunction = Callable[[EpisodeJob], JobResult]
 #: Name of the jobs file of an unfinished run, in its output folder (removed once the results are written).

@@ -109,7 +109,7 @@ class RobustnessConfig:
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first invalid field (controllers, tasks, axes, seeds)."""
-        from edgefollow.envs.tasks import suggest
+        from edgefollow.validation import suggest
 
         for name in self.axes:
             if name not in AXIS_NAMES:
