@@ -110,6 +110,39 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
+@dataclasses.dataclass(frozen=True)
+class Execution:
+    """Where a command's jobs run and what it writes besides its tables (evaluate and robustness).
+
+    Attributes:
+        executor: ``"local"`` (processes) or ``"ray"``.
+        workers: Local worker processes; None: ``os.cpu_count()``.
+        ray_address: A running Ray cluster's address; None: start one locally.
+        progress: Show a progress bar.
+        figures: Draw the figures.
+        resume: Take the finished jobs of an interrupted run from the output folder.
+    """
+
+    executor: str = "local"
+    workers: int | None = None
+    ray_address: str | None = None
+    progress: bool = True
+    figures: bool = True
+    resume: bool = True
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> Execution:
+        """The options of :func:`add_execution_options`, :func:`add_output_options` and ``--resume``."""
+        return cls(
+            executor=args.executor,
+            workers=args.workers,
+            ray_address=args.ray_address,
+            progress=not args.no_progress,
+            figures=not args.skip_figures,
+            resume=args.resume,
+        )
+
+
 def add_execution_options(p: argparse.ArgumentParser) -> None:
     """``--executor``, ``--ray-address``, ``--workers``: where the jobs run (evaluate and robustness)."""
     p.add_argument("--executor", choices=EXECUTORS, default="local", help="local processes or Ray")
@@ -295,8 +328,9 @@ def run(args: argparse.Namespace) -> int:
             return USAGE_ERROR
         from edgefollow.evaluation.executors import JOBS_FILE, JobStore
 
-        store = JobStore(out / JOBS_FILE, config_sha256(config), resume=args.resume)
-        return _evaluate(args, config, out, store)
+        execution = Execution.from_args(args)
+        store = JobStore(out / JOBS_FILE, config_sha256(config), resume=execution.resume)
+        return _evaluate(config, out, store, execution)
     except KeyboardInterrupt:
         kept = (
             f"{len(store.saved)} finished jobs kept in {store.path}; the same command resumes from them"
@@ -307,7 +341,7 @@ def run(args: argparse.Namespace) -> int:
         return INTERRUPTED
 
 
-def _evaluate(args: argparse.Namespace, config: EvaluateConfig, out: pathlib.Path, store: Any) -> int:
+def _evaluate(config: EvaluateConfig, out: pathlib.Path, store: Any, execution: Execution) -> int:
     if len(config.seeds) < MIN_SEEDS_FOR_TOLERABLE_SPEED:
         print(
             f"note: {len(config.seeds)} seeds; the benchmark's tolerable speed uses at least "
@@ -320,17 +354,18 @@ def _evaluate(args: argparse.Namespace, config: EvaluateConfig, out: pathlib.Pat
     from edgefollow.evaluation.outputs import write_results
     from edgefollow.evaluation.sweep import run_evaluation
 
-    execution = {"executor": args.executor, "workers": args.workers, "ray_address": args.ray_address}
+    where = {"executor": execution.executor, "workers": execution.workers, "ray_address": execution.ray_address}
     start = time.perf_counter()
     try:
-        progress = not args.no_progress
-        with executors.make_executor(args.executor, args.workers, progress, args.ray_address, store) as executor:
+        with executors.make_executor(
+            execution.executor, execution.workers, execution.progress, execution.ray_address, store
+        ) as executor:
             results = run_evaluation(config, executor)
     except ImportError as exc:
         print(f"edgefollow evaluate: {exc}", file=sys.stderr)
         return USAGE_ERROR
     elapsed = time.perf_counter() - start
-    written = write_results(results, out, execution, draw_figures=not args.skip_figures)
+    written = write_results(results, out, where, draw_figures=execution.figures)
     store.remove()
     episodes = sum(len(job.seeds) for job in results.jobs)
     print((out / "leaderboard.md").read_text())
@@ -345,7 +380,8 @@ def run_full_protocol(args: argparse.Namespace) -> int:
     """``--protocol full``: every stage of the full protocol, then the robustness suite.
 
     The stages are :func:`~edgefollow.evaluation.config.full_protocol`'s, each into its own folder under
-    ``--out``; the wall time of each is printed.
+    ``--out``; the suite is :func:`~edgefollow.evaluation.robustness_report.default_config`'s, into ``--out``
+    itself. The wall time of each is printed.
     """
     given = [
         f"--{name.replace('_', '-')}" for name in EXPERIMENT_OPTIONS if getattr(args, name, None) not in (None, False)
@@ -356,10 +392,12 @@ def run_full_protocol(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return USAGE_ERROR
+    from edgefollow.evaluation import robustness_report
     from edgefollow.evaluation.config import full_protocol
     from edgefollow.evaluation.executors import JOBS_FILE, JobStore
 
-    base = args.out or DEFAULT_OUT
+    base: pathlib.Path = args.out or DEFAULT_OUT
+    execution = Execution.from_args(args)
     times = []
     for number, stage in enumerate(full_protocol(), 1):
         out = output_folder(base / stage.folder, stage.config)
@@ -371,10 +409,10 @@ def run_full_protocol(args: argparse.Namespace) -> int:
         except (ValueError, TypeError, OSError) as exc:
             print(f"edgefollow evaluate: stage {stage.name!r}: {exc}", file=sys.stderr)
             return USAGE_ERROR
-        store = JobStore(out / JOBS_FILE, config_sha256(stage.config), resume=args.resume)
-        stage_args = argparse.Namespace(**{**vars(args), "skip_figures": args.skip_figures or not stage.figures})
+        store = JobStore(out / JOBS_FILE, config_sha256(stage.config), resume=execution.resume)
+        staged = dataclasses.replace(execution, figures=execution.figures and stage.figures)
         try:
-            code = _evaluate(stage_args, stage.config, out, store)
+            code = _evaluate(stage.config, out, store, staged)
         except KeyboardInterrupt:
             print(
                 f"edgefollow evaluate: interrupted in stage {stage.name!r}; the same command resumes", file=sys.stderr
@@ -383,16 +421,9 @@ def run_full_protocol(args: argparse.Namespace) -> int:
         if code:
             return code
         times.append((stage.name, time.perf_counter() - start))
-    from edgefollow.evaluation import robustness_report
-
     start = time.perf_counter()
-    robust = argparse.Namespace(
-        controllers=None, tasks=None, axes=None, backend=None, seeds=None, training_seeds=None, quick=False,
-        executor=args.executor, ray_address=args.ray_address, workers=args.workers, out=base, resume=args.resume,
-        skip_figures=args.skip_figures, no_progress=args.no_progress,
-    )  # fmt: skip
     print(f"== stage {len(times) + 1}: robustness suite -> {base}/", file=sys.stderr)
-    code = robustness_report.run(robust)
+    code = robustness_report.run_config(robustness_report.default_config(), base, execution)
     if code:
         return code
     times.append(("robustness suite", time.perf_counter() - start))

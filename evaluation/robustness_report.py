@@ -20,13 +20,22 @@ import json
 import pathlib
 import sys
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from edgefollow.envs.config import BACKENDS
 from edgefollow.envs.tasks import TASK_NAMES
-from edgefollow.evaluation.commands import INTERRUPTED, USAGE_ERROR, add_execution_options, add_output_options
+from edgefollow.evaluation.commands import (
+    INTERRUPTED,
+    USAGE_ERROR,
+    Execution,
+    add_execution_options,
+    add_output_options,
+)
 
 from edgefollow.cli import output_dir
+
+if TYPE_CHECKING:
+    from edgefollow.evaluation.robustness import RobustnessConfig
 
 DEFAULT_OUT = pathlib.Path("results")
 QUICK_OUT = DEFAULT_OUT / "quick"
@@ -61,16 +70,20 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
-def build_config(args: argparse.Namespace) -> Any:
-    """The suite's config from the defaults (or ``--quick``) and the given options."""
-    from edgefollow.evaluation.commands import _names, parse_seeds
+def default_config(quick: bool = False) -> RobustnessConfig:
+    """The suite without options (the full protocol's), or ``--quick``'s: standard and fdp, two axes, one seed."""
     from edgefollow.evaluation.robustness import RobustnessConfig
 
-    config = (
-        RobustnessConfig(controllers=("standard", "fdp"), axes=("stiffness", "measurement_delay"), seeds=(0,))
-        if args.quick
-        else RobustnessConfig()
-    )
+    if quick:
+        return RobustnessConfig(controllers=("standard", "fdp"), axes=("stiffness", "measurement_delay"), seeds=(0,))
+    return RobustnessConfig()
+
+
+def build_config(args: argparse.Namespace) -> RobustnessConfig:
+    """The suite's config from the defaults (or ``--quick``) and the given options (:func:`run_config` checks it)."""
+    from edgefollow.evaluation.commands import _names, parse_seeds
+
+    config = default_config(args.quick)
     changes: dict[str, Any] = {
         "controllers": _names("--controllers", args.controllers),
         "tasks": _names("--tasks", args.tasks),
@@ -79,9 +92,7 @@ def build_config(args: argparse.Namespace) -> Any:
         "seeds": _seeds("--seeds", args.seeds, parse_seeds),
         "training_seeds": _seeds("--training-seeds", args.training_seeds, parse_seeds),
     }
-    config = dataclasses.replace(config, **{k: v for k, v in changes.items() if v is not None})
-    config.validate()
-    return config
+    return dataclasses.replace(config, **{k: v for k, v in changes.items() if v is not None})
 
 
 def _seeds(option: str, text: str | None, parse: Any) -> tuple[int, ...] | None:
@@ -100,9 +111,18 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, TypeError) as exc:
         print(f"edgefollow robustness: {exc}", file=sys.stderr)
         return USAGE_ERROR
-    out = args.out or (QUICK_OUT if args.quick else DEFAULT_OUT)
+    return run_config(config, args.out or (QUICK_OUT if args.quick else DEFAULT_OUT), Execution.from_args(args))
+
+
+def run_config(config: RobustnessConfig, out: pathlib.Path, execution: Execution) -> int:
+    """Run the suite of ``config`` into ``out``; return the exit code (130 when interrupted)."""
     try:
-        return write(config, out, args)
+        config.validate()
+    except (ValueError, TypeError) as exc:
+        print(f"edgefollow robustness: {exc}", file=sys.stderr)
+        return USAGE_ERROR
+    try:
+        return write(config, out, execution)
     except KeyboardInterrupt:
         print(f"edgefollow robustness: interrupted; finished jobs are kept in {out / JOBS_FILE}", file=sys.stderr)
         return INTERRUPTED
@@ -111,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
         return USAGE_ERROR
 
 
-def write(config: Any, out: pathlib.Path, args: argparse.Namespace) -> int:
+def write(config: RobustnessConfig, out: pathlib.Path, execution: Execution) -> int:
     """Run the suite and write its files under ``out``."""
     from edgefollow.evaluation import executors, robustness
     from edgefollow.evaluation.leaderboard import upsert
@@ -120,11 +140,13 @@ def write(config: Any, out: pathlib.Path, args: argparse.Namespace) -> int:
     from edgefollow import atomic
 
     digest = robustness.config_sha256(config)
-    store = executors.JobStore(out / JOBS_FILE, digest, resume=args.resume)
+    store = executors.JobStore(out / JOBS_FILE, digest, resume=execution.resume)
     if store.resumed:
         print(f"resuming: {store.resumed} finished jobs from {store.path}", file=sys.stderr)
     start = time.perf_counter()
-    with executors.make_executor(args.executor, args.workers, not args.no_progress, args.ray_address, store) as ex:
+    with executors.make_executor(
+        execution.executor, execution.workers, execution.progress, execution.ray_address, store
+    ) as ex:
         results = robustness.run_suite(config, ex)
     elapsed = time.perf_counter() - start
     rows = robustness.suite_rows(results, config, provenance(digest))
@@ -132,7 +154,7 @@ def write(config: Any, out: pathlib.Path, args: argparse.Namespace) -> int:
     atomic.write_text(out / CONFIG_FILE, json.dumps(config.to_dict(), indent=2, sort_keys=True, default=repr) + "\n")
     text = markdown(merged)
     atomic.write_text(out / MARKDOWN_FILE, text)
-    if not args.skip_figures:
+    if execution.figures:
         robustness.robustness_figure(merged, out / "figures")
     store.remove()
     episodes = sum(len(job.seeds) for job in results.jobs)

@@ -1,6 +1,8 @@
 """The robustness suite: each perturbation changes the physics it names; the suite's rows and verdicts."""
 
 import argparse
+import dataclasses
+import pathlib
 
 import numpy as np
 import pytest
@@ -176,7 +178,7 @@ def test_the_full_protocol_runs_its_stages_into_their_folders(tmp_path, monkeypa
     stages = (cfg.Stage("one", tiny, "."), cfg.Stage("two", dataclasses.replace(tiny, tasks=("step",)), "sub", False))
     monkeypatch.setattr(cfg, "full_protocol", lambda: stages)
     suite = rb.RobustnessConfig(controllers=("standard",), seeds=(0,), axes=("measurement_delay",), search=tiny.search)
-    monkeypatch.setattr(robustness_report, "build_config", lambda args: suite)
+    monkeypatch.setattr(robustness_report, "default_config", lambda quick=False: suite)
     assert main(["evaluate", "--protocol", "full", "--out", str(tmp_path), "--no-progress"]) == 0
     assert "straight" in (tmp_path / "leaderboard.csv").read_text()
     assert "step" in (tmp_path / "sub" / "leaderboard.csv").read_text()
@@ -184,3 +186,28 @@ def test_the_full_protocol_runs_its_stages_into_their_folders(tmp_path, monkeypa
     assert (tmp_path / "robustness.csv").read_text().count("\n") == 1 + 3
     assert "full protocol:" in capsys.readouterr().out
     assert main(["evaluate", "--protocol", "full", "--tasks", "step", "--out", str(tmp_path)]) == 2
+
+
+def test_the_full_protocol_passes_each_stage_the_typed_execution_options(tmp_path, monkeypatch):
+    """Every stage gets the command line's executor options, figures off where the stage draws none."""
+    from edgefollow.evaluation import commands, robustness_report
+    from edgefollow.evaluation import config as cfg
+
+    from edgefollow.cli import main
+
+    tiny = dataclasses.replace(cfg.quick_config(), controllers=("standard",), path_controllers=(), seeds=(0,))
+    monkeypatch.setattr(cfg, "full_protocol", lambda: (cfg.Stage("one", tiny, "."), cfg.Stage("two", tiny, "b", False)))
+    calls: list[tuple[str, object, pathlib.Path, commands.Execution]] = []
+    monkeypatch.setattr(commands, "_evaluate", lambda config, out, store, ex: calls.append(("stage", config, out, ex)))
+    monkeypatch.setattr(
+        robustness_report, "run_config", lambda config, out, ex: calls.append(("suite", config, out, ex)) or 0
+    )
+    argv = ["evaluate", "--protocol", "full", "--out", str(tmp_path), "--workers", "3", "--no-progress", "--no-resume"]
+    assert main(argv) == 0
+    expected = commands.Execution(workers=3, progress=False, resume=False)
+    assert [(kind, out, ex) for kind, _, out, ex in calls] == [
+        ("stage", tmp_path, expected),
+        ("stage", tmp_path / "b", dataclasses.replace(expected, figures=False)),
+        ("suite", tmp_path, expected),
+    ]
+    assert calls[0][1] == tiny and calls[2][1] == rb.RobustnessConfig()
