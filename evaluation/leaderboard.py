@@ -243,8 +243,8 @@ def paper_comparison(leaderboard: Sequence[Row]) -> list[Row]:
     return sorted(rows, key=lambda row: sort_key(COMPARISON, row))
 
 
-#: Leaderboard columns shown in the README table, with their headers ("speed" and "improvement" are
-#: composed from several CSV columns: :func:`speed_cell`, :func:`improvement_cell`).
+#: Leaderboard columns of the Markdown table (results/leaderboard.md), with their headers ("speed" and
+#: "improvement" are composed from several CSV columns: :func:`speed_cell`, :func:`improvement_cell`).
 MARKDOWN_COLUMNS = (
     ("controller", "controller"), ("task", "task"), ("backend", "backend"), ("preview_steps", "N_p"),
     ("preview_model", "preview"),
@@ -256,7 +256,7 @@ MARKDOWN_COLUMNS = (
 
 
 def speed_cell(row: Row) -> str:
-    """The tolerable speed as the README shows it: its interval, "≥" when censored, low-speed failures, passes above.
+    """The tolerable speed as the tables show it: its interval, "≥" when censored, low-speed failures, passes above.
 
     "131.0 [118.0, 140.0]" (an agent's IQM over training seeds and its 95 % interval), "≥ 500" (no failure
     up to the cap; for an agent: some seeds at the cap), "0 (fails at 2)" (a low speed failed; the scan above
@@ -319,5 +319,5 @@ def _cell(text: str) -> str:
 
 
 def leaderboard_markdown(path: pathlib.Path) -> str:
-    """The leaderboard CSV at ``path`` as a Markdown table (for the README)."""
+    """The leaderboard CSV at ``path`` as a Markdown table (results/leaderboard.md)."""
     return markdown_table(read_rows(path))

@@ -38,7 +38,7 @@ MAP_CONTROLLERS = ("standard", "fdp", "compliance")
 LINEAR_CONTROLLERS = ("standard", "fep", "fdp", "fep_nopreview", "fdp_nopreview")
 STUDY_SPEED_M_S = 0.020  # m/s, the speed of the stability check (Yong's trace speed)
 STUDY_SEEDS = (0, 1, 2)
-STUDY_BACKEND = "model"  # the loop's stability does not depend on the arm model; see README
+STUDY_BACKEND = "model"  # the loop's stability does not depend on the arm model (docs/protocol.md)
 
 
 @dataclass(frozen=True)

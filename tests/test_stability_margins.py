@@ -50,5 +50,5 @@ def test_stability_accepts_compliance_and_gives_the_readme_limits():
     args = parser.parse_args(["stability", "--controller", "compliance"])
     text = baseline_commands.stability_report(args.controller, 13850.0)
     _, limit, stable = _stability_numbers(text)
-    assert stable and limit == pytest.approx(17760, rel=1e-3)  # README: 17,760 N/m exact
+    assert stable and limit == pytest.approx(17760, rel=1e-3)  # docs/results.md: 17,760 N/m exact
     assert float(re.search(r"up to E = ([0-9.]+) N/m \(sufficient", text).group(1)) == pytest.approx(17310, rel=1e-3)

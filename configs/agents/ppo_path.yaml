@@ -1,4 +1,4 @@
-# PPO of the path preview window (design.md §2): the `ppo` config with the env's preview_model set to "path",
+# PPO of the path preview window (docs/design.md §2): the `ppo` config with the env's preview_model set to "path",
 # kept to compare the learned side under both windows.
 # Trained on seeded Random contours (straight runs, arcs, convex and concave corners) with the
 # tangential speed drawn per episode from tangential_speed_range (m/s), so one agent serves all

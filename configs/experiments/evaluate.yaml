@@ -4,7 +4,7 @@ controllers: [standard, fep, fdp, fep_nopreview, fdp_nopreview, compliance, ppo]
 tasks: [straight, step, curved, random]
 backend: pybullet         # the PUMA 560 in PyBullet; "model" for the planar model
 preview_steps: 5          # N_p of the leaderboard runs (Yong §4.2)
-preview_model: geometry   # the paper's preview window (design.md §2); "path": the force-estimated tangent
+preview_model: geometry   # the paper's preview window (docs/design.md §2); "path": the force-estimated tangent
 path_controllers: [fep, fdp]  # also run with the path window, reported beside the default rows
 seeds: [0, 1, 2, 3, 4]    # tolerable speed = success on every one of these
 trace_speed_m_s: 0.020    # Yong Figs. 5-7, 10-12, 14-16; leaderboard rms
