@@ -26,6 +26,7 @@ from edgefollow.envs.edge_env import (
     START_OFFSET_M,
 )
 from edgefollow.envs.observation import ObservationLayout
+from edgefollow.envs.step_layout import Work
 from edgefollow.envs.tasks import make_contour, user_contour
 
 #: Seed of the Random pool when none is given (the evaluation's Random contours come from reset seeds).
@@ -73,12 +74,12 @@ class BatchedEdgeModel:
         self.bank = kernels.ContourPool.of(self._contours(task, contour, random_pool_size), START_OFFSET_M)
         n = num_envs
         self.cid = np.zeros(n, dtype=np.int64)
-        self.state = np.zeros((n, lay.STATE_SIZE))  # per env: the state of step_kernel (S_ layout)
-        self.params = np.zeros((n, lay.PARAMS_SIZE))  # per env: the episode's constants (P_ layout)
-        self.params[:] = lay.params_of(config)
+        self._contours_of_envs = self.bank.pooled(self.cid)  # the kernels' view of the pool and cid
+        self.state = np.zeros(n, dtype=lay.STATE)  # per env: the state record of step_kernel
+        self.params = lay.params_of(config, n)  # per env: the episode's constants
         self.buffers = np.zeros((n, lay.buffer_layout(config.preview_steps, config.history, 0)[-1]))
         self.obs = np.zeros((n, self.layout.size), dtype=np.float32)
-        self._out = np.zeros((n, step_kernel.OUT_SIZE))
+        self._out = np.zeros(n, dtype=step_kernel.OUTCOME)
         self._quiet = np.zeros((n, 2))  # the noise draws when there is no sensor noise
         self._all = np.arange(n)
         self._scratch = np.empty((n, kernels.SCRATCH_ROWS, 3))  # per env: its contact queries' work rows
@@ -114,19 +115,13 @@ class BatchedEdgeModel:
         gap = (-cfg.bias_force / stiffness if cfg.start == "contact" else np.full(m, cfg.approach_distance))[:, None]
         normal, point = self.bank.start_normal[cid], self.bank.start_point[cid]
         origin = point + normal * (cfg.tool_radius + gap)
-        state = np.zeros((m, lay.STATE_SIZE))
-        for column, values in (
-            (lay.S_ORIGIN_X, origin),
-            (lay.S_TOOL_X, origin),
-            (lay.S_FRAME_X, normal),
-            (lay.S_POINT_X, point),
-        ):
-            state[:, column : column + 2] = values
-        state[:, lay.S_ARC], state[:, lay.S_HINT] = START_OFFSET_M, self.bank.start_hint[cid]  # the start piece
-        state[:, lay.S_SPEED], state[:, lay.S_STIFFNESS] = speed, stiffness
+        state = np.zeros(m, dtype=lay.STATE)
+        state["origin"], state["tool"], state["frame"], state["point"] = origin, origin, normal, point
+        state["arc"], state["hint"] = START_OFFSET_M, self.bank.start_hint[cid]  # the start piece
+        state["speed"], state["stiffness"] = speed, stiffness
         self.state[index] = state
-        self.params[index, lay.P_SUCCESS_ARC] = total - END_MARGIN_M
-        self.params[index, lay.P_MAX_STEPS] = max_steps
+        self.params["success_arc"][index] = total - END_MARGIN_M
+        self.params["max_steps"][index] = max_steps
         self._rows(self._step.ROWS_READ, index)
         if cfg.start == "approach":
             self._approach(index)
@@ -135,11 +130,11 @@ class BatchedEdgeModel:
     def _approach(self, rows: np.ndarray) -> None:
         """Yong §2.1 for the envs ``rows``: along the edge normal until the contact-force threshold."""
         cfg = self.cfg
-        velocity = -cfg.approach_speed * self.state[rows, lay.S_FRAME_X : lay.S_FRAME_X + 2]
+        velocity = -cfg.approach_speed * self.state["frame"][rows]
         limit = int(np.ceil(3.0 * cfg.approach_distance / cfg.approach_speed / cfg.period))
         for _ in range(limit):
             self._rows(self._step.ROWS_APPROACH, rows, velocity=velocity)
-            done = self.state[rows, lay.S_FORCE] >= cfg.approach_force
+            done = self.state["force"][rows] >= cfg.approach_force
             self._rows(self._step.ROWS_FRAME, rows[done], noisy=False)
             rows, velocity = rows[~done], velocity[~done]
             if len(rows) == 0:
@@ -153,21 +148,14 @@ class BatchedEdgeModel:
         self._numba.set_num_threads(self.num_threads)
         self._step.batched_rows(
             what,
-            *self._pool_arrays(),
+            self._contours_of_envs,
             rows,
             self.state,
             self.params,
-            self.buffers,
-            noise,
+            Work(self.buffers, noise, self._scratch),
             self._quiet[:m] if velocity is None else np.ascontiguousarray(velocity),
-            self._scratch,
             self.obs,
         )
-
-    def _pool_arrays(self) -> tuple[np.ndarray, ...]:
-        """The contour pool's arrays and every env's contour, the kernels' first arguments."""
-        bank = self.bank
-        return bank.pieces, bank.vertices, bank.ends, bank.starts, bank.count, self.cid
 
     def _draws(self, m: int) -> np.ndarray:
         """(m, 2) standard normal draws for m sensor readings (zeros without sensor noise)."""
@@ -186,46 +174,38 @@ class BatchedEdgeModel:
             raise ValueError("actions: expected finite numbers, found NaN or infinity")
         out = self._out
         self._numba.set_num_threads(self.num_threads)
+        work = Work(self.buffers, self._draws(self.n), self._scratch)
         self._step.batched_step(
-            *self._pool_arrays(),
-            self.state,
-            self.params,
-            self.buffers,
-            self._draws(self.n),
-            a,
-            self._scratch,
-            self.obs,
-            out,
+            self._contours_of_envs, self.state, self.params, work, a, self.obs, out
         )  # the whole period of every env (step_kernel.model_step)
-        code = out[:, self._step.OUT_CODE].astype(np.int64)
-        info = self.info(out[:, self._step.OUT_V_N].copy(), code)
-        info["reward_force"], info["reward_effort"] = out[:, 0].copy(), out[:, 1].copy()
-        reward = out[:, self._step.OUT_REWARD_FORCE] + out[:, self._step.OUT_REWARD_EFFORT]
-        return self.obs.copy(), reward, code > 0, out[:, self._step.OUT_TRUNCATED] != 0.0, info
+        code = out["code"].copy()
+        info = self.info(out["v_n"].copy(), code)
+        info["reward_force"], info["reward_effort"] = out["reward_force"].copy(), out["reward_effort"].copy()
+        reward = out["reward_force"] + out["reward_effort"]
+        return self.obs.copy(), reward, code > 0, out["truncated"].copy(), info
 
     # ---------------------------------------------------------- observation
     def observe(self, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Observations (N, size) float32 and the current contact points (N, 2); of ``rows`` only if given."""
         sel = slice(None) if rows is None else rows
-        point = lay.S_POINT_X
-        return self.obs[sel].copy(), self.state[sel, point : point + 2].copy()
+        return self.obs[sel].copy(), self.state["point"][sel].copy()
 
     @property
     def k(self) -> np.ndarray:
         """Every env's total contact stiffness K_t (N/m) of its episode."""
-        return self.state[:, lay.S_STIFFNESS].copy()
+        return self.state["stiffness"].copy()
 
     def info(self, v_n: np.ndarray, code: np.ndarray) -> dict[str, Any]:
         """Per-env info arrays (the same keys as the single env's ``info``)."""
         state = self.state
-        force = state[:, lay.S_FORCE].copy()
+        force = state["force"].copy()
         return {
             "contact_force": force,
             "force_error": force - self.cfg.bias_force,
             "normal_velocity_command": v_n,
-            "arc_length": state[:, lay.S_ARC].copy(),
-            "tangential_speed": state[:, lay.S_SPEED].copy(),
-            "stiffness": state[:, lay.S_STIFFNESS].copy(),
+            "arc_length": state["arc"].copy(),
+            "tangential_speed": state["speed"].copy(),
+            "stiffness": state["stiffness"].copy(),
             "is_success": code == 1,
             "termination_reason": REASONS[code],
         }

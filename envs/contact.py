@@ -101,9 +101,8 @@ class ContactLaw:
         k = _kernels()
         arrays = k.ContourArrays.of(contour)
         scratch = k.scratch()
-        return k.contact_force(
-            arrays.pieces, arrays.vertices, x, y, vx, vy, hint, self.tool_radius, self.stiffness, self.friction, scratch
-        )
+        law = (self.tool_radius, self.stiffness, self.friction)
+        return k.contact_force(arrays, x, y, vx, vy, hint, law, scratch)
 
     def engagement(self, contour: Contour, x: float, y: float, hint: int) -> float:
         """How far the tool centred at (x, y) is pressed into the edge (m).

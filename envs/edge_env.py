@@ -15,16 +15,12 @@ from edgefollow.envs.config import EnvConfig, check_no_reset_options
 from edgefollow.envs.contact import ContactLaw
 from edgefollow.envs.contours import Contour
 from edgefollow.envs.observation import ObservationLayout
-from edgefollow.envs.step_layout import REASONS, buffer_layout
+from edgefollow.envs.step_layout import REASONS, Termination, Work, buffer_layout
 from edgefollow.envs.tasks import TASK_NAMES, make_contour, user_contour
 from gymnasium import spaces
 
 from edgefollow.validation import suggest
 
-#: Reward weights (dimensionless, sum 1) and the force-error scale (N) of the regulation term.
-REWARD_FORCE_WEIGHT = 0.9
-REWARD_EFFORT_WEIGHT = 0.1
-REWARD_FORCE_SCALE_N = 2.0
 #: The tool starts this far (m) along the contour and succeeds this far before its end.
 START_OFFSET_M = 0.005
 END_MARGIN_M = 0.005
@@ -32,22 +28,23 @@ END_MARGIN_M = 0.005
 EXTRA_TIME_S = 2.0
 #: Sensor-noise samples drawn from the generator at a time.
 NOISE_BLOCK = 4096
+_SUCCESS = int(Termination.success)
 
 
 class _StatePair:
-    """An (x, y) pair of the env's compiled state (``EdgeFollowEnv._state``) as an attribute of Python floats."""
+    """An (x, y) field of the env's compiled state (``EdgeFollowEnv._state``) as an attribute of Python floats."""
 
-    def __init__(self, index: int, doc: str) -> None:
-        self.index, self.__doc__ = index, doc
+    def __init__(self, name: str, doc: str) -> None:
+        self.name, self.__doc__ = name, doc
 
     def __get__(self, env: Any, owner: type | None = None) -> Any:
         if env is None:
             return self
-        state = env._state
-        return float(state[self.index]), float(state[self.index + 1])
+        x, y = env._state[self.name].tolist()
+        return x, y
 
     def __set__(self, env: Any, value: tuple[float, float]) -> None:
-        env._state[self.index], env._state[self.index + 1] = value
+        env._state[self.name] = value
 
 
 class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -151,8 +148,8 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         self._scratch = kernels.scratch()
         # The per-step kernels without numba's type dispatch (their argument types are fixed here).
         entries = step_kernel.single_env_entries(config.backend)
-        self._model_step, self._substep_force = entries.get("model_step"), entries.get("substep_force")
-        self._command, self._backend_finish = entries.get("command"), entries.get("backend_finish")
+        self._model_step, self._substep_force = entries.get("model_step_row"), entries.get("substep_force")
+        self._command, self._backend_finish = entries.get("command_row"), entries.get("backend_finish_row")
         self._obs_size = self.layout.size
         self._buffer_size = buffer_layout(config.preview_steps, config.history, config.measurement_delay)[-1]
         self._noisy = config.force_noise_std > 0.0
@@ -193,7 +190,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         if cfg.start == "approach":
             force = self._approach()
         obs = np.empty(self.layout.size, dtype=np.float32)
-        self._step_kernel.start(*self._contour_arrays, self._state, self._params, self._buffers, self._scratch, obs)
+        self._step_kernel.start(self._arrays, self._state, self._params, self._work, obs)
         x, y = self.tool
         self._path = [(x, y, force)]
         self._reset_done = True
@@ -207,24 +204,23 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         """
         cfg, law = self.config, self.law
         self._arrays = arrays = self._kernels.ContourArrays.of(self.contour)
-        self._contour_arrays = (arrays.pieces, arrays.vertices, arrays.ends, arrays.starts)
-        self._params = lay.params_of(cfg, self.contour.length - END_MARGIN_M, self.max_steps)
+        self._rows = params_row, state_row = lay.params_of(cfg), np.zeros(1, dtype=lay.STATE)
+        self._params, self._state = params, state = params_row[0], state_row[0]  # views of the rows
+        params["success_arc"], params["max_steps"] = self.contour.length - END_MARGIN_M, self.max_steps
         self._callback_arguments = (
             (arrays.pieces, arrays.vertices),
             (cfg.tool_radius, stiffness, cfg.friction, self._scratch),
         )
-        self._state = state = np.zeros(lay.STATE_SIZE)
-        self._buffers = np.zeros(self._buffer_size)
+        self._work = Work(np.zeros(self._buffer_size), self._noise, self._scratch)
         hint = self.contour.index(START_OFFSET_M)  # the piece of the start point
         nx, ny = self.contour.normal(START_OFFSET_M)
         px, py = self.contour.point(START_OFFSET_M)
         gap = -cfg.bias_force / stiffness if cfg.start == "contact" else cfg.approach_distance
         origin = (px + nx * (cfg.tool_radius + gap), py + ny * (cfg.tool_radius + gap))
         self.backend.reset(self.contour, origin)
-        state[[lay.S_ORIGIN_X, lay.S_ORIGIN_Y, lay.S_TOOL_X, lay.S_TOOL_Y]] = (*origin, *origin)
-        state[[lay.S_FRAME_X, lay.S_FRAME_Y, lay.S_POINT_X, lay.S_POINT_Y]] = (nx, ny, px, py)
-        state[[lay.S_ARC, lay.S_HINT, lay.S_SPEED, lay.S_STIFFNESS]] = (START_OFFSET_M, hint, speed, stiffness)
-        state[lay.S_NOISE_AT] = NOISE_BLOCK  # no draws yet: the first block is drawn at the first reading
+        state["origin"], state["tool"], state["frame"], state["point"] = origin, origin, (nx, ny), (px, py)
+        state["arc"], state["hint"], state["speed"], state["stiffness"] = START_OFFSET_M, hint, speed, stiffness
+        state["noise_at"] = NOISE_BLOCK  # no draws yet: the first block is drawn at the first reading
         return self._sense(law.force(self.contour, *origin, 0.0, 0.0, hint)[:2])
 
     def _sense(self, force: tuple[float, float]) -> float:
@@ -250,59 +246,41 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         if not self._reset_done:
             raise RuntimeError("step: call reset() before the first step()")
         a = self._action(action)
-        state = self._state
-        if self._noisy and state[lay.S_NOISE_AT] >= NOISE_BLOCK:
+        if self._noisy and self._state["noise_at"] >= NOISE_BLOCK:
             self._refill_noise()
         obs = np.empty(self._obs_size, dtype=np.float32)
         if self._model:  # the whole period in one compiled call (step_kernel.model_step)
-            reward_force, reward_effort, code, truncated, force, v_n, arc, x, y = self._model_step(
-                *self._contour_arrays, state, self._params, self._buffers, self._noise, a, self._scratch, obs
-            )
+            params_row, state_row = self._rows
+            period = self._model_step(self._arrays, state_row, params_row, self._work, a, obs)
         else:
-            reward_force, reward_effort, code, truncated, force, v_n, arc, x, y = self._backend_step(a, obs)
+            period = self._backend_step(a, obs)
+        force, code = period.force, period.code
         if self.render_mode is not None:
-            self._path.append((x, y, force))
+            self._path.append((period.x, period.y, force))
             if self.render_mode == "human":  # Gymnasium: human mode shows every step without a render() call
                 self.render()
         speed, stiffness = self._episode
         info = {
             "contact_force": force,
             "force_error": force - self._bias_force,
-            "normal_velocity_command": v_n,
-            "arc_length": arc,
+            "normal_velocity_command": period.v_n,
+            "arc_length": period.arc,
             "tangential_speed": speed,
             "stiffness": stiffness,
-            "tool_position": (x, y),
-            "is_success": code == 1,
+            "tool_position": (period.x, period.y),
+            "is_success": code == _SUCCESS,
             "termination_reason": REASONS[code],
-            "reward_force": reward_force,
-            "reward_effort": reward_effort,
+            "reward_force": period.reward_force,
+            "reward_effort": period.reward_effort,
         }
-        return obs, reward_force + reward_effort, code != 0, truncated, info
+        return obs, period.reward_force + period.reward_effort, code != 0, period.truncated, info
 
-    def _backend_step(self, a: float, obs: np.ndarray) -> tuple[Any, ...]:
-        """:func:`step_kernel.model_step`'s values with a simulating backend (PyBullet) moving the tool."""
-        state, params = self._state, self._params
-        target_x, target_y, v_n = self._command(state, params, a)
-        (x, y), (fx, fy) = self.backend.step((target_x, target_y), self._contact_callback())
-        finished = self._backend_finish(  # -1: the substeps' contact features are not at the final position
-            *self._contour_arrays,
-            state,
-            params,
-            self._buffers,
-            self._noise,
-            a,
-            v_n,
-            x,
-            y,
-            fx,
-            fy,
-            self._scratch,
-            obs,
-            -1,
-        )
-        *values, force, arc = finished
-        return (*values, force, v_n, arc, x, y)
+    def _backend_step(self, a: float, obs: np.ndarray) -> Any:
+        """:func:`step_kernel.model_step`'s :class:`~edgefollow.envs.step_layout.Period` with a simulating backend."""
+        params_row, state_row = self._rows
+        target_x, target_y, v_n = self._command(state_row, params_row, a)
+        moved = self.backend.step((target_x, target_y), self._contact_callback())
+        return self._backend_finish(self._arrays, state_row, params_row, self._work, a, v_n, moved, obs)
 
     def _action(self, action: Any) -> float:
         if type(action) is np.ndarray and action.size == 1:  # the common case, without the ravel
@@ -324,18 +302,17 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _advance(self, vx: float, vy: float) -> float:
         """One period under the Cartesian velocity command (vx, vy) m/s (the approach); returns the sensed |F| (N)."""
-        sk, state, (pieces, vertices, _, starts) = self._step_kernel, self._state, self._contour_arrays
-        if self._noisy and state[lay.S_NOISE_AT] >= NOISE_BLOCK:
+        sk, state = self._step_kernel, self._state
+        if self._noisy and state["noise_at"] >= NOISE_BLOCK:
             self._refill_noise()
         if self._model:
-            return sk.model_advance(pieces, vertices, starts, state, self._params, self._noise, vx, vy, self._scratch)
+            return sk.model_advance(self._arrays, state, self._params, self._work, vx, vy)
         return self._move(sk.target(state, self._params, vx, vy))
 
     def _move(self, target: tuple[float, float]) -> float:
         """The backend moves the tool toward ``target`` (m) for one period; returns the sensed |F| (N)."""
-        (pieces, _, _, starts), state = self._contour_arrays, self._state
         (x, y), (fx, fy) = self.backend.step(target, self._contact_callback())
-        return self._step_kernel.sense(pieces, starts, state, self._params, self._noise, x, y, fx, fy)
+        return self._step_kernel.sense(self._arrays, self._state, self._params, self._noise, x, y, fx, fy)
 
     def _contact_callback(self) -> Any:
         """The backend's contact law for this period, called at every substep (PyBullet's force callback).
@@ -344,47 +321,48 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         the one of the period's start.
         """
         head, tail = self._callback_arguments
-        return functools.partial(self._substep_force, *head, int(self._state[lay.S_HINT]), *tail)
+        return functools.partial(self._substep_force, *head, int(self._state["hint"]), *tail)
 
     def _refill_noise(self) -> None:
         """A new block of standard normal draws for the sensor noise, from the episode's generator."""
-        if self._noisy and self._state[lay.S_NOISE_AT] >= NOISE_BLOCK:
+        if self._noisy and self._state["noise_at"] >= NOISE_BLOCK:
             self._noise = self.np_random.standard_normal(NOISE_BLOCK)
-            self._state[lay.S_NOISE_AT] = 0.0
+            self._work = self._work._replace(noise=self._noise)
+            self._state["noise_at"] = 0
 
     # ------------------------------------------------------------------ state
-    tool = _StatePair(lay.S_TOOL_X, "Tool centre (m), plane coordinates.")
-    _frame = _StatePair(lay.S_FRAME_X, "The constraint-frame normal n (unit).")
-    _contact_point = _StatePair(lay.S_POINT_X, "The closest contour point (m).")
-    _measured = _StatePair(lay.S_MEASURED_X, "The sensor reading (N, per axis).")
+    tool = _StatePair("tool", "Tool centre (m), plane coordinates.")
+    _frame = _StatePair("frame", "The constraint-frame normal n (unit).")
+    _contact_point = _StatePair("point", "The closest contour point (m).")
+    _measured = _StatePair("measured", "The sensor reading (N, per axis).")
 
     @property
     def arc_length(self) -> float:
         """Arc length (m) of the closest contour point."""
-        return float(self._state[lay.S_ARC])
+        return float(self._state["arc"])
 
     @property
     def _hint(self) -> int:
-        return int(self._state[lay.S_HINT])
+        return int(self._state["hint"])
 
     @_hint.setter
     def _hint(self, value: int) -> None:
-        self._state[lay.S_HINT] = value
+        self._state["hint"] = value
 
     @property
     def speed(self) -> float:
         """The episode's tangential speed v_d (m/s)."""
-        return float(self._state[lay.S_SPEED])
+        return float(self._state["speed"])
 
     @property
     def stiffness(self) -> float:
         """The episode's total contact stiffness K_t (N/m)."""
-        return float(self._state[lay.S_STIFFNESS])
+        return float(self._state["stiffness"])
 
     @property
     def steps(self) -> int:
         """Periods stepped in this episode."""
-        return int(self._state[lay.S_STEPS])
+        return int(self._state["steps"])
 
     # ------------------------------------------------------------ observation
     def preview(self) -> list[float]:
@@ -405,28 +383,8 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         Both anticipate the second face of a concave corner or arc before the contact point reaches it
         (see README, "Preview").
         """
-        cfg, arrays, (x, y), (fx, fy), (px, py) = self.config, self._arrays, self.tool, self._frame, self._contact_point
-        out = np.empty(cfg.preview_steps)
-        self._kernels.preview_window(
-            arrays.pieces,
-            arrays.vertices,
-            arrays.ends,
-            arrays.starts,
-            x,
-            y,
-            self._hint,
-            self.arc_length,
-            self.speed * cfg.period,
-            cfg.preview_gain,
-            cfg.tool_radius,
-            cfg.preview_model == "path",
-            fx,
-            fy,
-            px,
-            py,
-            out,
-            self._scratch,
-        )  # each probe searched around the piece i v_d T further on
+        out = np.empty(self.config.preview_steps)
+        self._step_kernel.preview_window(self._arrays, self._state, self._params, out, self._scratch)
         return out.tolist()
 
     def edge_normal(self) -> tuple[float, float]:

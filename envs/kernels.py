@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from edgefollow.envs.contact import FRICTION_REGULARIZATION_M_S, MAX_PENETRATION_M
@@ -55,9 +55,8 @@ _T27 = 134217729.0
 _DBL_MIN = 2.2250738585072014e-308
 
 
-@dataclass(frozen=True)
-class ContourArrays:
-    """A :class:`Contour` as the kernels' arrays (layouts in the module docstring)."""
+class ContourArrays(NamedTuple):
+    """A :class:`Contour` as the kernels' read-only arrays (layouts in the module docstring)."""
 
     pieces: np.ndarray
     vertices: np.ndarray
@@ -421,23 +420,22 @@ def feature_force(
 
 @njit
 def contact_force(
-    pieces: np.ndarray,
-    vertices: np.ndarray,
+    contour: ContourArrays,
     x: float,
     y: float,
     vx: float,
     vy: float,
     hint: int,
-    radius: float,
-    stiffness: float,
-    friction: float,
+    law: tuple[float, float, float],
     scratch: np.ndarray,
 ) -> tuple[float, float, float]:
     """The contact force ``(fx, fy, delta_max)`` on a tool at (x, y) m moving with (vx, vy) m/s.
 
-    ``scratch`` (:func:`scratch`) receives the features.
+    ``law``: the tool radius (m), the stiffness K_t (N/m) and the friction coefficient; ``scratch``
+    (:func:`scratch`) receives the features.
     """
-    count = contact_features(pieces, vertices, x, y, hint, radius, scratch)
+    radius, stiffness, friction = law
+    count = contact_features(contour.pieces, contour.vertices, x, y, hint, radius, scratch)
     return feature_force(scratch, count, vx, vy, stiffness, friction)
 
 
@@ -483,67 +481,6 @@ def static_of_features(
     return size, 0.0, 0.0
 
 
-# ------------------------------------------------------------------ preview window
-@njit
-def preview_window(
-    pieces: np.ndarray,
-    vertices: np.ndarray,
-    ends: np.ndarray,
-    starts: np.ndarray,
-    x: float,
-    y: float,
-    hint: int,
-    s: float,
-    step: float,
-    gain: float,
-    radius: float,
-    path: bool,
-    frame_x: float,
-    frame_y: float,
-    point_x: float,
-    point_y: float,
-    out: np.ndarray,
-    scratch: np.ndarray,
-    known: int = -1,
-) -> None:
-    """``EdgeFollowEnv.preview``: ``out[i - 1] = gain (p(c) - p(c + i step t))``, i = 1..len(out) (Yong eq. 2).
-
-    p is the static engagement (:func:`static_contact`), c = (x, y) the tool centre at arc length ``s``
-    on piece ``hint``, t = rot90(n): n the force frame (``frame_x``, ``frame_y``) with ``path``, else the
-    true edge normal (the static resultant's direction; out of contact the direction from the closest
-    point (``point_x``, ``point_y``) to the tool if that is on the frame's side, else the contour normal).
-    ``scratch``: a :func:`scratch` array; ``known`` >= 0: it already holds that many features, the contact
-    features at (x, y) with this ``hint`` (the period's contact force found them), else -1.
-    """
-    if known >= 0:
-        now, rx, ry = static_of_features(pieces, ends, x, y, hint, radius, scratch, known)
-    else:
-        now, rx, ry = static_contact(pieces, vertices, ends, x, y, hint, radius, scratch)
-    if path:
-        nx, ny = frame_x, frame_y
-    elif rx != 0.0 or ry != 0.0:
-        nx, ny = rx, ry
-    else:
-        dx, dy = x - point_x, y - point_y
-        d = py_hypot(dx, dy)
-        if d > 0.0 and dx * frame_x + dy * frame_y > 0.0:
-            nx, ny = dx / d, dy / d
-        else:
-            nx, ny = edge_normal_at(pieces, starts, s)
-    last = len(starts) - 2  # indices_ahead, inlined: each probe searched around the piece i step further on
-    walk, probe_hint = step >= 0.0 and 0 <= hint <= last and starts[hint] <= s, hint
-    for i in range(1, len(out) + 1):
-        if walk:
-            while probe_hint < last and starts[probe_hint + 1] <= s + i * step:
-                probe_hint += 1
-        else:
-            probe_hint = index(starts, s + i * step)
-        probe = static_contact(
-            pieces, vertices, ends, x - i * step * ny, y + i * step * nx, probe_hint, radius, scratch
-        )
-        out[i - 1] = gain * (now - probe[0])
-
-
 # ------------------------------------------------------------------ contour pool
 @dataclass(frozen=True)
 class ContourPool:
@@ -567,6 +504,10 @@ class ContourPool:
     start_hint: np.ndarray
     start_point: np.ndarray
     start_normal: np.ndarray
+
+    def pooled(self, cid: np.ndarray) -> PooledContours:
+        """The pool's arrays with the envs' contours ``cid`` (int64, one per env), as the batched kernels take them."""
+        return PooledContours(self.pieces, self.vertices, self.ends, self.starts, self.count, cid)
 
     @classmethod
     def of(cls, contours: list[Contour], start: float) -> ContourPool:
@@ -598,6 +539,31 @@ class ContourPool:
             np.array([k.point(start) for k in contours]),
             np.array([k.normal(start) for k in contours]),
         )
+
+
+class PooledContours(NamedTuple):
+    """The batched backend's contours: a :class:`ContourPool`'s arrays and each env's contour ``cid`` (n,).
+
+    The kernels read them only (the backend writes ``cid`` at its resets); :func:`pooled_contour` cuts out
+    one env's :class:`ContourArrays`.
+    """
+
+    pieces: np.ndarray
+    vertices: np.ndarray
+    ends: np.ndarray
+    starts: np.ndarray
+    piece_counts: np.ndarray
+    cid: np.ndarray
+
+
+@njit
+def pooled_contour(contours: PooledContours, i: int) -> ContourArrays:
+    """Env i's contour of the pool: its rows of the padded arrays, cut to its pieces."""
+    c = contours.cid[i]
+    n = contours.piece_counts[c]
+    return ContourArrays(
+        contours.pieces[c, :n], contours.vertices[c, : n + 1], contours.ends[c, :n], contours.starts[c, : n + 1]
+    )
 
 
 # ------------------------------------------------------------------ contour checks

@@ -1,42 +1,141 @@
-"""The state layout of one edge-following env for the compiled step (:mod:`edgefollow.envs.step_kernel`).
+"""The named, typed state of one edge-following env for the compiled step (:mod:`edgefollow.envs.step_kernel`).
 
-Kept apart from the kernels so that the env can name the fields without importing numba. One env's state
-is three float64 arrays: ``state`` (:data:`STATE_SIZE`, the ``S_`` indices; integers such as the piece
-index are stored exactly as floats), ``params`` (the episode's constants, the ``P_`` indices) and
-``buffers`` (the histories, the preview window and the sensor-delay ring, at :func:`buffer_layout`).
+Kept apart from the kernels so that the envs can name the fields without importing numba. One env's
+state is two NumPy records and one float64 array:
+
+- ``state`` (:data:`STATE`, fields :data:`STATE_FIELDS`): what changes every period;
+- ``params`` (:data:`PARAMS`, fields :data:`PARAMS_FIELDS`): the episode's constants;
+- ``buffers``: the histories, the preview window and the sensor-delay ring, at :func:`buffer_layout`
+  (their lengths depend on the config, so they are not record fields).
+
+numba reads a record field as a load at a constant offset, as it read the former arrays' constant indices;
+integers (the piece, the counters, N_p, h, the delay) are int64 fields, flags booleans. One period's
+results are a :class:`Period`; its termination code a :class:`Termination`. The reward constants live
+here too: the kernels compile them in, and the envs name them in ``info``.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import enum
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
 if TYPE_CHECKING:
     from edgefollow.envs.config import EnvConfig
 
-# state[...]: origin (m), tool centre (m), frame normal n, closest contour point (m), the sensor reading
-# (N, per axis, after noise and saturation) and its magnitude, the arc length (m) and piece of the closest
-# point, v_d (m/s), K_t (N/m), the counters (periods), the noise position, the delay ring's head.
-S_ORIGIN_X, S_ORIGIN_Y, S_TOOL_X, S_TOOL_Y, S_FRAME_X, S_FRAME_Y, S_POINT_X, S_POINT_Y = range(8)
-S_MEASURED_X, S_MEASURED_Y, S_FORCE, S_ARC, S_HINT, S_SPEED, S_STIFFNESS = range(8, 15)
-S_STEPS, S_LOW, S_SATURATED, S_NOISE_AT, S_RING_AT = range(15, 20)
-#: The two ArmChannels: per axis p_c(k-1), p_c(k-2), p_c(k-3), p_a(k), p_a(k-1), p_a(k-2), v(k-1).
-S_ARM = 20
+#: Reward weights (dimensionless, sum 1) and the force-error scale (N) of the regulation term.
+REWARD_FORCE_WEIGHT = 0.9
+REWARD_EFFORT_WEIGHT = 0.1
+REWARD_FORCE_SCALE_N = 2.0
+#: The two ArmChannels' slots per axis: p_c(k-1), p_c(k-2), p_c(k-3), p_a(k), p_a(k-1), p_a(k-2), v(k-1).
 ARM_SIZE = 7
-STATE_SIZE = S_ARM + 2 * ARM_SIZE
 
-# params[...]: T (s), the actuator limit (m/s), the tool radius (m), mu, the noise std (N), the sensor range
-# (N), the frame's and contact-loss threshold (N), f_d (N), the preview gain K_t (N/m), the path window
-# flag, the force ceiling (N), the contact-loss and saturation counts, the workspace limit radius + margin
-# (m), the success arc length (m), the truncation step, N_p, h, the sensor delay (periods).
-P_PERIOD, P_MAX_NORMAL_SPEED, P_RADIUS, P_FRICTION, P_NOISE_STD, P_SENSOR_RANGE, P_MIN_FORCE = range(7)
-P_BIAS, P_GAIN, P_PATH, P_CEILING, P_LOSS_STEPS, P_SATURATION_STEPS, P_AWAY, P_SUCCESS_ARC = range(7, 15)
-P_MAX_STEPS, P_PREVIEW, P_HISTORY, P_DELAY = range(15, 19)
-PARAMS_SIZE = 19
 
-#: Termination codes of :func:`edgefollow.envs.step_kernel.finish` (0: none), in the order the checks run.
-REASONS = ("", "success", "excessive_force", "contact_loss", "saturation", "workspace")
+class Field(NamedTuple):
+    """One field of a record: its name, NumPy type, shape (() for a scalar) and meaning (with its unit)."""
+
+    name: str
+    dtype: type
+    shape: tuple[int, ...]
+    doc: str
+
+
+STATE_FIELDS = (
+    Field("origin", np.float64, (2,), "the tool target's integration origin (m), the start position"),
+    Field("tool", np.float64, (2,), "the tool centre (m)"),
+    Field("frame", np.float64, (2,), "the constraint-frame normal n (unit)"),
+    Field("point", np.float64, (2,), "the closest contour point (m)"),
+    Field("measured", np.float64, (2,), "the sensor reading after noise and saturation (N, per axis)"),
+    Field("force", np.float64, (), "the magnitude of the sensor reading (N)"),
+    Field("arc", np.float64, (), "the arc length of the closest point (m)"),
+    Field("hint", np.int64, (), "the contour piece of the closest point"),
+    Field("speed", np.float64, (), "the tangential speed v_d (m/s)"),
+    Field("stiffness", np.float64, (), "the total contact stiffness K_t (N/m)"),
+    Field("steps", np.int64, (), "periods stepped in the episode"),
+    Field("low", np.int64, (), "consecutive periods below min_force"),
+    Field("saturated", np.int64, (), "consecutive periods with |a| = 1"),
+    Field("noise_at", np.int64, (), "the next unread draw of the noise block"),
+    Field("ring_at", np.int64, (), "the head of the sensor-delay ring"),
+    Field("arm", np.float64, (2, ARM_SIZE), "per axis the ArmChannel's slots (ARM_SIZE): m, m, m, m, m, m, m/s"),
+)
+
+
+class ParamsField(NamedTuple):
+    """A :class:`Field` of ``params`` and how an :class:`EnvConfig` gives it (None: set per episode)."""
+
+    field: Field
+    of: Callable[[EnvConfig], Any] | None
+
+
+PARAMS_FIELDS = (
+    ParamsField(Field("period", np.float64, (), "the control period T (s)"), lambda c: c.period),
+    ParamsField(Field("max_normal_speed", np.float64, (), "the actuator limit (m/s)"), lambda c: c.max_normal_speed),
+    ParamsField(Field("radius", np.float64, (), "the tool radius (m)"), lambda c: c.tool_radius),
+    ParamsField(Field("friction", np.float64, (), "the friction coefficient mu"), lambda c: c.friction),
+    ParamsField(Field("noise_std", np.float64, (), "the sensor noise std (N)"), lambda c: c.force_noise_std),
+    ParamsField(Field("sensor_range", np.float64, (), "the sensor's range (N)"), lambda c: c.sensor_range),
+    ParamsField(Field("min_force", np.float64, (), "the frame and contact-loss threshold (N)"), lambda c: c.min_force),
+    ParamsField(Field("bias", np.float64, (), "the bias force f_d (N)"), lambda c: c.bias_force),
+    ParamsField(Field("gain", np.float64, (), "the preview gain K_t (N/m)"), lambda c: c.preview_gain),
+    ParamsField(Field("path", np.bool_, (), "the path preview window"), lambda c: c.preview_model == "path"),
+    ParamsField(Field("ceiling", np.float64, (), "the excessive-force threshold (N)"), lambda c: c.force_ceiling),
+    ParamsField(Field("loss_steps", np.int64, (), "the contact-loss count"), lambda c: c.contact_loss_steps),
+    ParamsField(Field("saturation_steps", np.int64, (), "the saturation count"), lambda c: c.saturation_steps),
+    ParamsField(
+        Field("away", np.float64, (), "the workspace limit: tool radius + margin (m)"),
+        lambda c: c.tool_radius + c.workspace_margin,
+    ),
+    ParamsField(Field("success_arc", np.float64, (), "the arc length of success (m)"), None),
+    ParamsField(Field("max_steps", np.int64, (), "the truncation period"), None),
+    ParamsField(Field("preview", np.int64, (), "N_p, the preview steps"), lambda c: c.preview_steps),
+    ParamsField(Field("history", np.int64, (), "h, the history length"), lambda c: c.history),
+    ParamsField(Field("delay", np.int64, (), "the sensor delay (periods)"), lambda c: c.measurement_delay),
+)
+
+
+def record_dtype(fields: tuple[Field, ...]) -> np.dtype:
+    """The NumPy record dtype of ``fields`` (packed, in their order)."""
+    return np.dtype([(f.name, f.dtype, f.shape) for f in fields])
+
+
+#: One env's state record (:data:`STATE_FIELDS`).
+STATE = record_dtype(STATE_FIELDS)
+#: One episode's constants (:data:`PARAMS_FIELDS`).
+PARAMS = record_dtype(tuple(p.field for p in PARAMS_FIELDS))
+
+
+class Termination(enum.IntEnum):
+    """Why an episode ended, in the order the checks run; a member's name is ``info["termination_reason"]``.
+
+    ``none`` (0): not terminated, whose reason is the empty string.
+    """
+
+    none = 0
+    success = 1
+    excessive_force = 2
+    contact_loss = 3
+    saturation = 4
+    workspace = 5
+
+
+#: ``info["termination_reason"]`` by :class:`Termination` code.
+REASONS = tuple("" if code is Termination.none else code.name for code in Termination)
+
+
+class Period(NamedTuple):
+    """One period's results (returned by the step kernels)."""
+
+    reward_force: float
+    reward_effort: float
+    code: int  # a Termination
+    truncated: bool
+    force: float  # the sensed |F| (N)
+    v_n: float  # the normal velocity command (m/s)
+    arc: float  # the arc length (m)
+    x: float  # the tool centre (m)
+    y: float
 
 
 def buffer_layout(preview_steps: int, history: int, delay: int) -> tuple[int, int, int, int, int]:
@@ -47,29 +146,24 @@ def buffer_layout(preview_steps: int, history: int, delay: int) -> tuple[int, in
     return errors, commands, preview, ring, ring + 3 * (delay + 1)
 
 
-def params_of(cfg: EnvConfig, success_arc_m: float = 0.0, max_steps: int = 0) -> np.ndarray:
-    """The ``params`` array of an episode of ``cfg`` (the success arc length in m and the period limit given)."""
-    params = np.zeros(PARAMS_SIZE)
-    for index, value in (
-        (P_PERIOD, cfg.period),
-        (P_MAX_NORMAL_SPEED, cfg.max_normal_speed),
-        (P_RADIUS, cfg.tool_radius),
-        (P_FRICTION, cfg.friction),
-        (P_NOISE_STD, cfg.force_noise_std),
-        (P_SENSOR_RANGE, cfg.sensor_range),
-        (P_MIN_FORCE, cfg.min_force),
-        (P_BIAS, cfg.bias_force),
-        (P_GAIN, cfg.preview_gain),
-        (P_PATH, float(cfg.preview_model == "path")),
-        (P_CEILING, cfg.force_ceiling),
-        (P_LOSS_STEPS, cfg.contact_loss_steps),
-        (P_SATURATION_STEPS, cfg.saturation_steps),
-        (P_AWAY, cfg.tool_radius + cfg.workspace_margin),
-        (P_SUCCESS_ARC, success_arc_m),
-        (P_MAX_STEPS, max_steps),
-        (P_PREVIEW, cfg.preview_steps),
-        (P_HISTORY, cfg.history),
-        (P_DELAY, cfg.measurement_delay),
-    ):
-        params[index] = value
+def params_of(cfg: EnvConfig, rows: int = 1) -> np.ndarray:
+    """``rows`` :data:`PARAMS` records of ``cfg`` (``success_arc`` and ``max_steps`` 0: set per episode)."""
+    params = np.zeros(rows, dtype=PARAMS)
+    for p in PARAMS_FIELDS:
+        if p.of is not None:
+            params[p.field.name] = p.of(cfg)
     return params
+
+
+class Work(NamedTuple):
+    """One env's work arrays the step kernels write (float64; rows of the batched arrays in the batched backend).
+
+    Attributes:
+        buffers: the histories, preview window and delay ring (:func:`buffer_layout`).
+        noise: standard normal draws, read from ``state.noise_at`` on, two per sensor reading.
+        scratch: a contact query's feature rows (:func:`edgefollow.envs.kernels.scratch`).
+    """
+
+    buffers: np.ndarray
+    noise: np.ndarray
+    scratch: np.ndarray

@@ -11,7 +11,9 @@ import math
 
 import numpy as np
 import pytest
-from edgefollow.envs import kernels
+from edgefollow.envs import kernels, step_kernel
+from edgefollow.envs import step_layout as lay
+from edgefollow.envs.config import EnvConfig
 from edgefollow.envs.contact import FRICTION_REGULARIZATION_M_S, ContactLaw
 from edgefollow.envs.contours import Contour
 from edgefollow.envs.tasks import TASK_NAMES, make_contour, polyline_contour
@@ -105,26 +107,11 @@ def test_preview_window_equals_the_python_preview(contour: Contour, path: bool) 
         step = float(rng.uniform(0.0, 0.004))
         angle = float(rng.uniform(0.0, 2.0 * math.pi))
         frame = (math.cos(angle), math.sin(angle))
-        a = arrays
-        kernels.preview_window(
-            a.pieces,
-            a.vertices,
-            a.ends,
-            a.starts,
-            x,
-            y,
-            hint,
-            s,
-            step,
-            13850.0,
-            LAW.tool_radius,
-            path,
-            *frame,
-            px,
-            py,
-            out,
-            scratch,
-        )
+        state, params = np.zeros(1, dtype=lay.STATE)[0], lay.params_of(EnvConfig(preview_model="path"))[0]
+        state["tool"], state["hint"], state["arc"], state["frame"], state["point"] = (x, y), hint, s, frame, (px, py)
+        state["speed"], params["period"], params["path"] = step, 1.0, path
+        params["gain"], params["radius"] = 13850.0, LAW.tool_radius
+        step_kernel.preview_window(arrays, state, params, out, scratch)
         assert out.tolist() == reference_preview(contour, x, y, hint, s, step, frame, (px, py), path)
 
 
@@ -164,20 +151,17 @@ def test_a_finely_sampled_straight_edge_presses_like_one_segment():
 
 def test_the_step_kernels_arm_and_frame_are_the_loop_modules() -> None:
     """step_kernel.arm / update_frame against ArmChannel.step / constraint_frame (envs/loop.py), with ==."""
-    from edgefollow.envs import step_kernel
-    from edgefollow.envs import step_layout as lay
-    from edgefollow.envs.config import EnvConfig
     from edgefollow.envs.loop import PERIOD_S, ArmChannel, constraint_frame
 
     rng = np.random.default_rng(18)
-    state, params = np.zeros(lay.STATE_SIZE), lay.params_of(EnvConfig())
+    state, params = np.zeros(1, dtype=lay.STATE)[0], lay.params_of(EnvConfig())[0]
     channels = (ArmChannel(PERIOD_S), ArmChannel(PERIOD_S))
     for v in (rng.standard_normal((500, 2)) * 0.05).tolist():
         for axis in (0, 1):
             assert step_kernel.arm(state, axis, v[axis], PERIOD_S) == channels[axis].step(v[axis])
     frame = (0.0, 1.0)
     for fx, fy in (rng.standard_normal((500, 2)) * rng.choice([0.1, 1.0, 20.0], (500, 1))).tolist():
-        state[lay.S_FRAME_X], state[lay.S_FRAME_Y] = frame
+        state["frame"] = frame
         step_kernel.update_frame(state, params, fx, fy)
-        frame = constraint_frame(fx, fy, frame, float(params[lay.P_MIN_FORCE]))
-        assert (state[lay.S_FRAME_X], state[lay.S_FRAME_Y]) == frame
+        frame = constraint_frame(fx, fy, frame, float(params["min_force"]))
+        assert tuple(state["frame"].tolist()) == frame
