@@ -15,7 +15,7 @@ from edgefollow.envs.config import EnvConfig, check_no_reset_options
 from edgefollow.envs.contact import ContactLaw
 from edgefollow.envs.contours import Contour
 from edgefollow.envs.observation import ObservationLayout
-from edgefollow.envs.step_layout import REASONS, Termination, Work, buffer_layout
+from edgefollow.envs.step_layout import REASONS, Period, Termination, Work, buffer_layout
 from edgefollow.envs.tasks import TASK_NAMES, make_contour, user_contour
 from gymnasium import spaces
 
@@ -29,6 +29,7 @@ EXTRA_TIME_S = 2.0
 #: Sensor-noise samples drawn from the generator at a time.
 NOISE_BLOCK = 4096
 _SUCCESS = int(Termination.success)
+_period = Period._make  # names the per-step entries' plain tuples (see edgefollow.envs.step_kernel)
 
 
 class _StatePair:
@@ -206,6 +207,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         self._arrays = arrays = self._kernels.ContourArrays.of(self.contour)
         self._rows = params_row, state_row = lay.params_of(cfg), np.zeros(1, dtype=lay.STATE)
         self._params, self._state = params, state = params_row[0], state_row[0]  # views of the rows
+        self._noise_at = state_row["noise_at"]  # a view: its [0] reads in 0.06 us, state["noise_at"] in 0.43
         params["success_arc"], params["max_steps"] = self.contour.length - END_MARGIN_M, self.max_steps
         self._callback_arguments = (
             (arrays.pieces, arrays.vertices),
@@ -246,12 +248,12 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         if not self._reset_done:
             raise RuntimeError("step: call reset() before the first step()")
         a = self._action(action)
-        if self._noisy and self._state["noise_at"] >= NOISE_BLOCK:
+        if self._noisy and self._noise_at[0] >= NOISE_BLOCK:
             self._refill_noise()
         obs = np.empty(self._obs_size, dtype=np.float32)
         if self._model:  # the whole period in one compiled call (step_kernel.model_step)
             params_row, state_row = self._rows
-            period = self._model_step(self._arrays, state_row, params_row, self._work, a, obs)
+            period = _period(self._model_step(self._arrays, state_row, params_row, self._work, a, obs))
         else:
             period = self._backend_step(a, obs)
         force, code = period.force, period.code
@@ -280,7 +282,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         params_row, state_row = self._rows
         target_x, target_y, v_n = self._command(state_row, params_row, a)
         moved = self.backend.step((target_x, target_y), self._contact_callback())
-        return self._backend_finish(self._arrays, state_row, params_row, self._work, a, v_n, moved, obs)
+        return _period(self._backend_finish(self._arrays, state_row, params_row, self._work, a, v_n, moved, obs))
 
     def _action(self, action: Any) -> float:
         if type(action) is np.ndarray and action.size == 1:  # the common case, without the ravel

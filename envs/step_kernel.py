@@ -21,7 +21,10 @@ its :class:`~edgefollow.envs.step_layout.Work` arrays and the read-only
 :class:`~edgefollow.envs.kernels.ContourArrays` of its contour. The batched backend holds (n,) record
 arrays and passes ``state[i]``. An env held in Python passes its records as one-row arrays to the per-step
 entries :func:`model_step_row`, :func:`command_row` and :func:`backend_finish_row`: numba unboxes a
-one-row array in 0.15 us where a record scalar (``numpy.void``) costs 1.1 us (measured, numba 0.68).
+one-row array in 0.15 us where a record scalar (``numpy.void``) costs 1.1 us. These entries return the
+:class:`~edgefollow.envs.step_layout.Period` as a plain tuple in its field order, which
+``Period._make`` names: numba boxes a NamedTuple by calling its class, 1.2 us against 0.18 us for the
+tuple and 0.21 us for ``_make`` (medians of 30 alternated samples, numba 0.68).
 
 Exactness: every operation is the one of the Python step this module replaced (``edge_env.py`` at 5f6802f),
 in its order (``x ** 2`` as :func:`~kernels.py_square`, ``math.hypot`` as :func:`~kernels.py_hypot`,
@@ -377,9 +380,9 @@ def start(contour: ContourArrays, state: Any, params: Any, work: Work, obs: np.n
 @njit
 def model_step_row(
     contour: ContourArrays, state: np.ndarray, params: np.ndarray, work: Work, a: float, obs: np.ndarray
-) -> Period:
-    """:func:`model_step` of the env whose ``state`` and ``params`` are one-row record arrays."""
-    return model_step(contour, state[0], params[0], work, a, obs)
+) -> tuple:
+    """:func:`model_step` of the env whose ``state`` and ``params`` are one-row record arrays (a plain tuple)."""
+    return model_step(contour, state[0], params[0], work, a, obs)[:]
 
 
 @njit
@@ -398,9 +401,9 @@ def backend_finish_row(
     v_n: float,
     moved: tuple[tuple[float, float], tuple[float, float]],
     obs: np.ndarray,
-) -> Period:
-    """:func:`backend_finish` of the env whose ``state`` and ``params`` are one-row record arrays."""
-    return backend_finish(contour, state[0], params[0], work, a, v_n, moved, obs)
+) -> tuple:
+    """:func:`backend_finish` of the env whose ``state`` and ``params`` are one-row record arrays (a plain tuple)."""
+    return backend_finish(contour, state[0], params[0], work, a, v_n, moved, obs)[:]
 
 
 # ------------------------------------------------------------------ batched model
