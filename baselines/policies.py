@@ -54,12 +54,13 @@ def env_config(env: Any) -> EnvConfig:
     if isinstance(env, EnvConfig):
         return env
     base = getattr(env, "unwrapped", env)
-    for candidate in (getattr(base, "config", None), getattr(getattr(base, "model", None), "cfg", None)):
-        if isinstance(candidate, EnvConfig):
-            return candidate
+    holder = base if hasattr(base, "config") else getattr(base, "model", None)  # vector envs: the BatchedEdgeModel
+    config = getattr(holder, "config", None)
+    if isinstance(config, EnvConfig):
+        return config
     raise ValueError(
         "env: expected an EdgeFollow env (or vector env) with a static EnvConfig at "
-        f"env.unwrapped.config or env.unwrapped.model.cfg, got {type(env).__name__}"
+        f"env.unwrapped.config or env.unwrapped.model.config, got {type(env).__name__}"
     )
 
 

@@ -17,21 +17,17 @@ import numbers
 from typing import Any
 
 import numpy as np
+from edgefollow.envs import episode
 from edgefollow.envs import step_layout as lay
 from edgefollow.envs.config import EnvConfig
 from edgefollow.envs.contours import Contour
-from edgefollow.envs.edge_env import (
-    END_MARGIN_M,
-    EXTRA_TIME_S,
-    START_OFFSET_M,
-)
+from edgefollow.envs.episode import START_OFFSET_M
 from edgefollow.envs.observation import ObservationLayout
-from edgefollow.envs.step_layout import Work
+from edgefollow.envs.step_layout import Period, Work
 from edgefollow.envs.tasks import make_contour, user_contour
 
 #: Seed of the Random pool when none is given (the evaluation's Random contours come from reset seeds).
 RANDOM_POOL_SEED = 20260101
-REASONS = np.array(lay.REASONS, dtype=object)
 
 
 class BatchedEdgeModel:
@@ -65,32 +61,32 @@ class BatchedEdgeModel:
         most = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
         if num_threads is not None and not (isinstance(num_threads, int) and 1 <= num_threads <= most):
             raise ValueError(f"num_threads: expected None (all) or an integer in 1..{most}, got {num_threads!r}")
-        self.n, self.task, self.cfg = num_envs, task, config
+        self.n, self.task, self.config = num_envs, task, config
         self.num_threads = most if num_threads is None else num_threads
         self._numba, self._step = numba, step_kernel
         self.layout = ObservationLayout(config.preview_steps, config.history)
         self.rng = np.random.default_rng(seed)
         self.pool_seed = RANDOM_POOL_SEED if seed is None else seed
-        self.bank = kernels.ContourPool.of(self._contours(task, contour, random_pool_size), START_OFFSET_M)
+        self.pool = kernels.ContourPool.of(self._contours(task, contour, random_pool_size), START_OFFSET_M)
         n = num_envs
         self.cid = np.zeros(n, dtype=np.int64)
-        self._contours_of_envs = self.bank.pooled(self.cid)  # the kernels' view of the pool and cid
+        self._contours_of_envs = self.pool.pooled(self.cid)  # the kernels' view of the pool and cid
         self.state = np.zeros(n, dtype=lay.STATE)  # per env: the state record of step_kernel
         self.params = lay.params_of(config, n)  # per env: the episode's constants
         self.buffers = np.zeros((n, lay.buffer_layout(config.preview_steps, config.history, 0)[-1]))
         self.obs = np.zeros((n, self.layout.size), dtype=np.float32)
-        self._out = np.zeros(n, dtype=step_kernel.OUTCOME)
+        self._out = np.zeros(n, dtype=lay.PERIOD)
         self._quiet = np.zeros((n, 2))  # the noise draws when there is no sensor noise
         self._all = np.arange(n)
         self._scratch = np.empty((n, kernels.SCRATCH_ROWS, 3))  # per env: its contact queries' work rows
 
     def _contours(self, task: str, contour: Any, pool: int) -> list[Contour]:
         if contour is not None:
-            return [user_contour(contour, self.cfg.tool_radius, self.cfg.max_speed * self.cfg.period)]
+            return [user_contour(contour, self.config.tool_radius, self.config.max_speed * self.config.period)]
         if task != "random":
-            return [make_contour(task, None, self.cfg.contour_options)]
+            return [make_contour(task, None, self.config.contour_options)]
         pool_rng = np.random.default_rng(self.pool_seed)
-        return [make_contour("random", pool_rng, self.cfg.contour_options) for _ in range(pool)]
+        return [make_contour("random", pool_rng, self.config.contour_options) for _ in range(pool)]
 
     # ---------------------------------------------------------------- reset
     def reset(self, rows: np.ndarray | slice, seed: int | None = None) -> None:
@@ -102,44 +98,31 @@ class BatchedEdgeModel:
                     f"no per-env seeds), got {seed!r}"
                 )
             self.rng = np.random.default_rng(seed)
-        cfg, index = self.cfg, self._all[rows]
+        cfg, index = self.config, self._all[rows]
         m = len(index)
         if m == 0:
             return
-        cid = self.cid[index] = self.rng.integers(len(self.bank.contours), size=m)
+        cid = self.cid[index] = self.rng.integers(len(self.pool.contours), size=m)
         lo, hi = cfg.tangential_speed_range or (cfg.tangential_speed, cfg.tangential_speed)
         speed = self.rng.uniform(lo, hi, size=m) if cfg.tangential_speed_range else np.full(m, lo)
-        total = self.bank.total[cid]
-        max_steps = cfg.max_episode_steps or np.ceil((2.0 * total / speed + EXTRA_TIME_S) / cfg.period)
         stiffness = cfg.draw_stiffness(self.rng, m)
-        gap = (-cfg.bias_force / stiffness if cfg.start == "contact" else np.full(m, cfg.approach_distance))[:, None]
-        normal, point = self.bank.start_normal[cid], self.bank.start_point[cid]
-        origin = point + normal * (cfg.tool_radius + gap)
-        state = np.zeros(m, dtype=lay.STATE)
-        state["origin"], state["tool"], state["frame"], state["point"] = origin, origin, normal, point
-        state["arc"], state["hint"] = START_OFFSET_M, self.bank.start_hint[cid]  # the start piece
-        state["speed"], state["stiffness"] = speed, stiffness
-        self.state[index] = state
-        self.params["success_arc"][index] = total - END_MARGIN_M
-        self.params["max_steps"][index] = max_steps
+        pool = self.pool
+        start = episode.Start(pool.start_point[cid], pool.start_normal[cid], pool.start_hint[cid], pool.total[cid])
+        state, params = np.zeros(m, dtype=lay.STATE), self.params[index]
+        episode.place(cfg, state, params, start, speed, stiffness)
+        self.state[index], self.params[index] = state, params
         self._rows(self._step.ROWS_READ, index)
         if cfg.start == "approach":
-            self._approach(index)
+            episode.approach(cfg, self.state, index, self._approach_period, self._settle)
         self._rows(self._step.ROWS_START, index, noisy=False)
 
-    def _approach(self, rows: np.ndarray) -> None:
-        """Yong §2.1 for the envs ``rows``: along the edge normal until the contact-force threshold."""
-        cfg = self.cfg
-        velocity = -cfg.approach_speed * self.state["frame"][rows]
-        limit = int(np.ceil(3.0 * cfg.approach_distance / cfg.approach_speed / cfg.period))
-        for _ in range(limit):
-            self._rows(self._step.ROWS_APPROACH, rows, velocity=velocity)
-            done = self.state["force"][rows] >= cfg.approach_force
-            self._rows(self._step.ROWS_FRAME, rows[done], noisy=False)
-            rows, velocity = rows[~done], velocity[~done]
-            if len(rows) == 0:
-                return
-        raise RuntimeError(f"approach: no contact within {limit} periods; check approach_distance/approach_speed")
+    def _approach_period(self, rows: np.ndarray, velocity: np.ndarray) -> None:
+        """One approach period (:func:`episode.approach`) of the envs ``rows`` under ``velocity`` (m/s, per env)."""
+        self._rows(self._step.ROWS_APPROACH, rows, velocity=velocity)
+
+    def _settle(self, rows: np.ndarray) -> None:
+        """The approach's end (:func:`episode.approach`) for the envs ``rows``: the frame from the reading."""
+        self._rows(self._step.ROWS_FRAME, rows, noisy=False)
 
     def _rows(self, what: int, rows: np.ndarray, velocity: np.ndarray | None = None, noisy: bool = True) -> None:
         """:func:`step_kernel.batched_rows` for ``rows``, with their sensor-noise draws (if ``noisy``)."""
@@ -159,7 +142,7 @@ class BatchedEdgeModel:
 
     def _draws(self, m: int) -> np.ndarray:
         """(m, 2) standard normal draws for m sensor readings (zeros without sensor noise)."""
-        if self.cfg.force_noise_std > 0.0:
+        if self.config.force_noise_std > 0.0:
             return self.rng.standard_normal((m, 2))
         return self._quiet[:m]
 
@@ -178,11 +161,10 @@ class BatchedEdgeModel:
         self._step.batched_step(
             self._contours_of_envs, self.state, self.params, work, a, self.obs, out
         )  # the whole period of every env (step_kernel.model_step)
-        code = out["code"].copy()
-        info = self.info(out["v_n"].copy(), code)
-        info["reward_force"], info["reward_effort"] = out["reward_force"].copy(), out["reward_effort"].copy()
-        reward = out["reward_force"] + out["reward_effort"]
-        return self.obs.copy(), reward, code > 0, out["truncated"].copy(), info
+        period = Period._make(out[name].copy() for name in Period._fields)
+        info = episode.info(period, self.state["speed"].copy(), self.state["stiffness"].copy(), self.config.bias_force)
+        reward = period.reward_force + period.reward_effort
+        return self.obs.copy(), reward, period.code > 0, period.truncated, info
 
     # ---------------------------------------------------------- observation
     def observe(self, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -191,21 +173,6 @@ class BatchedEdgeModel:
         return self.obs[sel].copy(), self.state["point"][sel].copy()
 
     @property
-    def k(self) -> np.ndarray:
+    def stiffness(self) -> np.ndarray:
         """Every env's total contact stiffness K_t (N/m) of its episode."""
         return self.state["stiffness"].copy()
-
-    def info(self, v_n: np.ndarray, code: np.ndarray) -> dict[str, Any]:
-        """Per-env info arrays (the same keys as the single env's ``info``)."""
-        state = self.state
-        force = state["force"].copy()
-        return {
-            "contact_force": force,
-            "force_error": force - self.cfg.bias_force,
-            "normal_velocity_command": v_n,
-            "arc_length": state["arc"].copy(),
-            "tangential_speed": state["speed"].copy(),
-            "stiffness": state["stiffness"].copy(),
-            "is_success": code == 1,
-            "termination_reason": REASONS[code],
-        }

@@ -9,26 +9,24 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from edgefollow.envs import episode
 from edgefollow.envs import step_layout as lay
 from edgefollow.envs.backends import make_backend
 from edgefollow.envs.config import EnvConfig, check_no_reset_options
 from edgefollow.envs.contact import ContactLaw
 from edgefollow.envs.contours import Contour
+from edgefollow.envs.episode import END_MARGIN_M as END_MARGIN_M  # (re-exported: the evaluation names them here)
+from edgefollow.envs.episode import EXTRA_TIME_S as EXTRA_TIME_S
+from edgefollow.envs.episode import START_OFFSET_M as START_OFFSET_M
 from edgefollow.envs.observation import ObservationLayout
-from edgefollow.envs.step_layout import REASONS, Period, Termination, Work, buffer_layout
+from edgefollow.envs.step_layout import Period, Termination, Work, buffer_layout
 from edgefollow.envs.tasks import TASK_NAMES, make_contour, user_contour
 from gymnasium import spaces
 
 from edgefollow.validation import suggest
 
-#: The tool starts this far (m) along the contour and succeeds this far before its end.
-START_OFFSET_M = 0.005
-END_MARGIN_M = 0.005
-#: Extra time (s) beyond twice the nominal traversal time before truncation.
-EXTRA_TIME_S = 2.0
 #: Sensor-noise samples drawn from the generator at a time.
 NOISE_BLOCK = 4096
-_SUCCESS = int(Termination.success)
 _period = Period._make  # names the per-step entries' plain tuples (see edgefollow.envs.step_kernel)
 
 
@@ -182,65 +180,54 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
             self.contour = make_contour("random", self.np_random, cfg.contour_options)
         rng = self.np_random
         speed = float(rng.uniform(*cfg.tangential_speed_range)) if cfg.tangential_speed_range else cfg.tangential_speed
-        self.max_steps = cfg.max_episode_steps or int(
-            math.ceil((2.0 * self.contour.length / speed + EXTRA_TIME_S) / cfg.period)
-        )
         stiffness = float(cfg.draw_stiffness(rng))
         self.law = ContactLaw(stiffness, cfg.friction, cfg.tool_radius)
-        force = self._place(speed, stiffness)
+        self._place(speed, stiffness)
         if cfg.start == "approach":
-            force = self._approach()
+            episode.approach(cfg, self._rows[1], np.zeros(1, dtype=np.int64), self._approach_period, self._settle)
         obs = np.empty(self.layout.size, dtype=np.float32)
         self._step_kernel.start(self._arrays, self._state, self._params, self._work, obs)
-        x, y = self.tool
+        (x, y), force = self.tool, float(self._state["force"])
         self._path = [(x, y, force)]
         self._reset_done = True
         self._episode, self._bias_force = (speed, stiffness), cfg.bias_force
-        return obs, self._info(force, 0.0, "", False)
+        at_rest = Period(0.0, 0.0, int(Termination.none), False, force, 0.0, self.arc_length, x, y)
+        return obs, episode.info(at_rest, speed, stiffness, cfg.bias_force, rewards=False)
 
-    def _place(self, speed: float, stiffness: float) -> float:
-        """The episode's state: the tool at rest ``START_OFFSET_M`` along the contour; returns the first reading (N).
-
-        In contact at the bias force (``start="contact"``) or ``approach_distance`` off the edge.
-        """
+    def _place(self, speed: float, stiffness: float) -> None:
+        """The episode's state (:func:`episode.place`) and the first reading, at rest (in contact or off the edge)."""
         cfg, law = self.config, self.law
         self._arrays = arrays = self._kernels.ContourArrays.of(self.contour)
         self._rows = params_row, state_row = lay.params_of(cfg), np.zeros(1, dtype=lay.STATE)
-        self._params, self._state = params, state = params_row[0], state_row[0]  # views of the rows
+        self._params, self._state = params_row[0], state_row[0]  # views of the rows
         self._noise_at = state_row["noise_at"]  # a view: its [0] reads in 0.06 us, state["noise_at"] in 0.43
-        params["success_arc"], params["max_steps"] = self.contour.length - END_MARGIN_M, self.max_steps
+        start = episode.Start.of(self.contour)
+        origin = episode.place(cfg, state_row, params_row, start, np.array([speed]), np.array([stiffness]))
+        self.max_steps = int(params_row["max_steps"][0])
         self._callback_arguments = (
             (arrays.pieces, arrays.vertices),
             (cfg.tool_radius, stiffness, cfg.friction, self._scratch),
         )
         self._work = Work(np.zeros(self._buffer_size), self._noise, self._scratch)
-        hint = self.contour.index(START_OFFSET_M)  # the piece of the start point
-        nx, ny = self.contour.normal(START_OFFSET_M)
-        px, py = self.contour.point(START_OFFSET_M)
-        gap = -cfg.bias_force / stiffness if cfg.start == "contact" else cfg.approach_distance
-        origin = (px + nx * (cfg.tool_radius + gap), py + ny * (cfg.tool_radius + gap))
-        self.backend.reset(self.contour, origin)
-        state["origin"], state["tool"], state["frame"], state["point"] = origin, origin, (nx, ny), (px, py)
-        state["arc"], state["hint"], state["speed"], state["stiffness"] = START_OFFSET_M, hint, speed, stiffness
-        state["noise_at"] = NOISE_BLOCK  # no draws yet: the first block is drawn at the first reading
-        return self._sense(law.force(self.contour, *origin, 0.0, 0.0, hint)[:2])
+        x, y = origin[0].tolist()
+        self.backend.reset(self.contour, (x, y))
+        self._noise_at[0] = NOISE_BLOCK  # no draws yet: the first block is drawn at the first reading
+        self._sense(law.force(self.contour, x, y, 0.0, 0.0, int(start.hint[0]))[:2])
 
     def _sense(self, force: tuple[float, float]) -> float:
         """The wrist sensor's reading of the true contact force ``force`` (N): noise, saturation; returns |F| (N)."""
         self._refill_noise()
         return self._step_kernel.read_sensor(self._state, self._params, self._noise, *force)
 
-    def _approach(self) -> float:
-        """Yong §2.1: move along the edge normal until the contact-force threshold, then stop."""
-        cfg, sk = self.config, self._step_kernel
-        nx, ny = self._frame
-        limit = int(math.ceil(3.0 * cfg.approach_distance / cfg.approach_speed / cfg.period))
-        for _ in range(limit):
-            force = self._advance(-cfg.approach_speed * nx, -cfg.approach_speed * ny)
-            if force >= cfg.approach_force:
-                sk.update_frame(self._state, self._params, *self._measured)
-                return force
-        raise RuntimeError(f"approach: no contact within {limit} periods; check approach_distance/approach_speed")
+    def _approach_period(self, rows: np.ndarray, velocity: np.ndarray) -> None:
+        """One approach period (:func:`episode.approach`) of this env under ``velocity[0]`` (m/s)."""
+        vx, vy = velocity[0].tolist()
+        self._advance(vx, vy)
+
+    def _settle(self, rows: np.ndarray) -> None:
+        """The approach's end (:func:`episode.approach`): the frame from the reading, if ``rows`` holds this env."""
+        if len(rows):
+            self._step_kernel.update_frame(self._state, self._params, *self._measured)
 
     # ------------------------------------------------------------------- step
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -262,19 +249,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
             if self.render_mode == "human":  # Gymnasium: human mode shows every step without a render() call
                 self.render()
         speed, stiffness = self._episode
-        info = {
-            "contact_force": force,
-            "force_error": force - self._bias_force,
-            "normal_velocity_command": period.v_n,
-            "arc_length": period.arc,
-            "tangential_speed": speed,
-            "stiffness": stiffness,
-            "tool_position": (period.x, period.y),
-            "is_success": code == _SUCCESS,
-            "termination_reason": REASONS[code],
-            "reward_force": period.reward_force,
-            "reward_effort": period.reward_effort,
-        }
+        info = episode.info(period, speed, stiffness, self._bias_force)
         return obs, period.reward_force + period.reward_effort, code != 0, period.truncated, info
 
     def _backend_step(self, a: float, obs: np.ndarray) -> Any:
@@ -305,7 +280,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
     def _advance(self, vx: float, vy: float) -> float:
         """One period under the Cartesian velocity command (vx, vy) m/s (the approach); returns the sensed |F| (N)."""
         sk, state = self._step_kernel, self._state
-        if self._noisy and state["noise_at"] >= NOISE_BLOCK:
+        if self._noisy and self._noise_at[0] >= NOISE_BLOCK:
             self._refill_noise()
         if self._model:
             return sk.model_advance(self._arrays, state, self._params, self._work, vx, vy)
@@ -327,10 +302,10 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _refill_noise(self) -> None:
         """A new block of standard normal draws for the sensor noise, from the episode's generator."""
-        if self._noisy and self._state["noise_at"] >= NOISE_BLOCK:
+        if self._noisy and self._noise_at[0] >= NOISE_BLOCK:
             self._noise = self.np_random.standard_normal(NOISE_BLOCK)
             self._work = self._work._replace(noise=self._noise)
-            self._state["noise_at"] = 0
+            self._noise_at[0] = 0
 
     # ------------------------------------------------------------------ state
     tool = _StatePair("tool", "Tool centre (m), plane coordinates.")
@@ -408,19 +383,6 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         if d > 0.0 and dx * fx + dy * fy > 0.0:
             return dx / d, dy / d
         return self.contour.normal(self.arc_length)
-
-    def _info(self, force: float, v_n: float, reason: str, success: bool) -> dict[str, Any]:
-        return {
-            "contact_force": force,
-            "force_error": force - self.config.bias_force,
-            "normal_velocity_command": v_n,
-            "arc_length": self.arc_length,
-            "tangential_speed": self.speed,
-            "stiffness": self.stiffness,
-            "tool_position": self.tool,
-            "is_success": success,
-            "termination_reason": reason,
-        }
 
     # ----------------------------------------------------------------- render
     def render(self) -> np.ndarray | None:

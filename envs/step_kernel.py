@@ -407,17 +407,6 @@ def backend_finish_row(
 
 
 # ------------------------------------------------------------------ batched model
-#: The batched step's per-env results (the fields of :class:`Period` the batched ``info`` reports).
-OUTCOME = np.dtype(
-    [
-        ("reward_force", np.float64),
-        ("reward_effort", np.float64),
-        ("code", np.int64),
-        ("truncated", np.bool_),
-        ("force", np.float64),
-        ("v_n", np.float64),
-    ]
-)
 #: The parts :func:`batched_rows` runs.
 ROWS_READ, ROWS_APPROACH, ROWS_FRAME, ROWS_START = range(4)
 
@@ -438,7 +427,7 @@ def batched_step(
     obs: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """:func:`model_step` of every env in parallel; ``out[i]``: env i's :data:`OUTCOME` record.
+    """:func:`model_step` of every env in parallel; ``out[i]``: env i's :class:`Period` (a ``PERIOD`` record).
 
     Env i runs on its contour of the pool (:func:`~edgefollow.envs.kernels.pooled_contour`) with its rows of
     the (n,) record arrays and of ``work`` (``work.noise[i]`` its two draws) and ``actions[i]`` its action
@@ -453,6 +442,7 @@ def batched_step(
         result = out[i]
         result.reward_force, result.reward_effort, result.code = period.reward_force, period.reward_effort, period.code
         result.truncated, result.force, result.v_n = period.truncated, period.force, period.v_n
+        result.arc, result.x, result.y = period.arc, period.x, period.y
 
 
 @njit_parallel

@@ -17,6 +17,7 @@ here too: the kernels compile them in, and the envs name them in ``info``.
 from __future__ import annotations
 
 import enum
+import typing
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -136,6 +137,10 @@ class Period(NamedTuple):
     arc: float  # the arc length (m)
     x: float  # the tool centre (m)
     y: float
+
+
+#: :class:`Period` as a record (the batched step's results, one per env).
+PERIOD = np.dtype([(name, np.dtype(kind)) for name, kind in typing.get_type_hints(Period).items()])
 
 
 def buffer_layout(preview_steps: int, history: int, delay: int) -> tuple[int, int, int, int, int]:

@@ -44,7 +44,7 @@ def _make_model(num_envs: int, task: str, contour: Any, kwargs: dict[str, Any]) 
 
 
 def _spaces(model: BatchedEdgeModel) -> tuple[spaces.Box, spaces.Box]:
-    cfg = model.cfg
+    cfg = model.config
     obs = model.layout.space(cfg.preview_gain, cfg.max_speed, cfg.period, cfg.max_normal_speed)
     return obs, spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
 
@@ -150,7 +150,7 @@ class EdgeFollowSB3VecEnv(VecEnv):
 
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
         """Attributes of the shared configuration (the same for every env)."""
-        value = getattr(self.model.cfg, attr_name, None) if attr_name != "render_mode" else None
+        value = getattr(self.model.config, attr_name, None) if attr_name != "render_mode" else None
         return [value] * len(list(self._get_indices(indices)))
 
     def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:

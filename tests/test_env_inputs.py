@@ -181,7 +181,7 @@ def test_a_task_that_conflicts_with_the_id_is_an_error(env_id):
 def test_make_vec_without_a_backend_warns_and_names_both_backends():
     with pytest.warns(UserWarning, match=r"batched 'model' backend.*backend='pybullet'.*pass backend='model'"):
         venv = gym.make_vec("EdgeFollow/Curved-v0", num_envs=2)
-    assert venv.unwrapped.model.cfg.backend == "model"
+    assert venv.unwrapped.model.config.backend == "model"
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         gym.make_vec("EdgeFollow/Curved-v0", num_envs=2, backend="model")

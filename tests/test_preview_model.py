@@ -51,7 +51,7 @@ def test_geometry_window_is_zero_on_a_straight_edge(backend: str, friction: floa
         env = EdgeFollowVectorEnv(num_envs=3, task="straight", **kwargs)
         policy = make_controller("fdp", env)
         obs, _ = env.reset(seed=1)
-        cfg = env.model.cfg
+        cfg = env.model.config
     else:
         env = EdgeFollowEnv(task="straight", backend=backend, **kwargs)
         policy = make_controller("fdp", env)
@@ -211,7 +211,7 @@ def test_batched_geometry_window_equals_the_single_env(task: str) -> None:
     o1, _ = single.reset(seed=0)
     o2, _ = vec.reset(seed=0)
     if task == "random":  # the batched pool differs from the single env's draws: give both the same contour
-        single = EdgeFollowEnv(backend="model", task=task, contour=vec.model.bank.contours[vec.model.cid[0]], **kwargs)
+        single = EdgeFollowEnv(backend="model", task=task, contour=vec.model.pool.contours[vec.model.cid[0]], **kwargs)
         o1, _ = single.reset(seed=0)
         vec = EdgeFollowVectorEnv(num_envs=1, task=task, contour=single.contour, **kwargs)
         o2, _ = vec.reset(seed=0)

@@ -140,7 +140,7 @@ def test_a_named_contour_stays_whatever_the_seed():
     venv = gym.make_vec(TEST_ENV_ID, num_envs=2, backend="model", contour_options={"name": "zigzag"})
     obs, _ = venv.reset(seed=0)
     assert obs.shape == (2, 15)
-    assert contour_sha256(venv.unwrapped.model.bank.contours[0]) == SPLIT_V0_SHA256["zigzag"]
+    assert contour_sha256(venv.unwrapped.model.pool.contours[0]) == SPLIT_V0_SHA256["zigzag"]
 
 
 @pytest.mark.parametrize(
@@ -210,4 +210,4 @@ def test_the_sb3_vecenv_runs_a_named_contour():
     venv = EdgeFollowSB3VecEnv(2, "straight", contour=split_contour("castellated"), seed=0, tangential_speed=0.01)
     obs = venv.reset()
     assert obs.shape == (2, 15)
-    assert contour_sha256(venv.model.bank.contours[0]) == SPLIT_V0_SHA256["castellated"]
+    assert contour_sha256(venv.model.pool.contours[0]) == SPLIT_V0_SHA256["castellated"]

@@ -100,7 +100,7 @@ def test_vector_errors():
 def test_stiffness_randomization_is_log_uniform_and_hidden_from_the_preview():
     env = EdgeFollowVectorEnv(num_envs=256, stiffness_range=(1000.0, 200000.0), force_noise_std=0.0)
     obs, _ = env.reset(seed=0)
-    k = env.model.k
+    k = env.model.stiffness
     assert 1000.0 <= k.min() and k.max() <= 200000.0
     assert np.median(np.log(k)) == pytest.approx(0.5 * (np.log(1000.0) + np.log(200000.0)), abs=0.5)  # 4 sigma
     assert np.allclose(obs[:, 0], 0.0, atol=1e-9)  # every env starts at the bias force, whatever its K
@@ -162,7 +162,7 @@ def test_batched_random_pool_rows_equal_the_single_env_bit_for_bit():
     kwargs = {"force_noise_std": 0.0, "tangential_speed": 0.03, "preview_model": "geometry"}
     vec = EdgeFollowVectorEnv(num_envs=6, task="random", random_pool_size=6, **kwargs)
     vec.reset(seed=0)
-    singles = [EdgeFollowEnv(backend="model", contour=vec.model.bank.contours[c], **kwargs) for c in vec.model.cid]
+    singles = [EdgeFollowEnv(backend="model", contour=vec.model.pool.contours[c], **kwargs) for c in vec.model.cid]
     assert _rollouts_equal(vec, singles, 300) > 50
 
 

@@ -1,0 +1,129 @@
+"""One edge-following episode for both backends: its time limit, start, approach and ``info``.
+
+:class:`~edgefollow.envs.edge_env.EdgeFollowEnv` (one env) and
+:class:`~edgefollow.envs.batched.BatchedEdgeModel` (n envs) start and report their episodes through these
+functions, on the record arrays of :mod:`edgefollow.envs.step_layout` (one row per env, one row for the
+single env); the compiled period itself is :mod:`edgefollow.envs.step_kernel`. numba-free.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+import numpy as np
+from edgefollow.envs.step_layout import REASONS, Termination
+
+if TYPE_CHECKING:
+    from edgefollow.envs.config import EnvConfig
+    from edgefollow.envs.contours import Contour
+
+#: The tool starts this far (m) along the contour and succeeds this far before its end.
+START_OFFSET_M = 0.005
+END_MARGIN_M = 0.005
+#: Extra time (s) beyond twice the nominal traversal time before truncation.
+EXTRA_TIME_S = 2.0
+_REASONS = np.array(REASONS, dtype=object)
+_SUCCESS = int(Termination.success)
+
+
+class Start(NamedTuple):
+    """Where episodes start: per env the contour point, outward normal and piece ``START_OFFSET_M`` along it.
+
+    Attributes:
+        point: (m, 2) the start point (m).
+        normal: (m, 2) the outward edge normal there (unit).
+        hint: (m,) the contour piece of the start point.
+        length: (m,) the contour's length (m).
+    """
+
+    point: np.ndarray
+    normal: np.ndarray
+    hint: np.ndarray
+    length: np.ndarray
+
+    @classmethod
+    def of(cls, contour: Contour) -> Start:
+        """The start on ``contour`` (one row)."""
+        return cls(
+            np.array([contour.point(START_OFFSET_M)]),
+            np.array([contour.normal(START_OFFSET_M)]),
+            np.array([contour.index(START_OFFSET_M)]),
+            np.array([contour.length]),
+        )
+
+
+def period_limit(config: EnvConfig, length_m: np.ndarray, speed_m_s: np.ndarray) -> np.ndarray:
+    """The truncation period per env: ``max_episode_steps``, or twice the traversal time plus ``EXTRA_TIME_S``."""
+    if config.max_episode_steps:
+        return np.full(np.shape(speed_m_s), config.max_episode_steps, dtype=np.int64)
+    return np.ceil((2.0 * length_m / speed_m_s + EXTRA_TIME_S) / config.period).astype(np.int64)
+
+
+def place(
+    config: EnvConfig, state: np.ndarray, params: np.ndarray, start: Start, speed: np.ndarray, stiffness: np.ndarray
+) -> np.ndarray:
+    """Start the episodes of the rows of ``state`` and ``params`` (record arrays); returns the origins (m, 2) m.
+
+    The tool is at rest at ``start``, in contact at the bias force (``start="contact"``: the gap -f_d / K_t)
+    or ``approach_distance`` off the edge; ``speed`` (m/s) and ``stiffness`` (N/m) per env. The counters
+    and the arm start at zero; ``params`` gets the episode's success arc length and period limit.
+    """
+    gap = -config.bias_force / stiffness if config.start == "contact" else np.full(len(state), config.approach_distance)
+    origin = start.point + start.normal * (config.tool_radius + gap)[:, None]
+    state[:] = 0
+    state["origin"], state["tool"], state["frame"], state["point"] = origin, origin, start.normal, start.point
+    state["arc"], state["hint"], state["speed"], state["stiffness"] = START_OFFSET_M, start.hint, speed, stiffness
+    params["success_arc"] = start.length - END_MARGIN_M
+    params["max_steps"] = period_limit(config, start.length, speed)
+    return origin
+
+
+def approach(
+    config: EnvConfig,
+    state: np.ndarray,
+    rows: np.ndarray,
+    advance: Callable[[np.ndarray, np.ndarray], None],
+    settle: Callable[[np.ndarray], None],
+) -> None:
+    """Yong §2.1 for the envs ``rows`` of ``state``: along the edge normal until the contact-force threshold.
+
+    ``advance(rows, velocity)`` moves those envs one period under the Cartesian velocity (m/s, one row
+    each) and senses; ``settle(rows)`` sets the frame of those that reached ``approach_force``, which stop.
+    """
+    velocity = -config.approach_speed * state["frame"][rows]
+    limit = int(math.ceil(3.0 * config.approach_distance / config.approach_speed / config.period))
+    for _ in range(limit):
+        advance(rows, velocity)
+        done = state["force"][rows] >= config.approach_force
+        settle(rows[done])
+        rows, velocity = rows[~done], velocity[~done]
+        if len(rows) == 0:
+            return
+    raise RuntimeError(f"approach: no contact within {limit} periods; check approach_distance/approach_speed")
+
+
+def info(period: Any, speed: Any, stiffness: Any, bias_force: float, rewards: bool = True) -> dict[str, Any]:
+    """The ``info`` of a period: of one env (``period`` a :class:`~.step_layout.Period` of floats) or a batch.
+
+    A batch's ``Period`` holds arrays (one entry per env), as do ``speed`` (m/s) and ``stiffness``
+    (N/m); its ``tool_position`` is (n, 2).
+    ``rewards``: with the reward terms (a step's ``info``; a reset has none).
+    """
+    force, code = period.force, period.code
+    one = isinstance(force, float)
+    found = {
+        "contact_force": force,
+        "force_error": force - bias_force,
+        "normal_velocity_command": period.v_n,
+        "arc_length": period.arc,
+        "tangential_speed": speed,
+        "stiffness": stiffness,
+        "tool_position": (period.x, period.y) if one else np.stack((period.x, period.y), axis=-1),
+        "is_success": code == _SUCCESS,
+        "termination_reason": REASONS[code] if one else _REASONS[code],
+    }
+    if rewards:
+        found["reward_force"], found["reward_effort"] = period.reward_force, period.reward_effort
+    return found
