@@ -3,10 +3,10 @@
 Measured side by side in one process, interleaved period by period (issue 4 asks for the ratio in the
 same run):
 
-(a) ``PyBulletBackend.bare_period``: exactly the PyBullet calls one period needs (joint-state query,
+(a) ``bullet_reference.bare_period``: exactly the PyBullet calls one period needs (joint-state query,
     Jacobian for the IK Newton step, motor command, per substep an external force, a physics step and a
     tip-state query, then the F/T sensor read), without the Python logic. It runs on a twin backend put
-    in the joint state the env step just reached (``PyBulletBackend.mirror``; the arm is moving, and the
+    in the joint state the env step just reached (``bullet_reference.mirror``; the arm is moving, and the
     solver costs more in motion), so the episode itself goes on undisturbed. (Saving and restoring the
     env's own state instead, with ``saveState``, would evict the caches and inflate (a) by ~20 %.)
 (b) ``PyBulletBackend.step`` alone, on a second backend, with a trivial contact callback (a linear spring
@@ -37,6 +37,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from bullet_reference import bare_period, mirror
 from edgefollow.baselines import plants
 from edgefollow.envs.bullet import PyBulletBackend
 from edgefollow.envs.config import EnvConfig
@@ -103,9 +104,9 @@ def timed(fn: Callable[[], None], periods: int, clock: Callable[[], float]) -> f
 
 def timed_bare(twin: PyBulletBackend, original: PyBulletBackend, clock: Callable[[], float]) -> float:
     """Time (s) of one ``bare_period`` on ``twin`` put in the state of ``original`` (left undisturbed)."""
-    twin.mirror(original)
+    mirror(twin, original)
     start = clock()
-    twin.bare_period()
+    bare_period(twin)
     return clock() - start
 
 

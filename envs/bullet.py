@@ -366,44 +366,6 @@ class PyBulletBackend:
         enable_sensor(robot, ft, 0, cid)
         return (state[0][0] - ox, state[0][1] - oy), force
 
-    def bare_period(self) -> None:
-        """Benchmark reference: only the PyBullet calls one :meth:`step` makes, without the Python logic.
-
-        The joints keep their current velocities (so the solver does the same work as in a moving step),
-        and a zero external force is applied each substep.
-        """
-        robot, tip, joints, cid = self._robot, self._tip, self._joints, self._cid
-        states = p.getJointStates(robot, joints, cid)
-        q, qd = [s[0] for s in states], [s[1] for s in states]
-        p.calculateJacobian(robot, tip, TIP_ORIGIN, q, qd, qd, cid)
-        p.setJointMotorControlArray(
-            robot, joints, p.VELOCITY_CONTROL, ZEROS_6, qd, self._forces, ZEROS_6, MOTOR_VELOCITY_GAINS, cid
-        )
-        pos, ft, world, zero = self._state[0], self._ft, p.WORLD_FRAME, (0.0, 0.0, 0.0)
-        apply_force, enable_sensor = p.applyExternalForce, p.enableJointForceTorqueSensor
-        step_simulation, link_state = p.stepSimulation, p.getLinkState
-        for sensed in self._sensed:  # the loop of step, with its Python lookups hoisted the same way
-            apply_force(robot, tip, zero, pos, world, cid)
-            if sensed:
-                enable_sensor(robot, ft, 1, cid)
-            step_simulation(cid)
-            link_state(robot, tip, 1, 1, cid)
-        p.getJointState(robot, ft, cid)
-        p.getMatrixFromQuaternion(self._state[1])
-        enable_sensor(robot, ft, 0, cid)
-
-    def mirror(self, other: PyBulletBackend) -> None:
-        """Benchmark reference: put this arm in the joint state (positions and velocities) of ``other``'s.
-
-        In free space that is the whole state of the multibody, so :meth:`bare_period` here does the same
-        PyBullet work as on ``other`` while ``other``'s own simulation is left untouched.
-        """
-        states = p.getJointStates(other._robot, other._joints, other._cid)
-        self._c.resetJointStatesMultiDof(
-            self._robot, self._joints, [[s[0]] for s in states], targetVelocities=[[s[1]] for s in states]
-        )
-        self._state = other._state
-
     def tool_position(self) -> Vec2:
         """Current tip position in plane coordinates, m."""
         pos = self._state[0]

@@ -107,6 +107,8 @@ def test_backends_stepped_interleaved_do_not_disturb_each_other() -> None:
 def test_mirror_copies_the_whole_free_space_state() -> None:
     # bench_bullet.py times bare_period on a twin mirrored from the env's backend: the joint positions
     # and velocities must be the whole state, so that the twin then steps bit for bit like the original.
+    from benchmarks.bullet_reference import mirror
+
     a, b = PyBulletBackend(), PyBulletBackend()
     try:
         a.reset(STRAIGHT, START)
@@ -114,7 +116,7 @@ def test_mirror_copies_the_whole_free_space_state() -> None:
         b.step((0.01, -0.01), NO_CONTACT)  # elsewhere
         for k in range(1, 6):  # moving, in contact
             a.step((START[0] + 0.0006 * k, START[1]), lambda x, y, vx, vy: (0.0, -3.0))
-        b.mirror(a)
+        mirror(b, a)
         assert b.tool_position() == a.tool_position()
         target = (START[0] + 0.004, START[1] + 0.001)
         push = lambda x, y, vx, vy: (1.0, -4.0)  # noqa: E731
