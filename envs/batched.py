@@ -161,10 +161,11 @@ class BatchedEdgeModel:
         self._step.batched_step(
             self._contours_of_envs, self.state, self.params, work, a, self.obs, out
         )  # the whole period of every env (step_kernel.model_step)
-        period = Period._make(out[name].copy() for name in Period._fields)
-        info = episode.info(period, self.state["speed"].copy(), self.state["stiffness"].copy(), self.config.bias_force)
-        reward = period.reward_force + period.reward_effort
-        return self.obs.copy(), reward, period.code > 0, period.truncated, info
+        p = Period._make(out[name].copy() for name in Period._fields)
+        speed, stiffness, rewards = self.state["speed"].copy(), self.state["stiffness"].copy(), p[:2]
+        tool = np.stack((p.x, p.y), axis=-1)
+        info = episode.info(p.force, p.v_n, p.arc, tool, p.code, speed, stiffness, self.config.bias_force, rewards)
+        return self.obs.copy(), p.reward_force + p.reward_effort, p.code > 0, p.truncated, info
 
     # ---------------------------------------------------------- observation
     def observe(self, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:

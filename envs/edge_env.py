@@ -19,7 +19,7 @@ from edgefollow.envs.episode import END_MARGIN_M as END_MARGIN_M  # (re-exported
 from edgefollow.envs.episode import EXTRA_TIME_S as EXTRA_TIME_S
 from edgefollow.envs.episode import START_OFFSET_M as START_OFFSET_M
 from edgefollow.envs.observation import ObservationLayout
-from edgefollow.envs.step_layout import Period, Termination, Work, buffer_layout
+from edgefollow.envs.step_layout import Termination, Work, buffer_layout
 from edgefollow.envs.tasks import TASK_NAMES, make_contour, user_contour
 from gymnasium import spaces
 
@@ -27,7 +27,6 @@ from edgefollow.validation import suggest
 
 #: Sensor-noise samples drawn from the generator at a time.
 NOISE_BLOCK = 4096
-_period = Period._make  # names the per-step entries' plain tuples (see edgefollow.envs.step_kernel)
 
 
 class _StatePair:
@@ -191,8 +190,9 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         self._path = [(x, y, force)]
         self._reset_done = True
         self._episode, self._bias_force = (speed, stiffness), cfg.bias_force
-        at_rest = Period(0.0, 0.0, int(Termination.none), False, force, 0.0, self.arc_length, x, y)
-        return obs, episode.info(at_rest, speed, stiffness, cfg.bias_force, rewards=False)
+        return obs, episode.info(
+            force, 0.0, self.arc_length, (x, y), int(Termination.none), speed, stiffness, cfg.bias_force
+        )
 
     def _place(self, speed: float, stiffness: float) -> None:
         """The episode's state (:func:`episode.place`) and the first reading, at rest (in contact or off the edge)."""
@@ -240,24 +240,27 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         obs = np.empty(self._obs_size, dtype=np.float32)
         if self._model:  # the whole period in one compiled call (step_kernel.model_step)
             params_row, state_row = self._rows
-            period = _period(self._model_step(self._arrays, state_row, params_row, self._work, a, obs))
+            period = self._model_step(self._arrays, state_row, params_row, self._work, a, obs)
         else:
             period = self._backend_step(a, obs)
-        force, code = period.force, period.code
+        # Period's fields, unpacked: naming them (Period._make, then attribute reads) cost 10-12 % of this step
+        # (median paired ratios of 40 alternated samples against the unpacked step, Curved and Step).
+        reward_force, reward_effort, code, truncated, force, v_n, arc, x, y = period
         if self.render_mode is not None:
-            self._path.append((period.x, period.y, force))
+            self._path.append((x, y, force))
             if self.render_mode == "human":  # Gymnasium: human mode shows every step without a render() call
                 self.render()
         speed, stiffness = self._episode
-        info = episode.info(period, speed, stiffness, self._bias_force)
-        return obs, period.reward_force + period.reward_effort, code != 0, period.truncated, info
+        bias = self._bias_force
+        info = episode.info(force, v_n, arc, (x, y), code, speed, stiffness, bias, reward_force, reward_effort)
+        return obs, reward_force + reward_effort, code != 0, truncated, info
 
-    def _backend_step(self, a: float, obs: np.ndarray) -> Any:
-        """:func:`step_kernel.model_step`'s :class:`~edgefollow.envs.step_layout.Period` with a simulating backend."""
+    def _backend_step(self, a: float, obs: np.ndarray) -> tuple:
+        """The period of a simulating backend (PyBullet): a :class:`~edgefollow.envs.step_layout.Period` as a tuple."""
         params_row, state_row = self._rows
         target_x, target_y, v_n = self._command(state_row, params_row, a)
         moved = self.backend.step((target_x, target_y), self._contact_callback())
-        return _period(self._backend_finish(self._arrays, state_row, params_row, self._work, a, v_n, moved, obs))
+        return self._backend_finish(self._arrays, state_row, params_row, self._work, a, v_n, moved, obs)
 
     def _action(self, action: Any) -> float:
         if type(action) is np.ndarray and action.size == 1:  # the common case, without the ravel

@@ -104,26 +104,40 @@ def approach(
     raise RuntimeError(f"approach: no contact within {limit} periods; check approach_distance/approach_speed")
 
 
-def info(period: Any, speed: Any, stiffness: Any, bias_force: float, rewards: bool = True) -> dict[str, Any]:
-    """The ``info`` of a period: of one env (``period`` a :class:`~.step_layout.Period` of floats) or a batch.
+def info(
+    force: Any,
+    v_n: Any,
+    arc: Any,
+    tool: Any,
+    code: Any,
+    speed: Any,
+    stiffness: Any,
+    bias_force: float,
+    reward_force: Any = None,
+    reward_effort: Any = None,
+) -> dict[str, Any]:
+    """The ``info`` of a period, of one env (floats; ``code`` an int) or of a batch (arrays, one entry per env).
 
-    A batch's ``Period`` holds arrays (one entry per env), as do ``speed`` (m/s) and ``stiffness``
-    (N/m); its ``tool_position`` is (n, 2).
-    ``rewards``: with the reward terms (a step's ``info``; a reset has none).
+    ``force``: the sensed |F| (N); ``v_n``: the normal velocity command (m/s); ``arc``: the arc length (m);
+    ``tool``: the tool centre (m), an (x, y) pair or (n, 2); ``code``: the :class:`Termination` code;
+    ``speed`` (m/s) and ``stiffness`` (N/m): the episode's v_d and K_t; the reward terms of a step (a
+    reset has none). Explicit values rather than a :class:`~edgefollow.envs.step_layout.Period`: naming
+    the single env's period costs 10 % of its step (see :meth:`EdgeFollowEnv.step`); one dict literal, as
+    inserting the reward terms afterwards would resize it.
     """
-    force, code = period.force, period.code
-    one = isinstance(force, float)
     found = {
         "contact_force": force,
         "force_error": force - bias_force,
-        "normal_velocity_command": period.v_n,
-        "arc_length": period.arc,
+        "normal_velocity_command": v_n,
+        "arc_length": arc,
         "tangential_speed": speed,
         "stiffness": stiffness,
-        "tool_position": (period.x, period.y) if one else np.stack((period.x, period.y), axis=-1),
+        "tool_position": tool,
         "is_success": code == _SUCCESS,
-        "termination_reason": REASONS[code] if one else _REASONS[code],
+        "termination_reason": REASONS[code] if type(code) is int else _REASONS[code],
+        "reward_force": reward_force,
+        "reward_effort": reward_effort,
     }
-    if rewards:
-        found["reward_force"], found["reward_effort"] = period.reward_force, period.reward_effort
+    if reward_force is None:
+        del found["reward_force"], found["reward_effort"]
     return found

@@ -22,9 +22,9 @@ its :class:`~edgefollow.envs.step_layout.Work` arrays and the read-only
 arrays and passes ``state[i]``. An env held in Python passes its records as one-row arrays to the per-step
 entries :func:`model_step_row`, :func:`command_row` and :func:`backend_finish_row`: numba unboxes a
 one-row array in 0.15 us where a record scalar (``numpy.void``) costs 1.1 us. These entries return the
-:class:`~edgefollow.envs.step_layout.Period` as a plain tuple in its field order, which
-``Period._make`` names: numba boxes a NamedTuple by calling its class, 1.2 us against 0.18 us for the
-tuple and 0.21 us for ``_make`` (medians of 30 alternated samples, numba 0.68).
+:class:`~edgefollow.envs.step_layout.Period` as a plain tuple in its field order (the one flat result):
+numba boxes a NamedTuple by calling its class, 1.2 us against 0.18 us for the tuple (medians of 30
+alternated samples, numba 0.68), and naming it in Python costs 10 % of the env's step (``EdgeFollowEnv.step``).
 
 Exactness: every operation is the one of the Python step this module replaced (``edge_env.py`` at 5f6802f),
 in its order (``x ** 2`` as :func:`~kernels.py_square`, ``math.hypot`` as :func:`~kernels.py_hypot`,

@@ -98,7 +98,7 @@ PARAMS_FIELDS = (
 
 def record_dtype(fields: tuple[Field, ...]) -> np.dtype:
     """The NumPy record dtype of ``fields`` (packed, in their order)."""
-    return np.dtype([(f.name, f.dtype, f.shape) for f in fields])
+    return np.dtype([(f.name, f.dtype, f.shape) for f in fields], align=True)
 
 
 #: One env's state record (:data:`STATE_FIELDS`).
@@ -140,7 +140,7 @@ class Period(NamedTuple):
 
 
 #: :class:`Period` as a record (the batched step's results, one per env).
-PERIOD = np.dtype([(name, np.dtype(kind)) for name, kind in typing.get_type_hints(Period).items()])
+PERIOD = np.dtype([(name, np.dtype(kind)) for name, kind in typing.get_type_hints(Period).items()], align=True)
 
 
 def buffer_layout(preview_steps: int, history: int, delay: int) -> tuple[int, int, int, int, int]:
