@@ -162,9 +162,9 @@ class BatchedEdgeModel:
             self._contours_of_envs, self.state, self.params, work, a, self.obs, out
         )  # the whole period of every env (step_kernel.model_step)
         p = Period._make(out[name].copy() for name in Period._fields)
-        speed, stiffness, rewards = self.state["speed"].copy(), self.state["stiffness"].copy(), p[:2]
-        tool = np.stack((p.x, p.y), axis=-1)
-        info = episode.info(p.force, p.v_n, p.arc, tool, p.code, speed, stiffness, self.config.bias_force, rewards)
+        speed, stiffness, tool = self.state["speed"].copy(), self.state["stiffness"].copy(), np.stack((p.x, p.y), -1)
+        bias, rewards = self.config.bias_force, (p.reward_force, p.reward_effort)
+        info = episode.info(p.force, p.v_n, p.arc, tool, p.code, speed, stiffness, bias, *rewards)
         return self.obs.copy(), p.reward_force + p.reward_effort, p.code > 0, p.truncated, info
 
     # ---------------------------------------------------------- observation
