@@ -352,7 +352,7 @@ def contact_features(
     for j in range(lo, hi + 1):
         dx, dy = x - vertices[j, 0], y - vertices[j, 1]
         if dx * dx + dy * dy < near:
-            return _with_vertices(pieces, vertices, x, y, lo, hi, radius, out, count)
+            return _with_vertices(pieces, vertices, x, y, (lo, hi), radius, out, count)
     return count
 
 
@@ -369,8 +369,7 @@ def _with_vertices(
     vertices: np.ndarray,
     x: float,
     y: float,
-    lo: int,
-    hi: int,
+    window: tuple[int, int],
     radius: float,
     out: np.ndarray,
     count: int,
@@ -379,8 +378,9 @@ def _with_vertices(
 
     The rule needs the feet of the two faces at a vertex (interior, past its end, short of its start); they
     are computed for the vertices the tool touches only, a missing face (before the first vertex, after the
-    last) counting as neither interior nor touching.
+    last) counting as neither interior nor touching. ``window``: the pieces searched, ``(lo, hi)``.
     """
+    lo, hi = window
     n = pieces.shape[0]
     near = radius * radius * VERTEX_GUARD
     for j in range(lo, hi + 1):
