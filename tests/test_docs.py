@@ -82,10 +82,22 @@ def test_every_relative_link_and_image_resolves(page):
     assert not broken, f"{page.relative_to(ROOT)}: " + "; ".join(broken)
 
 
+def _repository_files() -> list[pathlib.Path]:
+    """The files git tracks (or, outside a git checkout, every file not in :data:`SKIPPED_DIRS`)."""
+    listed = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, text=True)
+    if listed.returncode == 0 and listed.stdout:
+        return [ROOT / name for name in listed.stdout.split("\0") if name]
+    return [
+        path
+        for path in ROOT.rglob("*")
+        if not (SKIPPED_DIRS & set(path.relative_to(ROOT).parts) or path.parent.name.endswith(".egg-info"))
+    ]
+
+
 def _repository_text() -> dict[pathlib.Path, str]:
     files = {}
-    for path in ROOT.rglob("*"):
-        if not path.is_file() or SKIPPED_DIRS & set(path.relative_to(ROOT).parts) or path.stat().st_size > 2**20:
+    for path in _repository_files():
+        if not path.is_file() or path.stat().st_size > 2**20:
             continue
         try:
             files[path] = path.read_text(encoding="utf-8")
