@@ -22,14 +22,20 @@ import importlib.metadata
 import json
 import pathlib
 import platform
-import re
 import subprocess
 import zipfile
 from dataclasses import dataclass
 from typing import Any
 
 from edgefollow.agents.config import TrainConfig
-from edgefollow.agents.policies import CONFIG_FILE, META_FILE, MODEL_FILE, VECNORMALIZE_FILE
+from edgefollow.agents.policies import (
+    CHECKPOINT_RE,
+    CONFIG_FILE,
+    META_FILE,
+    MODEL_FILE,
+    VECNORMALIZE_FILE,
+    normalizer_file,
+)
 
 from edgefollow import atomic
 from edgefollow.atomic import atomic_path
@@ -40,7 +46,6 @@ INTERRUPT_PREFIX = "interrupted"
 REPLAY_BUFFER_FILE = "replay_buffer.pkl"
 #: Distributions whose versions are recorded in meta.json.
 PACKAGES = ("edgefollow", "stable-baselines3", "torch", "gymnasium", "numpy", "PyYAML")
-_CHECKPOINT_RE = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps\.zip$")
 
 
 @dataclass(frozen=True)
@@ -61,17 +66,13 @@ def checkpoint_files(path: str | pathlib.Path) -> CheckpointFiles:
     path = pathlib.Path(path)
     if path.is_dir():
         return latest_checkpoint(path)
-    match = _CHECKPOINT_RE.match(path.name)
+    match = CHECKPOINT_RE.match(path.name)
     if not path.is_file():
         raise FileNotFoundError(f"resume: no checkpoint at {str(path)!r}; expected a .zip or a run directory")
     if match is None:
-        return CheckpointFiles(path, path.parent / VECNORMALIZE_FILE, path.parent / REPLAY_BUFFER_FILE)
-    prefix, steps = match["prefix"], match["steps"]
-    return CheckpointFiles(
-        path,
-        path.parent / f"{prefix}_vecnormalize_{steps}_steps.pkl",
-        path.parent / f"{prefix}_replay_buffer_{steps}_steps.pkl",
-    )
+        return CheckpointFiles(path, normalizer_file(path), path.parent / REPLAY_BUFFER_FILE)
+    replay_buffer = path.parent / f"{match['prefix']}_replay_buffer_{match['steps']}_steps.pkl"
+    return CheckpointFiles(path, normalizer_file(path), replay_buffer)
 
 
 def latest_checkpoint(run_dir: pathlib.Path) -> CheckpointFiles:
@@ -86,7 +87,7 @@ def latest_checkpoint(run_dir: pathlib.Path) -> CheckpointFiles:
     candidates: list[tuple[int, bool, float, CheckpointFiles]] = []
     for folder in (run_dir / CHECKPOINT_DIR, run_dir):
         for zip_path in folder.glob("*_steps.zip"):
-            match = _CHECKPOINT_RE.match(zip_path.name)
+            match = CHECKPOINT_RE.match(zip_path.name)
             if match is not None and zip_path.is_file():
                 files = checkpoint_files(zip_path)
                 candidates.append((int(match["steps"]), True, zip_path.stat().st_mtime, files))
@@ -95,6 +96,14 @@ def latest_checkpoint(run_dir: pathlib.Path) -> CheckpointFiles:
     if not candidates:
         return final
     return max(candidates, key=lambda candidate: candidate[:3])[3]
+
+
+def run_of_model(model_zip: pathlib.Path) -> pathlib.Path | None:
+    """The run folder (with config.yaml) of a model file: its folder or a ``checkpoints/`` folder's run; else None."""
+    for folder in (model_zip.parent, model_zip.parent.parent if model_zip.parent.name == CHECKPOINT_DIR else None):
+        if folder is not None and (folder / CONFIG_FILE).is_file():
+            return folder
+    return None
 
 
 def saved_timesteps(model_zip: pathlib.Path) -> int:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import pathlib
 import pickle
+import re
 from typing import Any
 
 import numpy as np
@@ -28,6 +29,8 @@ VECNORMALIZE_FILE = "vecnormalize.pkl"
 CONFIG_FILE = "config.yaml"
 META_FILE = "meta.json"
 SUMMARY_FILE = "summary.json"
+#: A checkpoint's model file, ``<prefix>_<N>_steps.zip`` (SB3's CheckpointCallback names).
+CHECKPOINT_RE = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps\.zip$")
 #: Env defaults of the observation layout (used when a config does not set them).
 DEFAULT_PREVIEW_STEPS = 5
 DEFAULT_HISTORY = 4
@@ -72,6 +75,18 @@ def env_config(env_kwargs: dict[str, Any]) -> Any:
     from edgefollow.envs.config import EnvConfig
 
     return EnvConfig.from_kwargs({k: v for k, v in env_kwargs.items() if k not in BATCHED_ONLY_KWARGS})
+
+
+def normalizer_file(model_zip: pathlib.Path) -> pathlib.Path:
+    """The observation statistics saved with a model file (beside it).
+
+    ``<prefix>_vecnormalize_<N>_steps.pkl`` for a checkpoint ``<prefix>_<N>_steps.zip`` (SB3's
+    CheckpointCallback names), else ``vecnormalize.pkl``.
+    """
+    match = CHECKPOINT_RE.match(model_zip.name)
+    if match is None:
+        return model_zip.parent / VECNORMALIZE_FILE
+    return model_zip.parent / f"{match['prefix']}_vecnormalize_{match['steps']}_steps.pkl"
 
 
 def load_normalizer(path: pathlib.Path) -> Any:
@@ -121,29 +136,44 @@ class LearnedController:
         training_budget: "<timesteps> env steps" (read by the evaluation's leaderboard).
     """
 
-    def __init__(self, model_dir: str | pathlib.Path, env_config: Any = None) -> None:
+    def __init__(
+        self, model_dir: str | pathlib.Path, env_config: Any = None, model_file: str | pathlib.Path | None = None
+    ) -> None:
         """Load the agent.
 
         Args:
-            model_dir: A directory with model.zip, config.yaml and (optionally) vecnormalize.pkl.
+            model_dir: A directory with config.yaml, model.zip and (if the config normalizes) vecnormalize.pkl.
             env_config: The env (or ``EnvConfig``) the base controller of a residual agent reads;
                 default: the training env's configuration.
+            model_file: Another model of the run instead of model.zip: a checkpoint
+                ``checkpoints/<prefix>_<N>_steps.zip``, normalized with its own
+                ``<prefix>_vecnormalize_<N>_steps.pkl``.
+
+        Raises:
+            FileNotFoundError: config.yaml or the model is missing, or the config normalizes observations
+                and the model's statistics are missing (never a silent unnormalized agent).
         """
         import stable_baselines3
 
         self.model_dir = directory = pathlib.Path(model_dir)
-        for name in (MODEL_FILE, CONFIG_FILE):
-            if not (directory / name).is_file():
-                raise FileNotFoundError(f"model_dir: expected {name} in {directory} (a directory written by train)")
+        model_path = pathlib.Path(model_file) if model_file is not None else directory / MODEL_FILE
+        for path in (directory / CONFIG_FILE, model_path):
+            if not path.is_file():
+                raise FileNotFoundError(f"model_dir: expected {path} (a run folder written by edgefollow train)")
         self.config = TrainConfig.from_dict(yaml.safe_load((directory / CONFIG_FILE).read_text()), CONFIG_FILE)
         algo = getattr(stable_baselines3, self.config.algo_class_name)
-        stats = directory / VECNORMALIZE_FILE
-        key = _files_key(directory / MODEL_FILE, stats)
+        stats = normalizer_file(model_path)
+        if self.config.normalize and not stats.is_file():
+            raise FileNotFoundError(
+                f"model {str(model_path)!r}: expected its observation statistics {str(stats)!r} (the run's config "
+                "has normalize: true, and the network is meaningless on raw observations); copy that file back"
+            )
+        key = _files_key(model_path, stats)
         if key in _SHARED:  # an evaluation worker's earlier job of the same agent (share_loaded_models)
             self.model, self.normalizer = _SHARED[key]
         else:
-            self.model = algo.load(str(directory / MODEL_FILE), device="cpu")
-            self.normalizer = load_normalizer(stats) if stats.is_file() else None
+            self.model = algo.load(str(model_path), device="cpu")
+            self.normalizer = load_normalizer(stats) if self.config.normalize else None
             if _SHARING:
                 _SHARED[key] = (self.model, self.normalizer)
         self.preview_steps, self.history = observation_layout(self.config)

@@ -56,12 +56,18 @@ _SEED_DIR_RE = re.compile(rf"^{SEED_DIR_PREFIX}(0|[1-9][0-9]*)$")
 
 
 def is_agent_dir(path: str | pathlib.Path) -> bool:
-    """True if ``path`` is a saved agent: a run folder (model.zip and config.yaml) or a zoo name folder.
+    """True if ``path`` is a saved agent: a run folder (model.zip and config.yaml), a zoo name folder or a run's model.
+
+    A run's model is ``RUN/model.zip`` or a checkpoint ``RUN/checkpoints/<prefix>_<N>_steps.zip``.
 
     A name folder (``agents/zoo/ppo``, seed subfolders) counts if its seed-0 agent does; loaders resolve
     it with :func:`agent_dir`.
     """
     path = pathlib.Path(path)
+    if path.suffix == ".zip" and path.is_file():
+        from edgefollow.agents.artifacts import run_of_model
+
+        return run_of_model(path) is not None
     if _has_agent(path):
         return True
     return path.is_dir() and _has_agent(seed_dir(path, DEFAULT_SEED))
@@ -142,13 +148,17 @@ def zoo_agent_dir(name: str) -> pathlib.Path:
 
 
 def agent_dir(name_or_path: str | pathlib.Path) -> pathlib.Path:
-    """A zoo name ("ppo", "ppo@3") or a path to a model directory (or its model.zip) -> the directory.
+    """A zoo name ("ppo", "ppo@3") or a path to a model directory (or a model file of it) -> the directory.
+
+    A checkpoint ``RUN/checkpoints/<prefix>_<N>_steps.zip`` resolves to its run folder ``RUN``.
 
     A name folder with seed subfolders (``agents/zoo/ppo``) resolves to its seed 0.
     """
     path = pathlib.Path(name_or_path)
     if path.suffix == ".zip" and path.is_file():
-        return path.parent
+        from edgefollow.agents.artifacts import run_of_model
+
+        return run_of_model(path) or path.parent
     if path.is_dir():
         if not _has_agent(path) and folder_seeds(path):
             if DEFAULT_SEED not in folder_seeds(path):
@@ -164,14 +174,21 @@ def agent_dir(name_or_path: str | pathlib.Path) -> pathlib.Path:
 def load_agent(name_or_path: str | pathlib.Path, env: Any = None) -> LearnedController:
     """Load a saved agent; with ``env``, check that its observation layout matches (see module docstring)."""
     directory = agent_dir(name_or_path)
+    model_file = _model_file(name_or_path)
     if env is None:
-        return LearnedController(directory)
+        return LearnedController(directory, model_file=model_file)
     from edgefollow.baselines.policies import env_config
 
     config = env_config(env)
-    controller = LearnedController(directory, env_config=config)
+    controller = LearnedController(directory, env_config=config, model_file=model_file)
     check_compatible(controller, config, str(name_or_path))
     return controller
+
+
+def _model_file(name_or_path: str | pathlib.Path) -> pathlib.Path | None:
+    """The model file a path names (a checkpoint or model.zip), None for a name or a folder (its model.zip)."""
+    path = pathlib.Path(name_or_path)
+    return path if path.suffix == ".zip" and path.is_file() else None
 
 
 def check_compatible(controller: LearnedController, config: Any, name: str) -> None:

@@ -5,11 +5,15 @@ A spec is one of:
 * a registry name (``"standard"``, ``"fep"``, ``"fdp"``, ``"fep_nopreview"``, ``"fdp_nopreview"``,
   learned ones such as ``"ppo"``): ``edgefollow.baselines.make_controller(name, env)``; names the
   registry does not know yet trigger ``edgefollow.agents.zoo.register_learned_controllers()`` first;
-* a directory written by ``edgefollow train`` (or its ``model.zip``; it holds ``config.yaml``):
-  loaded by :func:`edgefollow.agents.zoo.load_agent`, which checks the observation layout;
+* a directory written by ``edgefollow train`` (or its ``model.zip``, or a checkpoint
+  ``checkpoints/<prefix>_<N>_steps.zip`` of it; the run folder holds ``config.yaml``): loaded by
+  :func:`edgefollow.agents.zoo.load_agent`, which checks the observation layout and normalizes with the
+  model's own statistics (a checkpoint's ``<prefix>_vecnormalize_<N>_steps.pkl``), refusing a model whose
+  statistics are missing;
 * any other saved stable-baselines3 model, ``path/to/model.zip``. The algorithm comes from a sidecar
   (``model.json`` / ``model.yaml`` with key ``algorithm``), else from the saved policy class, else
-  every known algorithm is tried. A ``vecnormalize.pkl`` beside the model normalizes observations;
+  every known algorithm is tried. A ``vecnormalize.pkl`` beside the model (for a checkpoint, its
+  ``<prefix>_vecnormalize_<N>_steps.pkl``) normalizes observations; without one, a warning says so;
 * ``package.module:factory``, a callable ``factory(env) -> policy`` (tests and experiments).
 
 Specs are strings so that jobs stay picklable; each worker builds its own policy.
@@ -20,13 +24,14 @@ from __future__ import annotations
 import importlib
 import json
 import pathlib
+import warnings
 import zipfile
 from typing import Any
 
 import numpy as np
 import yaml
 from edgefollow.agents.policies import CONFIG_FILE as AGENT_CONFIG_FILE  # marks an ``edgefollow train`` dir
-from edgefollow.agents.policies import VECNORMALIZE_FILE, load_normalizer
+from edgefollow.agents.policies import load_normalizer, normalizer_file
 from edgefollow.baselines.policies import Policy
 
 #: stable-baselines3 algorithms tried when loading a ``.zip``, in order.
@@ -74,7 +79,7 @@ def load_controller(spec: str, env: Any) -> Policy:
     """
     if is_model_path(spec):
         path = pathlib.Path(spec)
-        if _is_agent_dir(path if path.is_dir() else path.parent):
+        if _is_agent_dir(path):
             from edgefollow.agents.zoo import load_agent  # the agents' own format (also residual agents)
 
             return load_agent(path, env)
@@ -99,10 +104,7 @@ def check_controller_spec(spec: str) -> None:
         if not path.exists():
             raise ValueError(f"controller {spec!r}: no saved model at that path")
         if path.is_dir() and not _is_agent_dir(path):
-            raise ValueError(
-                f"controller {spec!r}: a folder without {AGENT_CONFIG_FILE}; expected a run folder of "
-                "'edgefollow train' or a saved SB3 .zip"
-            )
+            raise ValueError(f"controller {spec!r}: {_not_an_agent(path)}")
         return
     if ":" in spec:
         module, _, attr = spec.partition(":")
@@ -114,6 +116,23 @@ def check_controller_spec(spec: str) -> None:
             raise ValueError(f"controller {spec!r}: module {module!r} has no attribute {attr!r}")
         return
     check_registered_name(spec, "a saved model path or 'module:factory'")
+
+
+def _not_an_agent(folder: pathlib.Path) -> str:
+    """Why ``folder`` is no saved agent, and what to pass instead."""
+    expected = "expected a run folder of 'edgefollow train' (with model.zip) or a saved SB3 .zip"
+    if not (folder / AGENT_CONFIG_FILE).is_file():
+        return f"a folder without {AGENT_CONFIG_FILE}; {expected}"
+    found = f"a run folder with {AGENT_CONFIG_FILE} but no model.zip (training stopped before its end)"
+    try:
+        from edgefollow.agents.artifacts import latest_checkpoint
+    except ImportError:
+        return f"{found}; {expected}"
+    newest = latest_checkpoint(folder).model
+    resume = f"or finish the training with 'edgefollow train --config {folder / AGENT_CONFIG_FILE} --resume {folder}'"
+    if newest.is_file():
+        return f"{found}; evaluate its newest checkpoint, --controllers {newest}, {resume}"
+    return f"{found} and no checkpoint; {resume}"
 
 
 def _is_agent_dir(path: pathlib.Path) -> bool:
@@ -168,12 +187,23 @@ def training_budget(policy: Any) -> str:
 
 
 def load_sb3(path: pathlib.Path) -> SB3Policy:
-    """Load a saved SB3 model and the ``vecnormalize.pkl`` beside it, if any."""
+    """Load a saved SB3 model and its observation statistics beside it (a warning if there are none).
+
+    The statistics are ``vecnormalize.pkl``, or ``<prefix>_vecnormalize_<N>_steps.pkl`` for a checkpoint
+    ``<prefix>_<N>_steps.zip``.
+    """
     if not path.is_file():
         raise FileNotFoundError(f"controller: no saved model at {path}; expected an SB3 .zip file")
     model = _load_algorithm(path, _algorithm_candidates(path))
-    stats = path.parent / VECNORMALIZE_FILE
-    return SB3Policy(model, load_normalizer(stats) if stats.is_file() else None)
+    stats = normalizer_file(path)
+    if not stats.is_file():  # an SB3 file does not say whether it was trained on normalized observations
+        warnings.warn(
+            f"controller {str(path)!r}: no observation statistics {stats.name!r} beside it; evaluating it on raw "
+            "observations (put the VecNormalize file of its training there if it used one)",
+            stacklevel=2,
+        )
+        return SB3Policy(model, None)
+    return SB3Policy(model, load_normalizer(stats))
 
 
 def _load_algorithm(path: pathlib.Path, names: tuple[str, ...]) -> Any:

@@ -2,8 +2,8 @@ import json
 
 import numpy as np
 import pytest
+from edgefollow.agents.policies import VECNORMALIZE_FILE
 from edgefollow.evaluation.controllers import (
-    VECNORMALIZE_FILE,
     SB3Policy,
     _algorithm_candidates,
     load_controller,
