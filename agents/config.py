@@ -23,10 +23,16 @@ from edgefollow.validation import suggest
 
 #: Supported algorithms: config name -> stable-baselines3 class name.
 ALGORITHMS = {"ppo": "PPO", "sac": "SAC"}
-#: Vector-env kinds: "auto" = the batched NumPy backend for backend "model", else subprocesses.
+#: Vector-env kinds: "auto" = the batched NumPy backend for backend "model" (another backend names its kind).
 VEC_ENV_KINDS = ("auto", "batched", "subproc", "dummy")
+#: Training's env backend when ``env_kwargs`` names none: the batched model backend the zoo is trained on
+#: (PyBullet trains at ~300 steps/s in subprocesses, the model backend at ~10^5 steps/s in one process).
+DEFAULT_BACKEND = "model"
 #: The eval env's seed is the training seed plus this (a stream disjoint from training).
 EVAL_SEED_OFFSET = 1000
+#: Resident memory of one PyBullet env worker of ``SubprocVecEnv`` (MB): the env alone peaks at ~200 MB
+#: (``ru_maxrss`` after 200 steps), and the worker also imports torch and SB3 (it unpickles agents/envs.py).
+SUBPROC_MEMORY_MB = 390
 #: Largest seed NumPy's legacy generators (used by SB3 and gymnasium's spaces) accept.
 MAX_SEED = 2**32 - 1
 #: Algorithm arguments a config may not set through ``hyperparams`` (they have their own keys).
@@ -47,7 +53,8 @@ class TrainConfig:
     Attributes:
         algo: "ppo" or "sac".
         env_id: Training env id, e.g. "EdgeFollow/Random-v0".
-        env_kwargs: Env arguments (:class:`~edgefollow.envs.config.EnvConfig` fields, SI units).
+        env_kwargs: Env arguments (:class:`~edgefollow.envs.config.EnvConfig` fields, SI units); ``backend``
+            defaults to "model" (:data:`DEFAULT_BACKEND`), not the env's PyBullet.
         n_envs: Number of parallel environments.
         n_timesteps: Total training budget in env steps (summed over envs).
         seed: Seed of the networks, the training envs (``seed``) and the eval env (``seed + 1000``).
@@ -67,7 +74,9 @@ class TrainConfig:
         residual: Learn a correction added to the base controller's action (see ``wrappers``).
         residual_scale: The learned action is multiplied by this before it is added (dimensionless).
         base_controller: The classical controller under a residual agent ("standard").
-        vec_env: "auto", "batched" (model backend only), "subproc" or "dummy".
+        vec_env: "auto", "batched" (model backend only), "subproc" or "dummy". "auto" is "batched" on the
+            model backend; another backend with ``n_envs > 1`` must say "subproc" (one process per env)
+            or "dummy" (all in this process).
         torch_threads: ``torch.set_num_threads`` (the machine is shared; keep it small).
         progress_bar: Show SB3's progress bar (tqdm).
         tensorboard: Write TensorBoard logs if tensorboard is installed.
@@ -103,6 +112,8 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         _check_types(self)
+        if "backend" not in self.env_kwargs:  # the zoo's backend, not the env's default (PyBullet)
+            object.__setattr__(self, "env_kwargs", {"backend": DEFAULT_BACKEND, **self.env_kwargs})
         _check_values(self)
 
     @classmethod
@@ -135,9 +146,15 @@ def load_config(path: str | pathlib.Path, overrides: list[str] | tuple[str, ...]
     path = pathlib.Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"config: no such file {str(path)!r}")
-    data = yaml.safe_load(path.read_text()) or {}
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise ValueError(f"--config {path}: expected a YAML file, got one that does not parse ({exc})") from None
     if not isinstance(data, dict):
-        raise ValueError(f"{path}: expected a mapping of TrainConfig fields, got {type(data).__name__}")
+        found = "an empty file" if data is None else f"a {type(data).__name__}"
+        raise ValueError(
+            f"--config {path}: expected a mapping of TrainConfig fields (e.g. configs/agents/ppo.yaml), got {found}"
+        )
     return TrainConfig.from_dict(apply_overrides(data, overrides), where=str(path))
 
 
@@ -218,6 +235,14 @@ def _check_values(config: TrainConfig) -> None:
         raise ValueError(f"algo: expected one of {tuple(ALGORITHMS)}, got {config.algo!r}.{hint}")
     if config.vec_env not in VEC_ENV_KINDS:
         raise ValueError(f"vec_env: expected one of {VEC_ENV_KINDS}, got {config.vec_env!r}")
+    backend = config.env_kwargs["backend"]
+    if config.vec_env == "auto" and backend != "model" and isinstance(config.n_envs, int) and config.n_envs > 1:
+        raise ValueError(
+            f"vec_env: expected 'subproc' or 'dummy' for backend={backend!r} with n_envs={config.n_envs}, got "
+            f"'auto'. 'subproc' runs {config.n_envs} processes (~{SUBPROC_MEMORY_MB} MB each, "
+            f"~{config.n_envs * SUBPROC_MEMORY_MB / 1000:.1f} GB); 'dummy' runs them in this process; or train on "
+            "the batched model backend (env_kwargs.backend=model, what the zoo is trained on)"
+        )
     for name in ("n_envs", "n_timesteps", "n_eval_episodes", "torch_threads"):
         if getattr(config, name) < 1:
             raise ValueError(f"{name}: expected an integer >= 1, got {getattr(config, name)}")

@@ -1,17 +1,20 @@
 """Vector environments for training and evaluation, built from a :class:`TrainConfig`.
 
 The model backend uses the NumPy-batched ``EdgeFollowSB3VecEnv`` (hundreds of thousands of steps
-per second); other backends (PyBullet) use SB3's ``make_vec_env`` with subprocesses. Order of
+per second); other backends (PyBullet) use SB3's ``make_vec_env`` with subprocesses (``vec_env: subproc``,
+a warning with the memory estimate if they outnumber the CPUs) or in this process (``dummy``). Order of
 wrappers: raw env (with ``VecMonitor`` / ``Monitor``) -> :class:`ResidualVecEnv` (residual agents) -> ``VecNormalize``.
 """
 
 from __future__ import annotations
 
 import functools
+import logging
+import os
 from typing import Any
 
 import gymnasium as gym
-from edgefollow.agents.config import EVAL_SEED_OFFSET, TrainConfig
+from edgefollow.agents.config import EVAL_SEED_OFFSET, SUBPROC_MEMORY_MB, TrainConfig
 from edgefollow.agents.policies import BATCHED_ONLY_KWARGS
 from edgefollow.agents.wrappers import ActionRatePenalty, ResidualVecEnv
 from stable_baselines3.common.env_util import make_vec_env
@@ -19,6 +22,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 
 import edgefollow  # noqa: F401  (registers the env ids)
 
+LOG = logging.getLogger(__name__)
 #: Training-only env arguments not carried over to evaluation on a fixed-speed paper task.
 TRAINING_ONLY_KWARGS = ("tangential_speed_range", "contour_options", *BATCHED_ONLY_KWARGS)
 
@@ -52,10 +56,23 @@ def raw_vec_env(config: TrainConfig, env_id: str, env_kwargs: dict[str, Any], n_
 
         return VecMonitor(EdgeFollowSB3VecEnv(n_envs, env_id, seed=seed, **env_kwargs))  # episode statistics
     kwargs = dict(single_env_kwargs(env_kwargs), disable_env_checker=True)
-    subproc = config.vec_env == "subproc" or (config.vec_env == "auto" and n_envs > 1)
+    subproc = config.vec_env == "subproc" and n_envs > 1
+    if subproc:
+        warn_of_subprocesses(n_envs)
     vec_cls = SubprocVecEnv if subproc else DummyVecEnv
     factory = functools.partial(make_single_env, env_id)
     return make_vec_env(factory, n_envs=n_envs, seed=seed, env_kwargs=kwargs, vec_env_cls=vec_cls)
+
+
+def warn_of_subprocesses(n_envs: int) -> None:
+    """Log a warning with the memory estimate if ``n_envs`` worker processes are more than the CPUs."""
+    cpus = os.cpu_count() or 1
+    if n_envs > cpus:
+        LOG.warning(
+            "vec_env=subproc: %d env processes on %d CPUs (~%d MB each, ~%.1f GB in all); they share the CPUs, "
+            "so more processes than CPUs add memory, not speed (n_envs=%d, or the model backend, fits better)",
+            n_envs, cpus, SUBPROC_MEMORY_MB, n_envs * SUBPROC_MEMORY_MB / 1000, cpus,
+        )  # fmt: skip
 
 
 def make_single_env(env_id: str, **kwargs: Any) -> gym.Env:

@@ -357,7 +357,8 @@ def load_config(path: pathlib.Path) -> EvaluateConfig:
     """Read an experiment YAML (either the bare experiment mapping or a saved ``evaluate_config.yaml``)."""
     data = yaml.safe_load(path.read_text())
     if not isinstance(data, dict):
-        raise ValueError(f"{path}: expected a YAML mapping, got {type(data).__name__}")
+        found = "an empty file" if data is None else f"a {type(data).__name__}"
+        raise ValueError(f"{path}: expected a YAML mapping (e.g. configs/experiments/evaluate.yaml), got {found}")
     return EvaluateConfig.from_dict(data.get("experiment", data))
 
 

@@ -64,7 +64,11 @@ def test_committed_configs_load(path: pathlib.Path) -> None:
         ("clip_obs: 1e1", r"clip_obs: expected a number, got str '1e1'.*write 1\.0e\+1"),
         ("n_timesteps: 2.0e6", r"n_timesteps: expected int, got str '2\.0e6'.*write 2\.0e\+6"),
         ("algo: ppx", r"algo: .*Did you mean 'ppo'\?"),
-        ("[1, 2]", r"expected a mapping"),
+        ("[1, 2]", r"expected a mapping of TrainConfig fields .*, got a list"),
+        ("", r"expected a mapping of TrainConfig fields .*, got an empty file"),
+        ("# only a comment\n", r"got an empty file"),
+        ("algo: [ppo", r"expected a YAML file, got one that does not parse"),
+        ("env_kwargs: {backend: pybullet}\nn_envs: 8", r"vec_env: expected 'subproc' or 'dummy' .*~3\.1 GB"),
         ("env_kwargs: {frictoin: 0.1}", r"env_kwargs: .*Did you mean 'friction'\?"),
         ("eval_env_kwargs: {tangential_speed: -1}", r"eval_env_kwargs: tangential_speed: expected"),
         ("seed: -1", r"seed: expected an integer in \[0, \d+\], got -1"),
@@ -76,6 +80,38 @@ def test_invalid_configs_raise(tmp_path: pathlib.Path, text: str, match: str) ->
     path.write_text(text)
     with pytest.raises(ValueError, match=match):
         load_config(path)
+
+
+def test_training_defaults_to_the_batched_model_backend() -> None:
+    from edgefollow.agents import envs
+
+    config = TrainConfig(n_envs=2)
+    assert config.env_kwargs["backend"] == "model" and envs.use_batched(config, config.env_kwargs)
+    assert TrainConfig(env_kwargs={"backend": "pybullet"}, n_envs=1).env_kwargs == {"backend": "pybullet"}
+    assert TrainConfig.from_dict(yaml.safe_load(config.to_yaml())) == config  # saved with its backend
+
+
+@pytest.mark.parametrize(("n_envs", "warned"), [(2, False), (3, True)])
+def test_more_subprocesses_than_cpus_warn_with_the_memory_estimate(
+    n_envs: int, warned: bool, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    from edgefollow.agents import envs
+
+    monkeypatch.setattr(envs.os, "cpu_count", lambda: 2)
+    with caplog.at_level("WARNING", logger=envs.LOG.name):
+        envs.warn_of_subprocesses(n_envs)
+    assert ("3 env processes on 2 CPUs (~390 MB each, ~1.2 GB in all)" in caplog.text) == warned
+
+
+def test_an_empty_config_is_a_usage_error_of_every_command(tmp_path: pathlib.Path, capsys) -> None:
+    from edgefollow.cli import main
+
+    empty = tmp_path / "blank.yaml"
+    empty.write_text("")
+    assert main(["train", "--config", str(empty), "--out", str(tmp_path / "run")]) == 2
+    assert "got an empty file" in capsys.readouterr().err and not (tmp_path / "run").exists()
+    assert main(["evaluate", "--config", str(empty), "--out", str(tmp_path / "results")]) == 2
+    assert "got an empty file" in capsys.readouterr().err
 
 
 def test_config_values_are_typed(tmp_path: pathlib.Path) -> None:
@@ -117,7 +153,7 @@ def test_overrides_apply_nested_and_are_validated(tmp_path: pathlib.Path) -> Non
     assert data == {"hyperparams": {"n_steps": 64}}  # not mutated
     path = tmp_path / "c.yaml"
     path.write_text("algo: ppo\n")
-    assert load_config(path, ["env_kwargs.preview_steps=10"]).env_kwargs == {"preview_steps": 10}
+    assert load_config(path, ["env_kwargs.preview_steps=10"]).env_kwargs == {"backend": "model", "preview_steps": 10}
     with pytest.raises(ValueError, match="learning_rate.*3e-4"):
         load_config(path, ["hyperparams.learning_rate=3e-4"])
 
