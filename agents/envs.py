@@ -11,6 +11,8 @@ from __future__ import annotations
 import functools
 import logging
 import os
+import signal
+import time
 from typing import Any
 
 import gymnasium as gym
@@ -18,11 +20,20 @@ from edgefollow.agents.config import EVAL_SEED_OFFSET, SUBPROC_MEMORY_MB, TrainC
 from edgefollow.agents.policies import BATCHED_ONLY_KWARGS
 from edgefollow.agents.wrappers import ActionRatePenalty, ResidualVecEnv
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor, VecNormalize
+from stable_baselines3.common.vec_env import (
+    DummyVecEnv,
+    SubprocVecEnv,
+    VecEnv,
+    VecEnvWrapper,
+    VecMonitor,
+    VecNormalize,
+)
 
 import edgefollow  # noqa: F401  (registers the env ids)
 
 LOG = logging.getLogger(__name__)
+#: Seconds a worker process has to exit after "close" (then it is terminated; as long again, then killed).
+CLOSE_TIMEOUT_S = 2.0
 #: Training-only env arguments not carried over to evaluation on a fixed-speed paper task.
 TRAINING_ONLY_KWARGS = ("tangential_speed_range", "contour_options", *BATCHED_ONLY_KWARGS)
 
@@ -60,7 +71,7 @@ def raw_vec_env(config: TrainConfig, env_id: str, env_kwargs: dict[str, Any], n_
     if subproc:
         warn_of_subprocesses(n_envs)
     vec_cls = SubprocVecEnv if subproc else DummyVecEnv
-    factory = functools.partial(make_single_env, env_id)
+    factory = functools.partial(make_worker_env if subproc else make_single_env, env_id)
     return make_vec_env(factory, n_envs=n_envs, seed=seed, env_kwargs=kwargs, vec_env_cls=vec_cls)
 
 
@@ -81,6 +92,49 @@ def make_single_env(env_id: str, **kwargs: Any) -> gym.Env:
     Module level, so it pickles; unpickling it imports this module, which registers the env ids.
     """
     return gym.make(env_id, **kwargs)
+
+
+def make_worker_env(env_id: str, **kwargs: Any) -> gym.Env:
+    """:func:`make_single_env` in a ``SubprocVecEnv`` worker that ignores SIGINT.
+
+    A terminal's Ctrl-C reaches every process of the group; the trainer alone handles it (it saves a
+    checkpoint and closes the workers with :func:`close_env`), so a worker must not die of it mid-reply.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return make_single_env(env_id, **kwargs)
+
+
+def close_env(venv: VecEnv, timeout_s: float = CLOSE_TIMEOUT_S) -> None:
+    """Close ``venv``; a ``SubprocVecEnv`` under it even after Ctrl-C stopped it mid-step.
+
+    SB3's ``SubprocVecEnv.close`` waits for the reply of every worker while a step is pending, which
+    never comes for a worker whose reply was already read before the interrupt (a hang), and raises
+    ``BrokenPipeError`` for a worker that died. Here each worker is asked to close, given ``timeout_s``
+    to exit, then terminated (and killed).
+    """
+    base = venv.unwrapped if isinstance(venv, VecEnvWrapper) else venv
+    if not isinstance(base, SubprocVecEnv):
+        venv.close()
+        return
+    if base.closed:
+        return
+    for remote in base.remotes:
+        try:
+            remote.send(("close", None))
+        except OSError:  # BrokenPipeError: the worker is gone
+            pass
+    deadline = time.monotonic() + timeout_s
+    for process in base.processes:
+        process.join(max(deadline - time.monotonic(), 0.0))
+        if process.is_alive():
+            process.terminate()
+            process.join(timeout_s)
+        if process.is_alive():
+            process.kill()
+            process.join()
+    for remote in base.remotes:
+        remote.close()
+    base.waiting, base.closed = False, True
 
 
 def wrap(config: TrainConfig, venv: VecEnv, env_kwargs: dict[str, Any], training: bool) -> VecEnv:

@@ -274,11 +274,13 @@ def train(
         for item in getattr(run_callbacks, "callbacks", [run_callbacks]):
             if isinstance(item, TqdmProgressBar):
                 item.close()
+            if isinstance(item, EvalCallback):
+                envs.close_env(item.eval_env)
     wall = time.perf_counter() - start
     timesteps = int(model.num_timesteps)
     artifacts.write_config(out, config, resumed_from=resumed_from, command=command, timesteps=timesteps,
                            wall_time_s=round(wall, 1), interrupted=interrupted)  # fmt: skip
-    model.get_env().close()  # type: ignore[union-attr]
+    envs.close_env(model.get_env())
     if interrupted:
         return TrainResult(out, timesteps, wall, True, {})
     save_agent(model, out)
