@@ -106,14 +106,33 @@ def run_of_model(model_zip: pathlib.Path) -> pathlib.Path | None:
     return None
 
 
-def saved_timesteps(model_zip: pathlib.Path) -> int:
-    """``num_timesteps`` stored in an SB3 model file, or -1 if it cannot be read."""
+def saved_data(model_zip: pathlib.Path) -> dict[str, Any] | None:
+    """The ``data`` record of an SB3 model file (its class names and counters), or None if it cannot be read."""
     try:
         with zipfile.ZipFile(model_zip) as archive:
             data = json.loads(archive.read("data"))
-        return int(data["num_timesteps"])
-    except (OSError, KeyError, ValueError, TypeError, zipfile.BadZipFile):
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def saved_timesteps(model_zip: pathlib.Path) -> int:
+    """``num_timesteps`` stored in an SB3 model file, or -1 if it cannot be read."""
+    try:
+        return int((saved_data(model_zip) or {})["num_timesteps"])
+    except (KeyError, ValueError, TypeError):
         return -1
+
+
+def saved_algorithm(model_zip: pathlib.Path) -> str | None:
+    """The algorithm of an SB3 model file from its policy class, lower case ("ppo", "sac"), or None.
+
+    E.g. ``stable_baselines3.sac.policies`` -> "sac"; PPO's actor-critic policies live in
+    ``stable_baselines3.common.policies`` (-> None).
+    """
+    policy_class = (saved_data(model_zip) or {}).get("policy_class", {})
+    parts = str(policy_class.get("__module__", "") if isinstance(policy_class, dict) else "").split(".")
+    return parts[1] if len(parts) >= 3 and parts[0] == "stable_baselines3" and parts[1] != "common" else None
 
 
 def save_model(model: Any, model_path: pathlib.Path, vecnormalize_path: pathlib.Path) -> None:

@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         config = load_config(args.config, args.overrides)
         if args.resume is not None:  # checked before training starts
-            _check_resume(args.resume)
+            _check_resume(args.resume, config)
     except (ValueError, FileNotFoundError) as exc:
         print(f"edgefollow train: {exc}", file=sys.stderr)
         return EXIT_CONFIG_ERROR
@@ -193,13 +193,39 @@ def _run_dir(resume: pathlib.Path | None) -> pathlib.Path | None:
     return folder.parent if folder.name == CHECKPOINT_DIR else folder
 
 
-def _check_resume(path: pathlib.Path) -> None:
-    """Raise ``FileNotFoundError`` unless ``--resume`` names a checkpoint whose model file exists."""
-    from edgefollow.agents.artifacts import CHECKPOINT_DIR, checkpoint_files
+def _check_resume(path: pathlib.Path, config: Any) -> None:
+    """Raise ``ValueError`` unless ``--resume`` names a readable checkpoint that ``config`` can continue.
 
-    model = checkpoint_files(path).model
+    The model file must exist and be an SB3 file, trained by the config's algorithm (the run's
+    config.yaml says which; a foreign file, its policy class), with its observation statistics if the
+    config normalizes.
+    """
+    from edgefollow.agents import artifacts
+    from edgefollow.agents.config import load_config
+
+    files = artifacts.checkpoint_files(path)
+    model = files.model
     if not model.is_file():
-        raise FileNotFoundError(
-            f"resume: no model {str(model)!r} and no checkpoint (*_<N>_steps.zip) in {str(path / CHECKPOINT_DIR)!r}; "
-            "expected a run directory of edgefollow train or a checkpoint .zip"
+        raise ValueError(
+            f"--resume: no model {str(model)!r} and no checkpoint (*_<N>_steps.zip) in "
+            f"{str(path / artifacts.CHECKPOINT_DIR)!r}; expected a run directory of edgefollow train or a "
+            "checkpoint .zip"
+        )
+    if artifacts.saved_timesteps(model) < 0:
+        raise ValueError(
+            f"--resume {path}: expected a stable-baselines3 model file, got {str(model)!r}, which is not one "
+            "(not a zip with SB3's 'data', or truncated); pass another checkpoint of the run"
+        )
+    run = artifacts.run_of_model(model)
+    trained = load_config(run / artifacts.CONFIG_FILE).algo if run is not None else artifacts.saved_algorithm(model)
+    if trained is not None and trained != config.algo:
+        where = f"its run's {run / artifacts.CONFIG_FILE}" if run is not None else "its policy class"
+        raise ValueError(
+            f"--resume {path}: expected a checkpoint of algo {config.algo!r} (--config), got a {trained!r} model "
+            f"({where}); resume with the run's own config, --config {run / artifacts.CONFIG_FILE if run else '...'}"
+        )
+    if config.normalize and not files.vecnormalize.is_file():
+        raise ValueError(
+            f"--resume {path}: the config normalizes observations (normalize: true), but the checkpoint's "
+            f"statistics {str(files.vecnormalize)!r} are missing; pass a checkpoint that has them"
         )

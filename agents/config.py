@@ -37,6 +37,8 @@ SUBPROC_MEMORY_MB = 390
 MAX_SEED = 2**32 - 1
 #: Algorithm arguments a config may not set through ``hyperparams`` (they have their own keys).
 RESERVED_HYPERPARAMS = ("policy", "env", "seed", "verbose", "tensorboard_log", "policy_kwargs", "device")
+#: ``policy_kwargs.activation_fn`` names (the torch modules are in ``train.ACTIVATIONS``).
+ACTIVATION_NAMES = ("tanh", "relu", "elu", "leaky_relu")
 #: Prefix of a linear learning-rate / clip-range schedule string, as in rl-baselines3-zoo ("lin_3.0e-4").
 LINEAR_SCHEDULE_PREFIX = "lin_"
 #: Schedulable hyperparameters (accept ``lin_<float>``).
@@ -259,6 +261,7 @@ def _check_values(config: TrainConfig) -> None:
         if getattr(config, name) <= 0:
             raise ValueError(f"{name}: expected a positive number, got {getattr(config, name)}")
     _check_hyperparams(config.algo, config.hyperparams)
+    _check_policy(config.algo, config.policy, config.policy_kwargs)
     _check_env_ids(config)
     _check_env_kwargs(config)
 
@@ -300,6 +303,42 @@ def _check_hyperparams(algo: str, hyperparams: dict[str, Any]) -> None:
             hyperparams[key] = value = int(value)
         if _is_number(default) and not _is_number(value) and not _is_schedule(key, value):
             raise ValueError(f"hyperparams.{key}: expected a number, got {describe_value(value)}")
+
+
+def _check_policy(algo: str, policy: str, kwargs: dict[str, Any]) -> None:
+    """``policy`` is an SB3 policy name of ``algo``, ``policy_kwargs`` arguments of it (before SB3 sees them)."""
+    import stable_baselines3
+
+    aliases = getattr(stable_baselines3, ALGORITHMS[algo]).policy_aliases
+    if policy not in aliases:
+        raise ValueError(f"policy: expected one of {tuple(aliases)}, got {policy!r}.{suggest(str(policy), aliases)}")
+    built = ("self", "observation_space", "action_space", "lr_schedule")
+    allowed = [name for name in inspect.signature(aliases[policy].__init__).parameters if name not in built]
+    for key in kwargs:
+        if key not in allowed:
+            raise ValueError(f"policy_kwargs.{key}: not an argument of {policy} ({algo}).{suggest(str(key), allowed)}")
+    if "net_arch" in kwargs:
+        _check_net_arch(algo, kwargs["net_arch"])
+    activation = kwargs.get("activation_fn", ACTIVATION_NAMES[0])
+    if activation not in ACTIVATION_NAMES:
+        hint = suggest(str(activation), ACTIVATION_NAMES)
+        raise ValueError(f"policy_kwargs.activation_fn: expected one of {ACTIVATION_NAMES}, got {activation!r}.{hint}")
+    if "log_std_init" in kwargs and not _is_number(kwargs["log_std_init"]):
+        raise ValueError(f"policy_kwargs.log_std_init: expected a number, got {describe_value(kwargs['log_std_init'])}")
+
+
+def _check_net_arch(algo: str, net_arch: Any) -> None:
+    """A list of layer widths (``[64, 64]``) or, per network, a mapping (PPO ``pi``/``vf``, SAC ``pi``/``qf``)."""
+    heads = ("pi", "vf") if algo == "ppo" else ("pi", "qf")
+    example = f"[64, 64] or {{{heads[0]}: [64, 64], {heads[1]}: [64, 64]}}"
+    if isinstance(net_arch, dict):
+        for key, widths in net_arch.items():
+            if key not in heads:
+                raise ValueError(f"policy_kwargs.net_arch: expected the keys {heads} ({algo}), got {key!r}")
+            _check_net_arch(algo, widths)
+        return
+    if not isinstance(net_arch, list) or not all(_is_number(n) and n == int(n) and n >= 1 for n in net_arch):
+        raise ValueError(f"policy_kwargs.net_arch: expected layer widths such as {example}, got {net_arch!r}")
 
 
 def _is_schedule(key: str, value: Any) -> bool:

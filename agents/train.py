@@ -78,11 +78,8 @@ def resolved_hyperparams(config: TrainConfig) -> dict[str, Any]:
 def resolved_policy_kwargs(config: TrainConfig) -> dict[str, Any]:
     """``policy_kwargs`` with the activation name turned into the torch class."""
     kwargs = dict(config.policy_kwargs)
-    name = kwargs.get("activation_fn")
-    if isinstance(name, str):
-        if name not in ACTIVATIONS:
-            raise ValueError(f"policy_kwargs.activation_fn: expected one of {tuple(ACTIVATIONS)}, got {name!r}")
-        kwargs["activation_fn"] = ACTIVATIONS[name]
+    if "activation_fn" in kwargs:  # a name of ACTIVATION_NAMES (checked by TrainConfig)
+        kwargs["activation_fn"] = ACTIVATIONS[kwargs["activation_fn"]]
     return kwargs
 
 

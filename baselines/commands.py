@@ -71,10 +71,10 @@ def register(subparsers: Any) -> None:
     stab.add_argument("--controller", required=True, choices=STABILITY_CONTROLLERS)
     stab.add_argument(
         "--stiffness",
-        type=_positive_float,
+        type=_stiffness,
         default=None,
         metavar="N_PER_M",
-        help="environment (total) stiffness in N/m (default: Yong's K_t = 13850)",
+        help="environment (total) stiffness in N/m, 100 to 1e7 as the env's (default: Yong's K_t = 13850)",
     )
     stab.set_defaults(func=run_stability)
 
@@ -301,11 +301,17 @@ def _plant(name: str) -> Any:
     return plants.fep_plant() if name == "fep" else plants.fdp_plant()
 
 
-def _positive_float(text: str) -> float:
+def _stiffness(text: str) -> float:
+    """An argparse type: a stiffness in N/m within the env's range (``STIFFNESS_RANGE_N_M``)."""
+    from edgefollow.envs.config import STIFFNESS_RANGE_N_M
+
+    low, high = STIFFNESS_RANGE_N_M
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a positive stiffness in N/m, got {text!r}") from None
     if not (value > 0.0 and value < float("inf")):
         raise argparse.ArgumentTypeError(f"expected a positive finite stiffness in N/m, got {value}")
+    if not low <= value <= high:
+        raise argparse.ArgumentTypeError(f"expected a stiffness in [{low:g}, {high:g}] N/m (the env's), got {value:g}")
     return value

@@ -163,6 +163,7 @@ class EvaluateConfig:
             )
         for spec in (*self.controllers, *self.path_controllers, *self.preview_study.controllers):
             check_controller_spec(spec)
+        seeded_agents(self, (*self.controllers, *self.path_controllers, *self.preview_study.controllers))
         if self.trace_seed not in self.seeds:
             raise ValueError(f"trace_seed: expected one of seeds {list(self.seeds)}, got {self.trace_seed}")
         env_kwargs = {

@@ -25,7 +25,6 @@ import importlib
 import json
 import pathlib
 import warnings
-import zipfile
 from typing import Any
 
 import numpy as np
@@ -245,13 +244,7 @@ def _canonical(name: str, where: pathlib.Path) -> str:
 
 def _policy_algorithm(path: pathlib.Path) -> str | None:
     """E.g. ``stable_baselines3.sac.policies`` -> "SAC" (actor-critic policies live in ``common``)."""
-    try:
-        with zipfile.ZipFile(path) as archive:
-            data = json.loads(archive.read("data"))
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
-        return None
-    module = str(data.get("policy_class", {}).get("__module__", ""))
-    parts = module.split(".")
-    if len(parts) >= 2 and parts[1].upper() in SB3_ALGORITHMS:
-        return parts[1].upper()
-    return None
+    from edgefollow.agents.artifacts import saved_algorithm
+
+    name = (saved_algorithm(path) or "").upper()
+    return name if name in SB3_ALGORITHMS else None

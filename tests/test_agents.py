@@ -378,3 +378,10 @@ def test_a_mistyped_env_id_is_a_usage_error_with_a_suggestion(override: str, cap
     assert main(["train", "--config", str(CONFIG_DIR / "ppo.yaml"), override]) == 2
     err = capsys.readouterr().err
     assert "expected one of" in err and "Did you mean 'EdgeFollow/Curved-v0'" in err
+
+
+def test_every_activation_name_has_its_torch_module() -> None:
+    from edgefollow.agents.config import ACTIVATION_NAMES
+    from edgefollow.agents.train import ACTIVATIONS
+
+    assert tuple(ACTIVATIONS) == ACTIVATION_NAMES

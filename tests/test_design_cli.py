@@ -84,6 +84,8 @@ def test_lqg_loop_poles_are_regulator_and_estimator_poles(name: str, build) -> N
         (["design", "--controller", "fep", "--preview-steps", "two"], "expected an integer N_p >= 0"),
         (["stability", "--controller", "fep", "--stiffness", "abc"], "expected a positive stiffness in N/m"),
         (["stability", "--controller", "fep", "--stiffness", "-5"], "expected a positive finite stiffness"),
+        (["stability", "--controller", "fdp", "--stiffness", "1e300"], "expected a stiffness in [100, 1e+07] N/m"),
+        (["stability", "--controller", "fdp", "--stiffness", "50"], "the env's), got 50"),
         (["stability", "--controller", "ppo_typo"], "invalid choice"),
     ],
 )
