@@ -27,7 +27,6 @@ _EXPORTS = {
     "zoo_seeds": "edgefollow.agents.zoo",
     "export_to_zoo": "edgefollow.agents.zoo",
     "train_seeds": "edgefollow.agents.seeds",
-    "ZOO_NAMES": "edgefollow.agents.zoo",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -15,6 +15,7 @@ folder on every ``learn``.
 from __future__ import annotations
 
 import importlib.util
+import inspect
 import logging
 import pathlib
 import sys
@@ -150,20 +151,52 @@ def resume_model(
     return use_run_logger(model, config)
 
 
+def collection_steps(config: TrainConfig) -> int:
+    """Env steps (summed over envs) ``learn`` collects between two checks of its budget.
+
+    PPO collects whole rollouts of ``n_steps`` per env, SAC ``train_freq`` steps per env (a number in
+    a config); ``learn`` stops at the first multiple past its budget.
+    """
+    key = "n_steps" if config.algo == "ppo" else "train_freq"
+    default = inspect.signature(algorithm_class(config).__init__).parameters[key].default
+    return config.n_envs * int(config.hyperparams.get(key, default))
+
+
+def steps_to_train(config: TrainConfig, remaining: int) -> int:
+    """The env steps ``learn(remaining)`` trains: ``remaining`` rounded up to :func:`collection_steps`."""
+    block = collection_steps(config)
+    return -(-remaining // block) * block
+
+
+def note_rounding(config: TrainConfig, remaining: int) -> None:
+    """Say once, before training, that the budget is rounded up to whole rollouts (if it is)."""
+    trained = steps_to_train(config, remaining)
+    if trained != remaining:
+        unit = "rollouts of n_steps" if config.algo == "ppo" else "collections of train_freq"
+        LOG.info(
+            "n_timesteps: training %d env steps, not %d: %s x n_envs = %d steps are collected at a time; "
+            "set n_timesteps to a multiple of %d for an exact budget",
+            trained, remaining, unit, collection_steps(config), collection_steps(config),
+        )  # fmt: skip
+
+
 class TqdmProgressBar(BaseCallback):
     """A tqdm progress bar over the env steps still to train (on stderr).
 
-    The same bar as SB3's ``ProgressBarCallback``, without its ``rich`` dependency.
+    The same bar as SB3's ``ProgressBarCallback``, without its ``rich`` dependency. Its total is the
+    budget rounded up to whole rollouts (:func:`steps_to_train`), so it does not jump at the end.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, config: TrainConfig | None = None) -> None:
         super().__init__()
         self.bar: tqdm | None = None
+        self.config = config
 
     def _on_training_start(self) -> None:
         # ``learn`` adds the steps already trained to ``total_timesteps`` when it resumes.
         remaining = int(self.locals["total_timesteps"]) - int(self.model.num_timesteps)
-        self.bar = tqdm(total=remaining, unit="step", unit_scale=True, desc=type(self.model).__name__)
+        total = steps_to_train(self.config, remaining) if self.config is not None else remaining
+        self.bar = tqdm(total=total, unit="step", unit_scale=True, desc=type(self.model).__name__)
 
     def _on_step(self) -> bool:
         if self.bar is not None:
@@ -185,7 +218,7 @@ class TqdmProgressBar(BaseCallback):
 
 def callbacks(config: TrainConfig, out_dir: pathlib.Path) -> CallbackList:
     """Progress bar (if ``progress_bar``), checkpoints (with VecNormalize, replay buffer), held-out evaluation."""
-    items: list[Any] = [TqdmProgressBar()] if config.progress_bar else []
+    items: list[Any] = [TqdmProgressBar(config)] if config.progress_bar else []
     if config.checkpoint_freq:
         items.append(
             CheckpointCallback(
@@ -253,6 +286,7 @@ def train(
     else:
         model = build_model(config, envs.train_env(config), out)
     remaining = max(config.n_timesteps - model.num_timesteps, 0)
+    note_rounding(config, remaining)
     start, interrupted = time.perf_counter(), False
     run_callbacks = callbacks(config, out)
     try:

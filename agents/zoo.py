@@ -9,7 +9,7 @@ An agent is named ``"<name>@<k>"`` (``"ppo@3"``: seed 3); the bare name ``"ppo"`
 (:data:`DEFAULT_SEED`), and so is the path ``agents/zoo/ppo``. :func:`zoo_seeds` lists the seeds present
 for a name (what an evaluation over training seeds iterates over).
 
-``register_learned_controllers()`` adds the agents of :data:`ZOO_NAMES` ("ppo", "ppo_np10", ...) to
+``register_learned_controllers()`` adds the agents found in the zoo folder ("ppo", "ppo_np10", ...) to
 :func:`edgefollow.baselines.registry.make_controller`, as ``"ppo"`` and ``"ppo@<k>"`` for every seed
 present. A factory ``factory(env)`` returns a
 :class:`~edgefollow.agents.policies.LearnedController` after checking that the env produces the
@@ -42,8 +42,6 @@ from edgefollow.validation import suggest
 
 #: Directory of the committed agents.
 ZOO_DIR = pathlib.Path(__file__).resolve().parent / "zoo"
-#: Agents registered as controllers (each a directory under :data:`ZOO_DIR`).
-ZOO_NAMES = ("ppo", "ppo_np10", "ppo_nopreview", "ppo_residual", "sac", "ppo_stiffness", "ppo_path")
 #: The training seed a bare name ("ppo") and a name folder (``agents/zoo/ppo``) stand for.
 DEFAULT_SEED = 0
 #: ``"<name>@<seed>"`` picks a training seed.
@@ -224,16 +222,18 @@ def controller_factory(name: str) -> Any:
     return factory
 
 
-def register_learned_controllers(names: tuple[str, ...] = ZOO_NAMES) -> tuple[str, ...]:
+def register_learned_controllers(names: tuple[str, ...] | None = None) -> tuple[str, ...]:
     """Register the zoo agents with ``edgefollow.baselines`` (idempotent); returns the names registered.
 
-    Each agent ``name`` is registered as ``"<name>@<k>"`` for every seed k present and, if seed 0 is
-    present, as ``name`` (seed 0). Agents whose folder is missing are skipped (not trained/committed).
+    ``names`` defaults to every agent in the zoo folder (:func:`zoo_agents`, so an agent exported with
+    :func:`export_to_zoo` is a controller name at once). Each agent ``name`` is registered as
+    ``"<name>@<k>"`` for every seed k present and, if seed 0 is present, as ``name`` (seed 0). Agents
+    whose folder is missing are skipped.
     """
     from edgefollow.baselines.registry import register_controller
 
     registered: list[str] = []
-    for name in names:
+    for name in zoo_agents() if names is None else names:
         seeds = folder_seeds(ZOO_DIR / name)
         registered += [name] if DEFAULT_SEED in seeds else []
         registered += [f"{name}{SEED_SEPARATOR}{seed}" for seed in seeds]

@@ -68,7 +68,8 @@ def register(subparsers: Any) -> None:
         "--controllers",
         nargs="+",
         metavar="SPEC",
-        help="registry names, SB3 .zip paths or module:factory (comma or space separated)",
+        help="registry names (zoo agents included), run folders or .zip paths (checkpoints too), or module:factory "
+        "(the module is looked up in the working directory first); comma or space separated",
     )
     p.add_argument(
         "--tasks",
@@ -84,7 +85,7 @@ def register(subparsers: Any) -> None:
         "--preview-study",
         action=argparse.BooleanOptionalAction,
         default=None,
-        help="run the preview-length study (default: on)",
+        help="run the preview-length study (default: on, off when --controllers names the controllers)",
     )
     add_execution_options(p)
     p.add_argument(
@@ -189,8 +190,9 @@ def build_config(args: argparse.Namespace) -> EvaluateConfig:
     changes = {k: v for k, v in changes.items() if v is not None}
     if "seeds" in changes and config.trace_seed not in changes["seeds"]:
         changes["trace_seed"] = changes["seeds"][0]
-    if args.preview_study is not None:
-        changes["preview_study"] = dataclasses.replace(config.preview_study, enabled=args.preview_study)
+    preview_study = args.preview_study if args.preview_study is not None else (None if controllers is None else False)
+    if preview_study is not None:  # a run that names its controllers is about them: no FEP/FDP study unless asked
+        changes["preview_study"] = dataclasses.replace(config.preview_study, enabled=preview_study)
     config = dataclasses.replace(config, **changes)
     config.validate()
     if not config.tasks:

@@ -14,7 +14,8 @@ A spec is one of:
   (``model.json`` / ``model.yaml`` with key ``algorithm``), else from the saved policy class, else
   every known algorithm is tried. A ``vecnormalize.pkl`` beside the model (for a checkpoint, its
   ``<prefix>_vecnormalize_<N>_steps.pkl``) normalizes observations; without one, a warning says so;
-* ``package.module:factory``, a callable ``factory(env) -> policy`` (tests and experiments).
+* ``package.module:factory``, a callable ``factory(env) -> policy`` (your own controller); the module is
+  looked up in the working directory first, then on ``sys.path`` (:func:`import_module`).
 
 Specs are strings so that jobs stay picklable; each worker builds its own policy.
 """
@@ -23,7 +24,9 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
 import pathlib
+import sys
 import warnings
 from typing import Any
 
@@ -85,9 +88,24 @@ def load_controller(spec: str, env: Any) -> Policy:
         return load_sb3(path)
     if ":" in spec:
         module, _, attr = spec.partition(":")
-        factory = getattr(importlib.import_module(module), attr)
+        factory = getattr(import_module(module), attr)
         return factory(env)
     return _registry_controller(spec, env)
+
+
+def import_module(name: str) -> Any:
+    """Import ``name`` for a ``module:factory`` spec, looking in the working directory first.
+
+    A console script does not put the working directory on ``sys.path`` (``python -m`` does), so
+    ``--controllers mymodule:factory`` run beside ``mymodule.py`` would not find it; as uvicorn's
+    ``--app-dir .``, the working directory is searched first, for this import only.
+    """
+    cwd = os.getcwd()
+    sys.path.insert(0, cwd)
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.remove(cwd)
 
 
 def check_controller_spec(spec: str) -> None:
@@ -108,7 +126,7 @@ def check_controller_spec(spec: str) -> None:
     if ":" in spec:
         module, _, attr = spec.partition(":")
         try:
-            found = hasattr(importlib.import_module(module), attr)
+            found = hasattr(import_module(module), attr)
         except ImportError as exc:
             raise ValueError(f"controller {spec!r}: cannot import module {module!r} ({exc})") from None
         if not found:

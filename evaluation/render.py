@@ -60,7 +60,11 @@ def save_gif(frames: list[np.ndarray], path: pathlib.Path, duration_ms: int = FR
 def register(subparsers: Any) -> None:
     """Add the ``render`` subcommand."""
     parser = subparsers.add_parser("render", help="render an episode of a controller to a GIF")
-    parser.add_argument("--controller", required=True, help="registry name, agent dir or SB3 .zip")
+    parser.add_argument(
+        "--controller",
+        required=True,
+        help="registry name, run folder, .zip or module:factory (the module: working directory first)",
+    )
     parser.add_argument("--task", choices=TASK_NAMES, default="curved")
     parser.add_argument("--backend", choices=BACKENDS, default="pybullet")
     parser.add_argument("--speed", type=float, default=0.020, help="tangential speed in m/s (default 0.020)")

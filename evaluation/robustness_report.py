@@ -46,7 +46,10 @@ def register(subparsers: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument(
-        "--controllers", nargs="+", metavar="SPEC", help="controllers (default: every classical and zoo one)"
+        "--controllers",
+        nargs="+",
+        metavar="SPEC",
+        help="as for evaluate (default: every classical and zoo one)",
     )
     p.add_argument("--tasks", nargs="+", metavar="TASK", help=f"tasks from {', '.join(TASK_NAMES)} (default: curved)")
     p.add_argument("--axes", nargs="+", metavar="AXIS", help=f"perturbed arguments from {', '.join(AXIS_NAMES)}")

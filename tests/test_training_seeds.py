@@ -194,8 +194,16 @@ def test_single_seed_train_records_its_command(tmp_path: pathlib.Path, monkeypat
 
 # ------------------------------------------------------------------ the zoo over seeds
 def test_every_zoo_config_has_seed_0_and_names_resolve() -> None:
-    assert set(zoo.ZOO_NAMES) == set(zoo.zoo_agents())
-    for name in zoo.ZOO_NAMES:
+    assert set(zoo.zoo_agents()) == {
+        "ppo",
+        "ppo_np10",
+        "ppo_nopreview",
+        "ppo_residual",
+        "sac",
+        "ppo_stiffness",
+        "ppo_path",
+    }
+    for name in zoo.zoo_agents():
         seed0 = zoo.ZOO_DIR / name / "seed0"
         assert zoo.zoo_seeds(name)[0] == 0
         assert zoo.agent_dir(name) == zoo.agent_dir(f"{name}@0") == zoo.agent_dir(zoo.ZOO_DIR / name) == seed0
