@@ -146,13 +146,27 @@ def make_controller(name: str, env: Any, **kwargs: Any) -> Policy:
         ValueError: If ``name`` is unknown (with a "did you mean"; for a saved agent's unknown training
             seed, ``"ppo@9"``, naming the seeds present).
     """
+    if not isinstance(name, str):
+        found = f"{type(name).__name__} {name!r}"
+        raise ValueError(f"name: expected a controller name (a string such as 'fdp'), got {found}")
     if name not in CONTROLLERS:
         discover_learned_controllers()
     if name not in CONTROLLERS:
         check_learned_seed(name)
-        names = controller_names()
-        raise ValueError(f"controller: expected one of {names}, got {name!r}.{suggest(str(name), names)}")
+        raise ValueError(unknown_controller(name))
     return CONTROLLERS[name](env, **kwargs)
+
+
+def unknown_controller(name: str, alternatives: str = "") -> str:
+    """The error for a controller name the registry does not know: the names (each agent once), a "did you mean".
+
+    ``alternatives``: the other accepted forms, named in the message (e.g. "a saved model path").
+    """
+    names = controller_names()
+    listed = tuple(dict.fromkeys(known.partition("@")[0] for known in names))
+    seeds = " (a saved agent's training seed k: '<name>@k', e.g. 'ppo@3')" if len(listed) < len(names) else ""
+    other = f", {alternatives}" if alternatives else ""
+    return f"controller: expected one of {', '.join(listed)}{seeds}{other}; got {name!r}.{suggest(name, names)}"
 
 
 def discover_learned_controllers() -> None:

@@ -14,6 +14,7 @@ def is_number(value: Any) -> bool:
 
 
 def suggest(name: str, options: Sequence[str]) -> str:
-    """A " Did you mean ...?" suffix for an unknown name (empty if nothing is close)."""
-    close = difflib.get_close_matches(name, list(options), n=1)
-    return f" Did you mean {close[0]!r}?" if close else ""
+    """A " Did you mean ...?" suffix for an unknown name (empty if nothing is close); case is ignored."""
+    folded = {option.lower(): option for option in reversed(list(options))}  # the first of equal foldings
+    close = difflib.get_close_matches(str(name).lower(), list(folded), n=1)
+    return f" Did you mean {folded[close[0]]!r}?" if close else ""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 from edgefollow.envs.backends import make_backend
@@ -37,8 +38,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _bode_out(text: str) -> Path:
-    """``--out``: a .png path is the plot itself; anything else is the folder it goes in."""
-    return output_file(".png")(text) if Path(text).suffix.lower() == ".png" else output_dir(text)
+    """``--out``: a .png path is the plot itself; a path without another suffix is the folder it goes in."""
+    suffix = Path(text).suffix.lower()
+    if suffix == ".png":
+        return output_file(".png")(text)
+    if suffix and not text.endswith(("/", os.sep)):
+        raise argparse.ArgumentTypeError(
+            f"expected a folder or a .png file, got {text!r} (a {suffix} file); for a folder of that name, "
+            f"end it with a slash: {text}/"
+        )
+    return output_dir(text)
 
 
 def run_sysid(args: argparse.Namespace) -> int:

@@ -21,6 +21,9 @@ MAX_TANGENTIAL_SPEED_M_S = 0.5
 #: Most extra samples of sensor delay the env accepts (``measurement_delay``): a wrist sensor's filter and
 #: bus add one or two periods; ten (280 ms at T = 28 ms) is far beyond any force loop that still works.
 MAX_MEASUREMENT_DELAY = 10
+#: Longest preview window N_p (periods): 50 periods at 100 mm/s (T = 28 ms) look 140 mm ahead, about a whole
+#: paper contour; the LQ preview design's state grows with N_p (Yong eq. (8)), and the paper uses 0-10.
+MAX_PREVIEW_STEPS = 50
 #: Lowest tangential speed (m/s): at 0.1 mm/s the episode limit on a 150 mm edge is already 3,000 s (10^5 periods).
 MIN_TANGENTIAL_SPEED_M_S = 1.0e-4
 
@@ -160,6 +163,11 @@ class EnvConfig:
             _in_range("preview_stiffness", self.preview_stiffness, STIFFNESS_RANGE_N_M, "a stiffness", "N/m")
         for name in ("preview_steps", "history", "measurement_delay"):
             _count(name, getattr(self, name), minimum=0)
+        if self.preview_steps > MAX_PREVIEW_STEPS:
+            raise ValueError(
+                f"preview_steps: expected at most {MAX_PREVIEW_STEPS} periods (N_p = {MAX_PREVIEW_STEPS} looks "
+                f"{MAX_PREVIEW_STEPS * self.period * 0.1 * 1e3:.0f} mm ahead at 100 mm/s), got {self.preview_steps}"
+            )
         if self.measurement_delay > MAX_MEASUREMENT_DELAY:
             raise ValueError(
                 f"measurement_delay: expected at most {MAX_MEASUREMENT_DELAY} control periods (a sensor pipeline "
@@ -234,15 +242,25 @@ class EnvConfig:
 
 def _in_range(name: str, value: Any, bounds: tuple[float, float], what: str, unit: str) -> None:
     lo, hi = bounds
-    if not (_is_number(value) and lo <= value <= hi):
+    _number(name, value, unit)
+    if not lo <= value <= hi:
         raise ValueError(
             f"{name}: expected {what} in [{lo:g}, {hi:g}] {unit}, got {value!r} (SI units; the plausible ranges "
             "are the *_RANGE constants of edgefollow.envs.config)"
         )
 
 
+def _number(name: str, value: Any, unit: str) -> None:
+    """Raise ``ValueError`` unless ``value`` is a finite number; a string is named as one (with the fix)."""
+    if isinstance(value, str):
+        raise ValueError(f"{name}: expected a number in {unit}, got the string {value!r}; write it without quotes")
+    if not _is_number(value):
+        raise ValueError(f"{name}: expected a finite number in {unit}, got {type(value).__name__} {value!r}")
+
+
 def _speed(name: str, value: Any) -> None:
-    if not (_is_number(value) and MIN_TANGENTIAL_SPEED_M_S <= value <= MAX_TANGENTIAL_SPEED_M_S):
+    _number(name, value, "m/s")
+    if not MIN_TANGENTIAL_SPEED_M_S <= value <= MAX_TANGENTIAL_SPEED_M_S:
         raise ValueError(
             f"{name}: expected a tangential speed in [{MIN_TANGENTIAL_SPEED_M_S:g}, {MAX_TANGENTIAL_SPEED_M_S:g}] m/s,"
             f" got {value!r}"

@@ -51,6 +51,9 @@ RUN_HASH_CHARS = 12
 USAGE_ERROR = 2
 #: Exit code after Ctrl-C (128 + SIGINT, the shell's convention).
 INTERRUPTED = 130
+#: Episodes per speed point (controller runs x tasks x seeds) above which a run asks for ``--yes``: the default
+#: grid has 260, and each speed point of 5,000 PyBullet episodes takes hours on a few cores.
+MAX_EPISODES_WITHOUT_YES = 5000
 #: Characters of a loader's error kept in the message about a bad saved model.
 MAX_DETAIL_CHARS = 400
 
@@ -107,6 +110,11 @@ def register(subparsers: Any) -> None:
         help="default: the grid above; full: the leaderboard, every zoo agent, the test split and the robustness "
         "suite into --out (default results/), one experiment folder each",
     )
+    p.add_argument(
+        "--yes",
+        action="store_true",
+        help=f"run even above {MAX_EPISODES_WITHOUT_YES:,} episodes per speed point (controllers x tasks x seeds)",
+    )
     add_output_options(p)
     p.set_defaults(func=run)
 
@@ -147,7 +155,7 @@ def parse_seeds(text: str) -> tuple[int, ...]:
 def _names(option: str, values: list[str] | None) -> tuple[str, ...] | None:
     if values is None:
         return None
-    names = tuple(n for v in values for n in v.split(",") if n)
+    names = tuple(n.strip() for v in values for n in v.split(",") if n.strip())
     if not names:
         raise ValueError(f"{option}: expected at least one name (comma or space separated), got {' '.join(values)!r}")
     return names
@@ -184,7 +192,7 @@ def build_config(args: argparse.Namespace) -> EvaluateConfig:
     changes: dict[str, Any] = {
         "tasks": expand_tasks(tasks) if (tasks := _names("--tasks", args.tasks)) else None,
         "backend": args.backend,
-        "seeds": parse_seeds(args.seeds) if args.seeds else None,
+        "seeds": parse_seeds(args.seeds) if args.seeds is not None else None,
         "preview_steps": args.preview_steps,
     }
     changes = {k: v for k, v in changes.items() if v is not None}
@@ -290,6 +298,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         try:
             config = build_config(args)
+            announce_size(config, args.yes)
             out = output_folder(args.out or (QUICK_OUT if args.quick else DEFAULT_OUT), config)
             check_saved_models(config)
         except (ValueError, TypeError, OSError) as exc:
@@ -307,6 +316,30 @@ def run(args: argparse.Namespace) -> int:
         )
         print(f"edgefollow evaluate: interrupted; {kept}", file=sys.stderr)
         return INTERRUPTED
+
+
+def announce_size(config: EvaluateConfig, yes: bool) -> None:
+    """Print the run's size before it starts; raise ``ValueError`` above the limit unless ``yes``.
+
+    The size is the episodes per speed point: controller runs (a zoo agent once per training seed) x
+    tasks x seeds. The sweep runs that many at each of its speeds, and each speed search as many per
+    probed speed (about 10 to 60 speeds).
+    """
+    from edgefollow.evaluation.config import seeded_agents
+
+    seeded = seeded_agents(config, (*config.controllers, *config.path_controllers))
+    runs = sum(len(seeded.get(spec, (spec,))) for spec in (*config.controllers, *config.path_controllers))
+    episodes = runs * len(config.tasks) * len(config.seeds)
+    print(
+        f"evaluate: {runs} controller runs x {len(config.tasks)} tasks x {len(config.seeds)} seeds = {episodes:,} "
+        f"episodes per speed point ({len(config.sweep_speeds_m_s)} sweep speeds, then the speed search)",
+        file=sys.stderr,
+    )
+    if episodes > MAX_EPISODES_WITHOUT_YES and not yes:
+        raise ValueError(
+            f"--seeds/--controllers/--tasks: expected at most {MAX_EPISODES_WITHOUT_YES:,} episodes per speed point "
+            f"without --yes, got {episodes:,} ({len(config.seeds):,} seeds); pass --yes to run it, or fewer seeds"
+        )
 
 
 def _evaluate(args: argparse.Namespace, config: EvaluateConfig, out: pathlib.Path, store: Any) -> int:

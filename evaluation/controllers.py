@@ -166,12 +166,10 @@ def check_registered_name(name: str, alternatives: str = "") -> None:
 
     ``alternatives``: the other accepted forms, named in the message (e.g. "a saved model path").
     """
-    from edgefollow.validation import suggest
+    from edgefollow.baselines.registry import unknown_controller
 
-    names = _registered(name)
-    if name not in names:
-        other = f", {alternatives}" if alternatives else ""
-        raise ValueError(f"controller: expected one of {names}{other}, got {name!r}.{suggest(name, names)}")
+    if name not in _registered(name):
+        raise ValueError(unknown_controller(name, alternatives))
 
 
 def _registry_controller(name: str, env: Any) -> Policy:
