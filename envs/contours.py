@@ -367,7 +367,11 @@ def extent(contour: Contour) -> float:
 
 def check_extent(contour: Contour, argument: str) -> None:
     """Raise ``ValueError`` (naming ``argument``) for a contour far beyond the arm's reach."""
-    far = extent(contour)
+    check_reach(extent(contour), argument)
+
+
+def check_reach(far: float, argument: str) -> None:
+    """Raise ``ValueError`` (naming ``argument``) if a contour reaching ``far`` (m) from its start is beyond reach."""
     if far > MAX_CONTOUR_EXTENT_M:
         raise ValueError(
             f"{argument}: the contour reaches {far:.4g} m from its start, expected at most {MAX_CONTOUR_EXTENT_M:g} m"

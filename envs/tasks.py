@@ -16,6 +16,7 @@ from edgefollow.envs.contours import (
     Contour,
     Line,
     check_extent,
+    check_reach,
     curved_contour,
     step_contour,
     straight_contour,
@@ -140,6 +141,18 @@ def polyline_contour(points: Any, name: str = "custom") -> Contour:
         ValueError: fewer than two points, wrong shape, non-finite values, a zero-length segment or a
             self-intersection.
     """
+    pts, seg, lengths = _polyline_points(points)
+    if _polyline_self_intersects(pts):
+        raise ValueError("contour: the polyline intersects itself; an edge must be a simple curve")
+    pieces = [
+        Line((float(p[0]), float(p[1])), (float(d[0] / n), float(d[1] / n)), float(n))
+        for p, d, n in zip(pts[:-1], seg, lengths, strict=True)
+    ]
+    return Contour(pieces, name)
+
+
+def _polyline_points(points: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The points (M, 2), segment vectors and lengths (m) of a polyline, after the checks that cost O(M)."""
     try:
         pts = np.asarray(points, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -155,13 +168,7 @@ def polyline_contour(points: Any, name: str = "custom") -> Contour:
     if np.any(lengths <= LENGTH_TOL_M):
         k = int(np.argmin(lengths))
         raise ValueError(f"contour: segment {k} (points {k} and {k + 1}) has zero length; remove duplicates")
-    if _polyline_self_intersects(pts):
-        raise ValueError("contour: the polyline intersects itself; an edge must be a simple curve")
-    pieces = [
-        Line((float(p[0]), float(p[1])), (float(d[0] / n), float(d[1] / n)), float(n))
-        for p, d, n in zip(pts[:-1], seg, lengths, strict=True)
-    ]
-    return Contour(pieces, name)
+    return pts, seg, lengths
 
 
 def user_contour(contour: Any, tool_radius: float, travel: float = 0.0) -> Contour:
@@ -174,24 +181,25 @@ def user_contour(contour: Any, tool_radius: float, travel: float = 0.0) -> Conto
     The contour must also lie within the arm's reach (:data:`~edgefollow.envs.contours.MAX_CONTOUR_EXTENT_M`
     from its start: a polyline typed in millimetres does not) and have no pocket the tool cannot enter
     (:func:`~edgefollow.envs.contours.tool_pocket`: a hairpin or slot narrower than the tool, a concave corner
-    sharper than 90°).
+    sharper than 90°). A polyline's checks that cost O(M) (points, reach, segment lengths) run before the
+    self-intersection search, which tests every pair of segments.
 
     Raises:
         ValueError: an invalid polyline (see :func:`polyline_contour`), a contour beyond reach, a piece
             shorter than that, or a pocket the tool cannot enter.
     """
-    built = contour if isinstance(contour, Contour) else polyline_contour(contour)
-    check_extent(built, "contour")
-    what = "segment" if not isinstance(contour, Contour) else "piece"
     shortest = max(tool_radius, 0.5 * travel)
-    for k, piece in enumerate(built.pieces):
-        if piece.length < shortest:
-            raise ValueError(
-                f"contour: {what} {k} is {piece.length * 1e3:.2f} mm long, expected at least "
-                f"{shortest * 1e3:.2f} mm (the tool radius, {tool_radius * 1e3:.2f} mm, and half the travel in one "
-                f"period, {0.5 * travel * 1e3:.2f} mm); resample the polyline more coarsely, or build curves "
-                "from arcs with edgefollow.envs.contours.ChainBuilder"
-            )
+    if isinstance(contour, Contour):
+        built, what = contour, "piece"
+        check_extent(built, "contour")
+        _check_lengths([piece.length for piece in built.pieces], what, shortest, tool_radius, travel)
+    else:
+        pts, _, lengths = _polyline_points(contour)
+        reach = float(np.max(np.hypot(pts[:, 0] - pts[0, 0], pts[:, 1] - pts[0, 1])))  # a line's farthest: a vertex
+        check_reach(reach, "contour")
+        what = "segment"
+        _check_lengths(lengths, what, shortest, tool_radius, travel)
+        built = polyline_contour(pts)
     pocket = tool_pocket(built, tool_radius)
     if pocket is not None:
         at, piece, other, other_piece = pocket
@@ -202,6 +210,19 @@ def user_contour(contour: Any, tool_radius: float, travel: float = 0.0) -> Conto
             "tool cannot enter; widen it, or use a smaller tool_radius"
         )
     return built
+
+
+def _check_lengths(lengths: Any, what: str, shortest: float, tool_radius: float, travel: float) -> None:
+    """Raise ``ValueError`` for the first piece (segment) shorter than ``shortest`` (m)."""
+    short = np.flatnonzero(np.asarray(lengths) < shortest)
+    if short.size:
+        k = int(short[0])
+        raise ValueError(
+            f"contour: {what} {k} is {lengths[k] * 1e3:.2f} mm long, expected at least "
+            f"{shortest * 1e3:.2f} mm (the tool radius, {tool_radius * 1e3:.2f} mm, and half the travel in one "
+            f"period, {0.5 * travel * 1e3:.2f} mm); resample the polyline more coarsely, or build curves "
+            "from arcs with edgefollow.envs.contours.ChainBuilder"
+        )
 
 
 def _polyline_self_intersects(pts: np.ndarray) -> bool:

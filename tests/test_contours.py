@@ -220,3 +220,30 @@ def test_a_bad_workspace_annulus_is_a_clear_error(workspace):
 def test_bad_random_contour_options_are_clear_errors(options, error, match):
     with pytest.raises(error, match=match):
         make_contour("random", np.random.default_rng(0), options)
+
+
+@pytest.mark.parametrize(
+    ("first_segment", "scale", "match"),
+    [
+        (1e-4, 1.0, r"segment 0 is 0\.10 mm long"),  # shorter than the tool radius
+        (1e-3, 1e3, r"did you type millimetres"),  # a valid start, typed in millimetres
+    ],
+)
+def test_a_long_polyline_is_refused_by_the_cheap_checks_before_the_intersection_search(
+    first_segment: float, scale: float, match: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from edgefollow.envs import tasks
+
+    def search(points):
+        raise AssertionError("the self-intersection search ran before the cheap checks")
+
+    monkeypatch.setattr(tasks, "_polyline_self_intersects", search)
+    # 100,000 points 2 mm apart on an Archimedean spiral r = b theta (turns 12.6 mm apart, 0.9 m out),
+    # with a point inserted ``first_segment`` from the start.
+    b, s = 2e-3, 2e-3 * np.arange(100_000)
+    theta = np.sqrt(2.0 * s / b) + 1.0
+    spiral = np.column_stack([b * theta * np.cos(theta), b * theta * np.sin(theta)])
+    ahead = spiral[0] + first_segment * (spiral[1] - spiral[0]) / np.hypot(*(spiral[1] - spiral[0]))
+    points = scale * np.vstack([spiral[:1], ahead, spiral[1:]])
+    with pytest.raises(ValueError, match=match):
+        tasks.user_contour(points, tool_radius=1e-3)
