@@ -331,7 +331,7 @@ def announce_size(config: EvaluateConfig, yes: bool) -> None:
     runs = sum(len(seeded.get(spec, (spec,))) for spec in (*config.controllers, *config.path_controllers))
     episodes = runs * len(config.tasks) * len(config.seeds)
     print(
-        f"evaluate: {runs} controller runs x {len(config.tasks)} tasks x {len(config.seeds)} seeds = {episodes:,} "
+        f"note: {runs} controller runs x {len(config.tasks)} tasks x {len(config.seeds)} seeds = {episodes:,} "
         f"episodes per speed point ({len(config.sweep_speeds_m_s)} sweep speeds, then the speed search)",
         file=sys.stderr,
     )
