@@ -11,7 +11,7 @@ Layout of a run directory ``OUT``::
     OUT/checkpoints/<prefix>_vecnormalize_<N>_steps.pkl and (SAC) <prefix>_replay_buffer_<N>_steps.pkl
                                              (prefix "rl_model" every checkpoint_freq steps, "interrupted" on Ctrl-C)
     OUT/eval/evaluations.npz                 EvalCallback history
-    OUT/tb/                                  TensorBoard logs (if tensorboard is installed)
+    OUT/tb/                                  TensorBoard logs (with ``tensorboard: true``, if it is installed)
 """
 
 from __future__ import annotations

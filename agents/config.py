@@ -81,7 +81,7 @@ class TrainConfig:
             or "dummy" (all in this process).
         torch_threads: ``torch.set_num_threads`` (the machine is shared; keep it small).
         progress_bar: Show SB3's progress bar (tqdm).
-        tensorboard: Write TensorBoard logs if tensorboard is installed.
+        tensorboard: Write TensorBoard logs to ``OUT/tb`` (off by default; needs ``pip install tensorboard``).
         verbose: SB3 verbosity.
     """
 
@@ -109,7 +109,7 @@ class TrainConfig:
     vec_env: str = "auto"
     torch_threads: int = 1
     progress_bar: bool = True
-    tensorboard: bool = True
+    tensorboard: bool = False
     verbose: int = 0
 
     def __post_init__(self) -> None:

@@ -85,7 +85,10 @@ def resolved_policy_kwargs(config: TrainConfig) -> dict[str, Any]:
 
 
 def tensorboard_dir(config: TrainConfig, out_dir: pathlib.Path) -> str | None:
-    """``OUT/tb`` if asked for and tensorboard is installed, else None (with a note)."""
+    """``OUT/tb`` if asked for (``tensorboard: true``) and tensorboard is installed, else None.
+
+    Asked for but not installed: one warning (a run calls this once, to build or to resume its model).
+    """
     if not config.tensorboard:
         return None
     if importlib.util.find_spec("tensorboard") is None:

@@ -30,6 +30,8 @@ TRACE_FIGURES = {"straight": "Figs. 5-7", "step": "Figs. 10-12", "curved": "Figs
 RMS_FIGURES = {"straight": "Fig. 8", "curved": "Fig. 17"}
 #: Figure geometry (inches) and resolution (dots per inch).
 PANEL_WIDTH_IN, PANEL_HEIGHT_IN, DPI = 6.4, 1.6, 120
+#: Font size (pt) of a figure's multi-line title.
+TITLE_FONT_SIZE = 9
 BAR_GROUP_WIDTH = 0.8
 #: Colour map and number of distinct colours of the series (controllers and preview windows).
 SERIES_COLOURMAP, SERIES_COLOURS = "tab20", 20
@@ -127,11 +129,12 @@ def tolerable_speed_figure(leaderboard: Sequence[Row], out: pathlib.Path) -> pat
         labels = [_bar_label(rows[t]) if t in rows else "" for t in tasks]
         ax.bar_label(bars, labels=labels, fontsize=6)
     ax.set_xticks(np.arange(len(tasks)), tasks)
-    ax.set(
-        ylabel="tolerable speed (mm/s)",
-        title="Tolerable tangential speed (bars: ours, hatched: path preview window; black: paper)\n"
-        "agents: IQM over training seeds with 95 % bootstrap interval; ≥: censored at the cap; "
-        "0*: fails a low speed; ~: not monotone",
+    ax.set_ylabel("tolerable speed (mm/s)")
+    ax.set_title(  # one clause per line: at the default size the notes were wider than the figure
+        "Tolerable tangential speed (bars: ours, hatched: path preview window; black: paper)\n"
+        "agents: IQM over training seeds with 95 % bootstrap interval\n"
+        "≥: censored at the cap; 0*: fails a low speed; ~: not monotone",
+        fontsize=TITLE_FONT_SIZE,
     )
     ax.legend(fontsize=6, ncols=3)
     fig.tight_layout()

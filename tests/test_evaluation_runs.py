@@ -264,7 +264,7 @@ def test_render_rejects_a_bad_agent_file_with_exit_2(tmp_path, capsys):
 # --------------------------------------------------------------------------- progress
 
 
-def test_every_progress_bar_has_a_fixed_total_and_ends_full(monkeypatch):
+def test_every_progress_bar_has_a_fixed_total_and_ends_full(monkeypatch, tmp_path):
     from edgefollow.evaluation import executors
     from edgefollow.evaluation.config import load_config
     from edgefollow.evaluation.sweep import run_evaluation
@@ -287,7 +287,7 @@ def test_every_progress_bar_has_a_fixed_total_and_ends_full(monkeypatch):
             self.totals.add(self.total)
 
     monkeypatch.setattr(executors, "tqdm", Recorder)
-    config = load_config(pathlib.Path(_small_config(pathlib.Path(__import__("tempfile").mkdtemp()))))
+    config = load_config(pathlib.Path(_small_config(tmp_path)))
     with executors.LocalExecutor(workers=1, progress=True) as executor:
         run_evaluation(config, executor)
     assert len(bars) >= 2 and bars[0].desc == "evaluate: sweeps and traces"

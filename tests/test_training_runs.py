@@ -185,3 +185,18 @@ def test_training_leaves_no_folder_in_the_system_temp_folder(
     config = tiny("sac")
     build_model(config, train_module.envs.train_env(config), tmp_path / "sac").learn(64)
     assert not list(temp.glob("SB3-*"))
+
+
+@pytest.mark.parametrize(("asked", "warnings"), [(None, 0), (True, 1)])
+def test_the_missing_tensorboard_is_mentioned_only_when_asked_for(
+    asked: bool | None, warnings: int, tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch, caplog
+) -> None:
+    import importlib.util
+
+    find_spec = importlib.util.find_spec
+    missing = {"tensorboard"}  # as in the default install
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name in missing else find_spec(name, *a))
+    changes = {} if asked is None else {"tensorboard": asked}
+    with caplog.at_level("WARNING", logger="edgefollow.agents.train"):
+        train(tiny("ppo", n_timesteps=128, eval_freq=0, checkpoint_freq=0, **changes), tmp_path)
+    assert sum("tensorboard is not installed" in r.getMessage() for r in caplog.records) == warnings
