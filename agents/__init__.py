@@ -25,7 +25,7 @@ _EXPORTS = {
     "register_learned_controllers": "edgefollow.agents.zoo",
     "zoo_agents": "edgefollow.agents.zoo",
     "zoo_seeds": "edgefollow.agents.zoo",
-    "export_to_zoo": "edgefollow.agents.zoo",
+    "export_to_zoo": "edgefollow.agents.export",
     "train_seeds": "edgefollow.agents.seeds",
 }
 

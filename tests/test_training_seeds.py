@@ -10,7 +10,7 @@ import pathlib
 import gymnasium as gym
 import numpy as np
 import pytest
-from edgefollow.agents import artifacts, seeds, zoo
+from edgefollow.agents import artifacts, export, seeds, zoo
 from edgefollow.agents.config import TrainConfig
 from edgefollow.agents.train import TrainResult, train
 
@@ -254,8 +254,8 @@ def test_export_to_zoo_files_a_run_under_its_seed(tmp_path: pathlib.Path, monkey
     (run / "config.yaml").write_text(TrainConfig(seed=3, torch_threads=1).to_yaml())
     (run / "meta.json").write_text(json.dumps({"seed": 3}))
     with pytest.raises(ValueError, match=r"export_to_zoo\(seed=2\): expected the run's training seed 3"):
-        zoo.export_to_zoo(run, "ppo", seed=2, sweep=False)
-    target = zoo.export_to_zoo(run, "ppo", seed=3, sweep=False, command="edgefollow train --config c.yaml seed=3")
+        export.export_to_zoo(run, "ppo", seed=2, sweep=False)
+    target = export.export_to_zoo(run, "ppo", seed=3, sweep=False, command="edgefollow train --config c.yaml seed=3")
     assert target == tmp_path / "zoo" / "ppo" / "seed3" and zoo.zoo_seeds("ppo") == (3,)
     meta = json.loads((target / "meta.json").read_text())
     assert meta["command"] == "edgefollow train --config c.yaml seed=3" and meta["torch_threads"] == 1
@@ -263,7 +263,7 @@ def test_export_to_zoo_files_a_run_under_its_seed(tmp_path: pathlib.Path, monkey
     with pytest.raises(FileNotFoundError, match=r"holds seeds \(3,\) but no seed 0"):
         zoo.agent_dir(tmp_path / "zoo" / "ppo")
     with pytest.raises(ValueError, match="without '@'"):
-        zoo.export_to_zoo(run, "ppo@3", sweep=False)
+        export.export_to_zoo(run, "ppo@3", sweep=False)
 
 
 def test_package_data_ships_every_zoo_file() -> None:
@@ -291,3 +291,15 @@ def _search(pattern: str, text: str) -> bool:
     import re
 
     return re.search(pattern, text) is not None
+
+
+def test_the_export_summary_speeds_are_a_subset_of_the_evaluation_sweep() -> None:
+    from edgefollow.evaluation.config import SWEEP_SPEEDS_M_S
+
+    assert set(export.SUMMARY_SPEEDS_M_S) < set(SWEEP_SPEEDS_M_S)
+    assert not hasattr(zoo, "SWEEP_SPEEDS_M_S")  # one sweep, the evaluation's, goes by that name
+
+
+def test_export_to_zoo_refuses_a_classical_controller_name(tmp_path: pathlib.Path) -> None:
+    with pytest.raises(ValueError, match=r"expected a name that is not a classical controller .*got 'fdp'"):
+        export.export_to_zoo(tmp_path, "fdp", sweep=False)
