@@ -107,3 +107,83 @@ def test_training_says_once_that_it_rounds_the_budget(
         "a time; set n_timesteps to a multiple of 128 for an exact budget"
     ]
     assert "256/256" in capsys.readouterr().err  # the bar's total was the rounded budget from the start
+
+
+# ----------------------------------------------- train -> Ctrl-C -> resume -> evaluate -> leaderboard
+#: docs/own-agent.md's walkthrough shrunk to seconds: the model backend, a tiny network, a checkpoint every 256 steps.
+OWN_CONFIG = {
+    "algo": "ppo",
+    "env_id": "EdgeFollow/Random-v0",
+    "env_kwargs": {"backend": "model", "tangential_speed_range": [0.015, 0.05], "random_pool_size": 8},
+    "n_envs": 4,
+    "n_timesteps": 10_000_000,  # stopped by Ctrl-C long before
+    "policy_kwargs": {"net_arch": [8]},
+    "hyperparams": {"n_steps": 32, "batch_size": 64, "n_epochs": 1},
+    "eval_freq": 0,
+    "checkpoint_freq": 256,
+    "progress_bar": False,
+}
+#: The evaluation of docs/own-agent.md on one task, two seeds and a coarse speed search.
+OWN_EXPERIMENT = """\
+tasks: [straight]
+backend: model
+seeds: [0, 1]
+sweep_speeds_m_s: [0.02, 0.04]
+search: {start_m_s: 0.02, coarse_step_m_s: 0.02, maximum_m_s: 0.06}
+"""
+#: Env steps the resumed run trains beyond its checkpoint (whole rollouts of 32 x 4).
+RESUMED_STEPS = 512
+
+
+def test_a_users_agent_trains_resumes_after_ctrl_c_and_joins_the_leaderboard(
+    tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import csv
+    import os
+    import signal
+    import subprocess
+    import time
+
+    import yaml
+    from edgefollow.agents.artifacts import latest_checkpoint, saved_timesteps
+
+    from edgefollow.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    pathlib.Path("mine.yaml").write_text(yaml.safe_dump(OWN_CONFIG))
+    pathlib.Path("experiment.yaml").write_text(OWN_EXPERIMENT)
+    run = tmp_path / "runs" / "mine"
+    trainer = subprocess.Popen(
+        [sys.executable, "-m", "edgefollow", "train", "--config", "mine.yaml", "--out", str(run)],
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 180.0
+        while not list((run / "checkpoints").glob("rl_model_*_steps.zip")):
+            assert trainer.poll() is None and time.monotonic() < deadline, "no checkpoint was written"
+            time.sleep(0.1)
+        trainer.send_signal(signal.SIGINT)  # Ctrl-C
+        _, err = trainer.communicate(timeout=60.0)
+    finally:
+        if trainer.poll() is None:
+            trainer.kill()
+    assert trainer.returncode == 130 and f"(continue with --resume {run})" in err, err
+    checkpoint = latest_checkpoint(run).model
+    interrupted_at = saved_timesteps(checkpoint)
+    assert checkpoint.name == f"interrupted_{interrupted_at}_steps.zip" and not (run / "model.zip").exists()
+
+    budget = f"n_timesteps={interrupted_at + RESUMED_STEPS}"
+    assert main(["train", "--config", "mine.yaml", budget, "--resume", str(run)]) == 0
+    assert saved_timesteps(run / "model.zip") == interrupted_at + RESUMED_STEPS
+
+    specs = ["standard", str(checkpoint), str(run)]
+    argv = ["evaluate", "--config", "experiment.yaml", "--controllers", *specs, "--out", "results", "--workers", "1"]
+    assert main([*argv, "--no-progress", "--skip-figures"]) == 0
+    with open("results/leaderboard.csv", newline="") as handle:
+        rows = {row["controller"]: row for row in csv.DictReader(handle)}
+    assert set(rows) == set(specs)
+    assert rows[str(checkpoint)]["training_budget"] == f"{interrupted_at} env steps"
+    assert rows[str(run)]["training_budget"] == f"{interrupted_at + RESUMED_STEPS} env steps"
+    assert str(run) in capsys.readouterr().out  # the leaderboard printed at the end
