@@ -25,9 +25,8 @@ _EXPORTS = {
     "register_learned_controllers": "edgefollow.agents.zoo",
     "zoo_agents": "edgefollow.agents.zoo",
     "zoo_seeds": "edgefollow.agents.zoo",
-    "export_to_zoo": "edgefollow.agents.zoo",
+    "export_to_zoo": "edgefollow.agents.export",
     "train_seeds": "edgefollow.agents.seeds",
-    "ZOO_NAMES": "edgefollow.agents.zoo",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -23,14 +23,22 @@ from edgefollow.validation import suggest
 
 #: Supported algorithms: config name -> stable-baselines3 class name.
 ALGORITHMS = {"ppo": "PPO", "sac": "SAC"}
-#: Vector-env kinds: "auto" = the batched NumPy backend for backend "model", else subprocesses.
+#: Vector-env kinds: "auto" = the batched NumPy backend for backend "model" (another backend names its kind).
 VEC_ENV_KINDS = ("auto", "batched", "subproc", "dummy")
+#: Training's env backend when ``env_kwargs`` names none: the batched model backend the zoo is trained on
+#: (PyBullet trains at ~300 steps/s in subprocesses, the model backend at ~10^5 steps/s in one process).
+DEFAULT_BACKEND = "model"
 #: The eval env's seed is the training seed plus this (a stream disjoint from training).
 EVAL_SEED_OFFSET = 1000
+#: Resident memory of one PyBullet env worker of ``SubprocVecEnv`` (MB): the env alone peaks at ~200 MB
+#: (``ru_maxrss`` after 200 steps), and the worker also imports torch and SB3 (it unpickles agents/envs.py).
+SUBPROC_MEMORY_MB = 390
 #: Largest seed NumPy's legacy generators (used by SB3 and gymnasium's spaces) accept.
 MAX_SEED = 2**32 - 1
 #: Algorithm arguments a config may not set through ``hyperparams`` (they have their own keys).
 RESERVED_HYPERPARAMS = ("policy", "env", "seed", "verbose", "tensorboard_log", "policy_kwargs", "device")
+#: ``policy_kwargs.activation_fn`` names (the torch modules are in ``train.ACTIVATIONS``).
+ACTIVATION_NAMES = ("tanh", "relu", "elu", "leaky_relu")
 #: Prefix of a linear learning-rate / clip-range schedule string, as in rl-baselines3-zoo ("lin_3.0e-4").
 LINEAR_SCHEDULE_PREFIX = "lin_"
 #: Schedulable hyperparameters (accept ``lin_<float>``).
@@ -47,7 +55,8 @@ class TrainConfig:
     Attributes:
         algo: "ppo" or "sac".
         env_id: Training env id, e.g. "EdgeFollow/Random-v0".
-        env_kwargs: Env arguments (:class:`~edgefollow.envs.config.EnvConfig` fields, SI units).
+        env_kwargs: Env arguments (:class:`~edgefollow.envs.config.EnvConfig` fields, SI units); ``backend``
+            defaults to "model" (:data:`DEFAULT_BACKEND`), not the env's PyBullet.
         n_envs: Number of parallel environments.
         n_timesteps: Total training budget in env steps (summed over envs).
         seed: Seed of the networks, the training envs (``seed``) and the eval env (``seed + 1000``).
@@ -67,10 +76,12 @@ class TrainConfig:
         residual: Learn a correction added to the base controller's action (see ``wrappers``).
         residual_scale: The learned action is multiplied by this before it is added (dimensionless).
         base_controller: The classical controller under a residual agent ("standard").
-        vec_env: "auto", "batched" (model backend only), "subproc" or "dummy".
+        vec_env: "auto", "batched" (model backend only), "subproc" or "dummy". "auto" is "batched" on the
+            model backend; another backend with ``n_envs > 1`` must say "subproc" (one process per env)
+            or "dummy" (all in this process).
         torch_threads: ``torch.set_num_threads`` (the machine is shared; keep it small).
         progress_bar: Show SB3's progress bar (tqdm).
-        tensorboard: Write TensorBoard logs if tensorboard is installed.
+        tensorboard: Write TensorBoard logs to ``OUT/tb`` (off by default; needs ``pip install tensorboard``).
         verbose: SB3 verbosity.
     """
 
@@ -98,11 +109,13 @@ class TrainConfig:
     vec_env: str = "auto"
     torch_threads: int = 1
     progress_bar: bool = True
-    tensorboard: bool = True
+    tensorboard: bool = False
     verbose: int = 0
 
     def __post_init__(self) -> None:
         _check_types(self)
+        if "backend" not in self.env_kwargs:  # the zoo's backend, not the env's default (PyBullet)
+            object.__setattr__(self, "env_kwargs", {"backend": DEFAULT_BACKEND, **self.env_kwargs})
         _check_values(self)
 
     @classmethod
@@ -135,9 +148,15 @@ def load_config(path: str | pathlib.Path, overrides: list[str] | tuple[str, ...]
     path = pathlib.Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"config: no such file {str(path)!r}")
-    data = yaml.safe_load(path.read_text()) or {}
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise ValueError(f"--config {path}: expected a YAML file, got one that does not parse ({exc})") from None
     if not isinstance(data, dict):
-        raise ValueError(f"{path}: expected a mapping of TrainConfig fields, got {type(data).__name__}")
+        found = "an empty file" if data is None else f"a {type(data).__name__}"
+        raise ValueError(
+            f"--config {path}: expected a mapping of TrainConfig fields (e.g. configs/agents/ppo.yaml), got {found}"
+        )
     return TrainConfig.from_dict(apply_overrides(data, overrides), where=str(path))
 
 
@@ -218,6 +237,14 @@ def _check_values(config: TrainConfig) -> None:
         raise ValueError(f"algo: expected one of {tuple(ALGORITHMS)}, got {config.algo!r}.{hint}")
     if config.vec_env not in VEC_ENV_KINDS:
         raise ValueError(f"vec_env: expected one of {VEC_ENV_KINDS}, got {config.vec_env!r}")
+    backend = config.env_kwargs["backend"]
+    if config.vec_env == "auto" and backend != "model" and isinstance(config.n_envs, int) and config.n_envs > 1:
+        raise ValueError(
+            f"vec_env: expected 'subproc' or 'dummy' for backend={backend!r} with n_envs={config.n_envs}, got "
+            f"'auto'. 'subproc' runs {config.n_envs} processes (~{SUBPROC_MEMORY_MB} MB each, "
+            f"~{config.n_envs * SUBPROC_MEMORY_MB / 1000:.1f} GB); 'dummy' runs them in this process; or train on "
+            "the batched model backend (env_kwargs.backend=model, what the zoo is trained on)"
+        )
     for name in ("n_envs", "n_timesteps", "n_eval_episodes", "torch_threads"):
         if getattr(config, name) < 1:
             raise ValueError(f"{name}: expected an integer >= 1, got {getattr(config, name)}")
@@ -234,6 +261,7 @@ def _check_values(config: TrainConfig) -> None:
         if getattr(config, name) <= 0:
             raise ValueError(f"{name}: expected a positive number, got {getattr(config, name)}")
     _check_hyperparams(config.algo, config.hyperparams)
+    _check_policy(config.algo, config.policy, config.policy_kwargs)
     _check_env_ids(config)
     _check_env_kwargs(config)
 
@@ -275,6 +303,42 @@ def _check_hyperparams(algo: str, hyperparams: dict[str, Any]) -> None:
             hyperparams[key] = value = int(value)
         if _is_number(default) and not _is_number(value) and not _is_schedule(key, value):
             raise ValueError(f"hyperparams.{key}: expected a number, got {describe_value(value)}")
+
+
+def _check_policy(algo: str, policy: str, kwargs: dict[str, Any]) -> None:
+    """``policy`` is an SB3 policy name of ``algo``, ``policy_kwargs`` arguments of it (before SB3 sees them)."""
+    import stable_baselines3
+
+    aliases = getattr(stable_baselines3, ALGORITHMS[algo]).policy_aliases
+    if policy not in aliases:
+        raise ValueError(f"policy: expected one of {tuple(aliases)}, got {policy!r}.{suggest(str(policy), aliases)}")
+    built = ("self", "observation_space", "action_space", "lr_schedule")
+    allowed = [name for name in inspect.signature(aliases[policy].__init__).parameters if name not in built]
+    for key in kwargs:
+        if key not in allowed:
+            raise ValueError(f"policy_kwargs.{key}: not an argument of {policy} ({algo}).{suggest(str(key), allowed)}")
+    if "net_arch" in kwargs:
+        _check_net_arch(algo, kwargs["net_arch"])
+    activation = kwargs.get("activation_fn", ACTIVATION_NAMES[0])
+    if activation not in ACTIVATION_NAMES:
+        hint = suggest(str(activation), ACTIVATION_NAMES)
+        raise ValueError(f"policy_kwargs.activation_fn: expected one of {ACTIVATION_NAMES}, got {activation!r}.{hint}")
+    if "log_std_init" in kwargs and not _is_number(kwargs["log_std_init"]):
+        raise ValueError(f"policy_kwargs.log_std_init: expected a number, got {describe_value(kwargs['log_std_init'])}")
+
+
+def _check_net_arch(algo: str, net_arch: Any) -> None:
+    """A list of layer widths (``[64, 64]``) or, per network, a mapping (PPO ``pi``/``vf``, SAC ``pi``/``qf``)."""
+    heads = ("pi", "vf") if algo == "ppo" else ("pi", "qf")
+    example = f"[64, 64] or {{{heads[0]}: [64, 64], {heads[1]}: [64, 64]}}"
+    if isinstance(net_arch, dict):
+        for key, widths in net_arch.items():
+            if key not in heads:
+                raise ValueError(f"policy_kwargs.net_arch: expected the keys {heads} ({algo}), got {key!r}")
+            _check_net_arch(algo, widths)
+        return
+    if not isinstance(net_arch, list) or not all(_is_number(n) and n == int(n) and n >= 1 for n in net_arch):
+        raise ValueError(f"policy_kwargs.net_arch: expected layer widths such as {example}, got {net_arch!r}")
 
 
 def _is_schedule(key: str, value: Any) -> bool:

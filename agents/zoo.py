@@ -9,7 +9,7 @@ An agent is named ``"<name>@<k>"`` (``"ppo@3"``: seed 3); the bare name ``"ppo"`
 (:data:`DEFAULT_SEED`), and so is the path ``agents/zoo/ppo``. :func:`zoo_seeds` lists the seeds present
 for a name (what an evaluation over training seeds iterates over).
 
-``register_learned_controllers()`` adds the agents of :data:`ZOO_NAMES` ("ppo", "ppo_np10", ...) to
+``register_learned_controllers()`` adds the agents found in the zoo folder ("ppo", "ppo_np10", ...) to
 :func:`edgefollow.baselines.registry.make_controller`, as ``"ppo"`` and ``"ppo@<k>"`` for every seed
 present. A factory ``factory(env)`` returns a
 :class:`~edgefollow.agents.policies.LearnedController` after checking that the env produces the
@@ -26,24 +26,17 @@ import pathlib
 import re
 from typing import Any
 
-from edgefollow.agents.config import TrainConfig
 from edgefollow.agents.policies import (
     CONFIG_FILE,
-    META_FILE,
     MODEL_FILE,
-    SUMMARY_FILE,
     LearnedController,
     inference_env_config,
 )
 
-from edgefollow import atomic
-from edgefollow.atomic import atomic_path
 from edgefollow.validation import suggest
 
 #: Directory of the committed agents.
 ZOO_DIR = pathlib.Path(__file__).resolve().parent / "zoo"
-#: Agents registered as controllers (each a directory under :data:`ZOO_DIR`).
-ZOO_NAMES = ("ppo", "ppo_np10", "ppo_nopreview", "ppo_residual", "sac", "ppo_stiffness", "ppo_path")
 #: The training seed a bare name ("ppo") and a name folder (``agents/zoo/ppo``) stand for.
 DEFAULT_SEED = 0
 #: ``"<name>@<seed>"`` picks a training seed.
@@ -56,12 +49,18 @@ _SEED_DIR_RE = re.compile(rf"^{SEED_DIR_PREFIX}(0|[1-9][0-9]*)$")
 
 
 def is_agent_dir(path: str | pathlib.Path) -> bool:
-    """True if ``path`` is a saved agent: a run folder (model.zip and config.yaml) or a zoo name folder.
+    """True if ``path`` is a saved agent: a run folder (model.zip and config.yaml), a zoo name folder or a run's model.
+
+    A run's model is ``RUN/model.zip`` or a checkpoint ``RUN/checkpoints/<prefix>_<N>_steps.zip``.
 
     A name folder (``agents/zoo/ppo``, seed subfolders) counts if its seed-0 agent does; loaders resolve
     it with :func:`agent_dir`.
     """
     path = pathlib.Path(path)
+    if path.suffix == ".zip" and path.is_file():
+        from edgefollow.agents.artifacts import run_of_model
+
+        return run_of_model(path) is not None
     if _has_agent(path):
         return True
     return path.is_dir() and _has_agent(seed_dir(path, DEFAULT_SEED))
@@ -142,13 +141,17 @@ def zoo_agent_dir(name: str) -> pathlib.Path:
 
 
 def agent_dir(name_or_path: str | pathlib.Path) -> pathlib.Path:
-    """A zoo name ("ppo", "ppo@3") or a path to a model directory (or its model.zip) -> the directory.
+    """A zoo name ("ppo", "ppo@3") or a path to a model directory (or a model file of it) -> the directory.
+
+    A checkpoint ``RUN/checkpoints/<prefix>_<N>_steps.zip`` resolves to its run folder ``RUN``.
 
     A name folder with seed subfolders (``agents/zoo/ppo``) resolves to its seed 0.
     """
     path = pathlib.Path(name_or_path)
     if path.suffix == ".zip" and path.is_file():
-        return path.parent
+        from edgefollow.agents.artifacts import run_of_model
+
+        return run_of_model(path) or path.parent
     if path.is_dir():
         if not _has_agent(path) and folder_seeds(path):
             if DEFAULT_SEED not in folder_seeds(path):
@@ -164,14 +167,21 @@ def agent_dir(name_or_path: str | pathlib.Path) -> pathlib.Path:
 def load_agent(name_or_path: str | pathlib.Path, env: Any = None) -> LearnedController:
     """Load a saved agent; with ``env``, check that its observation layout matches (see module docstring)."""
     directory = agent_dir(name_or_path)
+    model_file = _model_file(name_or_path)
     if env is None:
-        return LearnedController(directory)
+        return LearnedController(directory, model_file=model_file)
     from edgefollow.baselines.policies import env_config
 
     config = env_config(env)
-    controller = LearnedController(directory, env_config=config)
+    controller = LearnedController(directory, env_config=config, model_file=model_file)
     check_compatible(controller, config, str(name_or_path))
     return controller
+
+
+def _model_file(name_or_path: str | pathlib.Path) -> pathlib.Path | None:
+    """The model file a path names (a checkpoint or model.zip), None for a name or a folder (its model.zip)."""
+    path = pathlib.Path(name_or_path)
+    return path if path.suffix == ".zip" and path.is_file() else None
 
 
 def check_compatible(controller: LearnedController, config: Any, name: str) -> None:
@@ -207,16 +217,18 @@ def controller_factory(name: str) -> Any:
     return factory
 
 
-def register_learned_controllers(names: tuple[str, ...] = ZOO_NAMES) -> tuple[str, ...]:
+def register_learned_controllers(names: tuple[str, ...] | None = None) -> tuple[str, ...]:
     """Register the zoo agents with ``edgefollow.baselines`` (idempotent); returns the names registered.
 
-    Each agent ``name`` is registered as ``"<name>@<k>"`` for every seed k present and, if seed 0 is
-    present, as ``name`` (seed 0). Agents whose folder is missing are skipped (not trained/committed).
+    ``names`` defaults to every agent in the zoo folder (:func:`zoo_agents`, so an agent exported with
+    :func:`~edgefollow.agents.export.export_to_zoo` is a controller name at once). Each agent ``name`` is registered as
+    ``"<name>@<k>"`` for every seed k present and, if seed 0 is present, as ``name`` (seed 0). Agents
+    whose folder is missing are skipped.
     """
     from edgefollow.baselines.registry import register_controller
 
     registered: list[str] = []
-    for name in names:
+    for name in zoo_agents() if names is None else names:
         seeds = folder_seeds(ZOO_DIR / name)
         registered += [name] if DEFAULT_SEED in seeds else []
         registered += [f"{name}{SEED_SEPARATOR}{seed}" for seed in seeds]
@@ -239,122 +251,10 @@ def check_agent_seed(name: str) -> None:
         raise ValueError(str(exc)) from None
 
 
-#: Files copied from a run directory into the zoo (checkpoints, logs and evaluations stay behind).
-ZOO_FILES = ("model.zip", "vecnormalize.pkl", "config.yaml", "meta.json", "summary.json")
-#: Paper tasks and speeds (m/s) of the zoo summary's sweep (rms at 20 mm/s, success at higher speeds).
-SWEEP_ENV_IDS = ("EdgeFollow/Straight-v0", "EdgeFollow/Step-v0", "EdgeFollow/Curved-v0")
-SWEEP_SPEEDS_M_S = (0.020, 0.030, 0.050, 0.070, 0.100)
-#: Seeds per sweep point.
-SWEEP_EPISODES = 3
+def __getattr__(name: str) -> Any:
+    """``zoo.export_to_zoo``: moved to :mod:`edgefollow.agents.export` (also ``edgefollow.agents.export_to_zoo``)."""
+    if name == "export_to_zoo":
+        from edgefollow.agents.export import export_to_zoo
 
-
-def export_to_zoo(
-    run_dir: str | pathlib.Path,
-    name: str,
-    seed: int | None = None,
-    sweep: bool = True,
-    overwrite: bool = False,
-    command: str | None = None,
-) -> pathlib.Path:
-    """Copy a trained agent into ``agents/zoo/<name>/seed<k>/``; add the paper-task sweep to its summary.json.
-
-    Args:
-        run_dir: A run directory of ``edgefollow train`` (with model.zip and config.yaml).
-        name: The zoo name (a folder under :data:`ZOO_DIR`).
-        seed: The training seed k (default: the run's ``seed``); it must be the run's ``seed``.
-        sweep: Evaluate the paper tasks at :data:`SWEEP_SPEEDS_M_S` into summary.json.
-        overwrite: Replace an agent already in the zoo under ``name`` and ``seed`` (the committed agents are
-            what the leaderboard was made with; without it an existing agent raises).
-        command: The command line that trained the run, recorded in meta.json if the run did not record it
-            (runs of ``edgefollow train`` before it did).
-
-    Returns:
-        The zoo folder of the agent.
-
-    Raises:
-        FileNotFoundError: ``run_dir`` has no model.zip or config.yaml.
-        FileExistsError: ``name`` with ``seed`` is already in the zoo and ``overwrite`` is False.
-        ValueError: ``seed`` is not the seed the run was trained with, or ``name`` contains ``@``.
-    """
-    import shutil
-
-    source = pathlib.Path(run_dir)
-    missing = [file for file in (MODEL_FILE, CONFIG_FILE) if not (source / file).is_file()]
-    if missing:
-        raise FileNotFoundError(
-            f"run_dir: expected a run directory of edgefollow train with {' and '.join(missing)}, got {str(source)!r}"
-        )
-    seed = _export_seed(source, name, seed)
-    target = seed_dir(ZOO_DIR / name, seed)
-    existing = [file for file in ZOO_FILES if (target / file).exists()]
-    if existing and not overwrite:
-        raise FileExistsError(
-            f"export_to_zoo(name={name!r}, seed={seed}): expected a seed not in the zoo, found the agent "
-            f"{str(target)!r} ({', '.join(existing)}); pass overwrite=True to replace it, or choose another name"
-        )
-    target.mkdir(parents=True, exist_ok=True)
-    for file in ZOO_FILES:
-        (target / file).unlink(missing_ok=True)  # no stale file of the replaced agent stays behind
-        if (source / file).is_file():
-            with atomic_path(target / file) as temp:
-                shutil.copy2(source / file, temp)
-    _complete_meta(target, name, seed, command)
-    if sweep:
-        _write_sweep(target)
-    return target
-
-
-def _export_seed(source: pathlib.Path, name: str, seed: int | None) -> int:
-    """The seed folder of an export: the run's training seed (``seed``, if given, must equal it)."""
-    if not name or SEED_SEPARATOR in name or "/" in name:
-        raise ValueError(f"export_to_zoo: expected a folder name without '@' or '/' (e.g. 'ppo'), got {name!r}")
-    trained = _train_config(source).seed
-    if seed is not None and seed != trained:
-        raise ValueError(
-            f"export_to_zoo(seed={seed}): expected the run's training seed {trained} ({source / CONFIG_FILE}); "
-            f"the zoo's seed<k> folder is the seed that trained the agent"
-        )
-    return trained
-
-
-def _train_config(directory: pathlib.Path) -> TrainConfig:
-    """The resolved config saved in a run or zoo folder."""
-    import yaml
-
-    return TrainConfig.from_dict(yaml.safe_load((directory / CONFIG_FILE).read_text()), str(directory / CONFIG_FILE))
-
-
-def _complete_meta(target: pathlib.Path, name: str, seed: int, command: str | None) -> None:
-    """Add to meta.json what reproduces the agent and an older run did not record (never overwrites)."""
-    import json
-
-    path = target / META_FILE
-    meta = json.loads(path.read_text()) if path.is_file() else {}
-    meta.setdefault("torch_threads", _train_config(target).torch_threads)
-    if command is not None:
-        meta.setdefault("command", command)
-    relative = seed_dir(pathlib.Path("agents", "zoo", name), seed) / CONFIG_FILE
-    meta["reproduce"] = f"edgefollow train --config {relative} --out DIR"
-    atomic.write_text(path, json.dumps(meta, indent=2) + "\n")
-
-
-def _write_sweep(target: pathlib.Path) -> None:
-    """The paper tasks at :data:`SWEEP_SPEEDS_M_S` (model backend) into the agent's summary.json."""
-    import json
-
-    from edgefollow.agents.rollouts import speed_sweep
-
-    controller = LearnedController(target)
-    kwargs = {
-        "backend": "model",
-        "preview_steps": controller.preview_steps,
-        "history": controller.history,
-        "preview_model": inference_env_config(controller.config).preview_model,
-    }
-    summary_path = target / SUMMARY_FILE
-    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
-    summary["paper_tasks_model_backend"] = speed_sweep(
-        controller, SWEEP_ENV_IDS, SWEEP_SPEEDS_M_S, kwargs, SWEEP_EPISODES
-    )
-    summary["paper_tasks_seeds"] = list(range(SWEEP_EPISODES))
-    atomic.write_text(summary_path, json.dumps(summary, indent=2) + "\n")
+        return export_to_zoo
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

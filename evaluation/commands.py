@@ -51,6 +51,9 @@ RUN_HASH_CHARS = 12
 USAGE_ERROR = 2
 #: Exit code after Ctrl-C (128 + SIGINT, the shell's convention).
 INTERRUPTED = 130
+#: Episodes per speed point (controller runs x tasks x seeds) above which a run asks for ``--yes``: the default
+#: grid has 260, and each speed point of 5,000 PyBullet episodes takes hours on a few cores.
+MAX_EPISODES_WITHOUT_YES = 5000
 #: Characters of a loader's error kept in the message about a bad saved model.
 MAX_DETAIL_CHARS = 400
 
@@ -68,7 +71,8 @@ def register(subparsers: Any) -> None:
         "--controllers",
         nargs="+",
         metavar="SPEC",
-        help="registry names, SB3 .zip paths or module:factory (comma or space separated)",
+        help="registry names (zoo agents included), run folders or .zip paths (checkpoints too), or module:factory "
+        "(the module is looked up in the working directory first); comma or space separated",
     )
     p.add_argument(
         "--tasks",
@@ -84,7 +88,7 @@ def register(subparsers: Any) -> None:
         "--preview-study",
         action=argparse.BooleanOptionalAction,
         default=None,
-        help="run the preview-length study (default: on)",
+        help="run the preview-length study (default: on, off when --controllers names the controllers)",
     )
     add_execution_options(p)
     p.add_argument(
@@ -105,6 +109,11 @@ def register(subparsers: Any) -> None:
         default="default",
         help="default: the grid above; full: the leaderboard, every zoo agent, the test split and the robustness "
         "suite into --out (default results/), one experiment folder each",
+    )
+    p.add_argument(
+        "--yes",
+        action="store_true",
+        help=f"run even above {MAX_EPISODES_WITHOUT_YES:,} episodes per speed point (controllers x tasks x seeds)",
     )
     add_output_options(p)
     p.set_defaults(func=run)
@@ -179,7 +188,7 @@ def parse_seeds(text: str) -> tuple[int, ...]:
 def _names(option: str, values: list[str] | None) -> tuple[str, ...] | None:
     if values is None:
         return None
-    names = tuple(n for v in values for n in v.split(",") if n)
+    names = tuple(n.strip() for v in values for n in v.split(",") if n.strip())
     if not names:
         raise ValueError(f"{option}: expected at least one name (comma or space separated), got {' '.join(values)!r}")
     return names
@@ -216,14 +225,15 @@ def build_config(args: argparse.Namespace) -> EvaluateConfig:
     changes: dict[str, Any] = {
         "tasks": expand_tasks(tasks) if (tasks := _names("--tasks", args.tasks)) else None,
         "backend": args.backend,
-        "seeds": parse_seeds(args.seeds) if args.seeds else None,
+        "seeds": parse_seeds(args.seeds) if args.seeds is not None else None,
         "preview_steps": args.preview_steps,
     }
     changes = {k: v for k, v in changes.items() if v is not None}
     if "seeds" in changes and config.trace_seed not in changes["seeds"]:
         changes["trace_seed"] = changes["seeds"][0]
-    if args.preview_study is not None:
-        changes["preview_study"] = dataclasses.replace(config.preview_study, enabled=args.preview_study)
+    preview_study = args.preview_study if args.preview_study is not None else (None if controllers is None else False)
+    if preview_study is not None:  # a run that names its controllers is about them: no FEP/FDP study unless asked
+        changes["preview_study"] = dataclasses.replace(config.preview_study, enabled=preview_study)
     config = dataclasses.replace(config, **changes)
     config.validate()
     if not config.tasks:
@@ -321,6 +331,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         try:
             config = build_config(args)
+            announce_size(config, args.yes)
             out = output_folder(args.out or (QUICK_OUT if args.quick else DEFAULT_OUT), config)
             check_saved_models(config)
         except (ValueError, TypeError, OSError) as exc:
@@ -339,6 +350,30 @@ def run(args: argparse.Namespace) -> int:
         )
         print(f"edgefollow evaluate: interrupted; {kept}", file=sys.stderr)
         return INTERRUPTED
+
+
+def announce_size(config: EvaluateConfig, yes: bool) -> None:
+    """Print the run's size before it starts; raise ``ValueError`` above the limit unless ``yes``.
+
+    The size is the episodes per speed point: controller runs (a zoo agent once per training seed) x
+    tasks x seeds. The sweep runs that many at each of its speeds, and each speed search as many per
+    probed speed (about 10 to 60 speeds).
+    """
+    from edgefollow.evaluation.config import seeded_agents
+
+    seeded = seeded_agents(config, (*config.controllers, *config.path_controllers))
+    runs = sum(len(seeded.get(spec, (spec,))) for spec in (*config.controllers, *config.path_controllers))
+    episodes = runs * len(config.tasks) * len(config.seeds)
+    print(
+        f"note: {runs} controller runs x {len(config.tasks)} tasks x {len(config.seeds)} seeds = {episodes:,} "
+        f"episodes per speed point ({len(config.sweep_speeds_m_s)} sweep speeds, then the speed search)",
+        file=sys.stderr,
+    )
+    if episodes > MAX_EPISODES_WITHOUT_YES and not yes:
+        raise ValueError(
+            f"--seeds/--controllers/--tasks: expected at most {MAX_EPISODES_WITHOUT_YES:,} episodes per speed point "
+            f"without --yes, got {episodes:,} ({len(config.seeds):,} seeds); pass --yes to run it, or fewer seeds"
+        )
 
 
 def _evaluate(config: EvaluateConfig, out: pathlib.Path, store: Any, execution: Execution) -> int:
