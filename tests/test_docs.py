@@ -14,8 +14,6 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PAGES = sorted([ROOT / "README.md", *(ROOT / "docs").glob("*.md")])
-#: Pages another branch is writing: a link to one is checked once it exists.
-PENDING_PAGES = {ROOT / "docs" / "own-agent.md"}
 #: Folders that are not the repository's own text (caches, build output, local runs).
 SKIPPED_DIRS = {".git", "build", "runs", "__pycache__", ".pytest_cache", ".mypy_cache", ".ruff_cache", ".venv"}
 LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)(?:\s+\"[^\"]*\")?\)")
@@ -73,8 +71,6 @@ def test_every_relative_link_and_image_resolves(page):
             continue
         path_part, _, anchor = target.partition("#")
         path = (page.parent / path_part).resolve() if path_part else page
-        if path in PENDING_PAGES and not path.exists():
-            continue
         if not path.is_relative_to(ROOT) or not path.exists():
             broken.append(f"{target}: no such file in the repository")
         elif anchor and path.suffix == ".md" and anchor not in anchors(path):
