@@ -3,49 +3,19 @@ and the installed package wins over a clone folder named ``edgefollow``."""
 
 from __future__ import annotations
 
-import json
 import os
 import pathlib
 import subprocess
 import sys
 
 import pytest
-import yaml
 
 from edgefollow import cli
 from edgefollow.cli import build_parser, main
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-CONFIGS = sorted((REPO / "configs" / "agents").glob("*.yaml"))
-#: Overrides that shrink a shipped config to a few seconds; its callbacks and progress bar stay as configured.
-SHRINK = {
-    "n_envs": 2,
-    "vec_env": "dummy",
-    "n_timesteps": 64,
-    "policy_kwargs.net_arch": [8],
-    "env_kwargs.backend": "model",
-    "n_eval_episodes": 1,
-    "eval_env_kwargs.tangential_speed": 0.1,
-    "eval_env_kwargs.backend": "model",
-}
-SHRINK_HYPERPARAMS = {
-    "ppo": {"n_steps": 32, "batch_size": 32, "n_epochs": 1},
-    "sac": {"learning_starts": 16, "batch_size": 16, "buffer_size": 1000, "gradient_steps": 1},
-}
 #: Libraries that parsing the command line must not import (seconds of start-up).
 HEAVY = ("torch", "stable_baselines3", "matplotlib", "pybullet")
-
-
-def _without_rich(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Make ``import rich`` fail, as in the default install (rich is not a dependency)."""
-    monkeypatch.setitem(sys.modules, "rich", None)
-    monkeypatch.setitem(sys.modules, "tqdm.rich", None)
-
-
-def _shrunk(path: pathlib.Path) -> list[str]:
-    algo = yaml.safe_load(path.read_text())["algo"]
-    items = {**SHRINK, **{f"hyperparams.{key}": value for key, value in SHRINK_HYPERPARAMS[algo].items()}}
-    return [f"{key}={json.dumps(value)}" for key, value in items.items()]
 
 
 # ------------------------------------------------------- a fast command line
