@@ -37,7 +37,7 @@ from edgefollow.validation import suggest
 def _make_model(num_envs: int, task: str, contour: Any, kwargs: dict[str, Any]) -> BatchedEdgeModel:
     if task not in TASK_NAMES:
         raise ValueError(f"task: expected one of {TASK_NAMES}, got {task!r}.{suggest(str(task), TASK_NAMES)}")
-    pool = kwargs.pop("random_pool_size", 512)
+    pool = kwargs.pop("random_pool_size", None)
     threads = kwargs.pop("num_threads", None)
     kwargs.setdefault("backend", "model")
     return BatchedEdgeModel(num_envs, task, EnvConfig.from_kwargs(kwargs), contour, pool, num_threads=threads)
@@ -53,7 +53,13 @@ class EdgeFollowVectorEnv(VectorEnv):
     """Gymnasium ``VectorEnv`` of ``num_envs`` edge-following loops (batched model backend).
 
     Accepts the single env's arguments (``task``, ``contour``, every ``EnvConfig`` field) plus
-    ``random_pool_size`` (Random task only) and ``num_threads`` (the kernels' threads; default all).
+    ``random_pool_size`` (Random task only: contours from a seeded pool of that size instead of each env's
+    generator; fast resets for training, but then not the single env's episodes) and ``num_threads``
+    (the kernels' threads; default all).
+
+    Seeding is Gymnasium's: ``reset(seed=s)`` gives env i the episode of the single env's
+    ``reset(seed=s + i)``, ``reset(seed=[s_0, ..., s_{n-1}])`` gives env i seed s_i, and the auto-reset
+    continues each env's own generator (:mod:`edgefollow.envs.batched`).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
@@ -74,8 +80,10 @@ class EdgeFollowVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
-        """Reset every environment; ``seed`` (an integer >= 0) seeds the one generator of the batch."""
+    def reset(
+        self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict]:
+        """Reset every environment; ``seed``: None, s (env i gets s + i) or one seed per env."""
         check_no_reset_options(options)
         self.model.reset(slice(None), seed=seed)
         obs, _ = self.model.observe()
@@ -141,9 +149,9 @@ class EdgeFollowSB3VecEnv(VecEnv):
         return obs, reward.astype(np.float32), done, infos
 
     def seed(self, seed: int | None = None) -> list[int | None]:
-        """Seed the next reset."""
+        """Seed the next reset: env i gets ``seed + i`` (SB3's and Gymnasium's convention)."""
         self._seed = seed
-        return [seed] * self.num_envs
+        return [None if seed is None else seed + i for i in range(self.num_envs)]
 
     def close(self) -> None:
         """Nothing to release."""

@@ -86,14 +86,14 @@ def test_vector_errors():
     for wrong in (np.zeros((3, 2)), np.zeros(3), np.zeros((2, 2))):
         with pytest.raises(ValueError, match=r"actions: expected shape \(2, 1\)"):
             env.step(wrong)
-    for seed in (-1, [1, 2], 1.5, True):
-        with pytest.raises(ValueError, match=r"seed: expected None or an integer >= 0"):
+    for seed in (-1, [1, 2, 3], 1.5, True):
+        with pytest.raises(ValueError, match=r"seed: expected"):
             env.reset(seed=seed)
     with pytest.raises(ValueError, match="options: expected none"):
         env.reset(seed=0, options={"task": "step"})
     sb3 = EdgeFollowSB3VecEnv(num_envs=2)
     sb3.seed(-3)
-    with pytest.raises(ValueError, match=r"seed: expected None or an integer >= 0"):
+    with pytest.raises(ValueError, match=r"seed: expected None, an integer >= 0"):
         sb3.reset()
 
 

@@ -1,0 +1,84 @@
+"""Gymnasium's vector seeding on the batched backend: env i after ``reset(seed=s)`` is the single env's seed s + i."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from edgefollow.envs import ENV_IDS, TEST_ENV_ID
+from edgefollow.envs.edge_env import NOISE_BLOCK
+
+from .conftest import LeadCompensator
+
+#: Per-episode draws (speed, stiffness) and sensor noise on; short episodes so that every env auto-resets.
+DRAWS = {
+    "tangential_speed_range": (0.02, 0.08),
+    "stiffness_range": (5000.0, 50000.0),
+    "force_noise_std": 0.1,
+}
+INFO_KEYS = ("contact_force", "force_error", "normal_velocity_command", "arc_length", "tangential_speed", "stiffness")
+
+
+def _kwargs(env_id: str) -> dict:
+    return {"contour_options": {"name": "wave"}} if env_id == TEST_ENV_ID else {}
+
+
+def _lockstep(env_id: str, kwargs: dict, seed, singles_seeds, steps: int, actions) -> int:
+    """Step the vector env and one single env per row side by side; assert every number equal.
+
+    Returns the lengths of the episodes that ended.
+    """
+    n = len(singles_seeds)
+    vec = gym.make_vec(env_id, num_envs=n, backend="model", **kwargs)
+    singles = [gym.make(env_id, backend="model", disable_env_checker=True, **kwargs) for _ in range(n)]
+    obs, _ = vec.reset(seed=seed)
+    single_obs = [env.reset(seed=s)[0] for env, s in zip(singles, singles_seeds, strict=True)]
+    np.testing.assert_array_equal(obs, np.array(single_obs))
+    lengths = []
+    for _ in range(steps):
+        action = actions(obs)
+        obs, reward, terminated, truncated, info = vec.step(action)
+        for i, env in enumerate(singles):
+            o, r, term, trunc, inf = env.step(action[i])
+            assert (reward[i], terminated[i], truncated[i]) == (r, term, trunc)
+            assert all(info[key][i] == inf[key] for key in INFO_KEYS), i
+            assert info["termination_reason"][i] == inf["termination_reason"]
+            if term or trunc:
+                lengths.append(env.unwrapped.steps)
+                np.testing.assert_array_equal(info["final_obs"][i], o)
+                o, _ = env.reset()  # the single env's next episode continues its generator
+            np.testing.assert_array_equal(obs[i], o)
+    return lengths
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_env_i_is_the_single_env_of_seed_s_plus_i(env_id):
+    rng = np.random.default_rng(0)
+    kwargs = {**_kwargs(env_id), **DRAWS, "max_episode_steps": 25}
+    ends = _lockstep(env_id, kwargs, 11, [11, 12, 13], 60, lambda obs: rng.uniform(-0.4, 0.4, (len(obs), 1)))
+    assert len(ends) >= 6  # every env ran at least three episodes
+
+
+def test_a_list_of_seeds_gives_every_env_its_seed():
+    rng = np.random.default_rng(1)
+    kwargs = {**DRAWS, "max_episode_steps": 20}
+    ends = _lockstep("EdgeFollow/Random-v0", kwargs, [5, 0, 9], [5, 0, 9], 30, lambda o: rng.uniform(-0.3, 0.3, (3, 1)))
+    assert len(ends) >= 3
+
+
+def test_noise_blocks_continue_across_the_block_and_the_autoreset():
+    """Episodes longer than a noise block (NOISE_BLOCK / 2 readings), ended by the time limit mid-block."""
+    limit = NOISE_BLOCK // 2 + 300
+    controllers = LeadCompensator(n=2)
+
+    def actions(obs):
+        return controllers(obs)
+
+    kwargs = {"tangential_speed": 0.002, "force_noise_std": 0.3, "max_episode_steps": limit}
+    ends = _lockstep("EdgeFollow/Straight-v0", kwargs, 3, [3, 4], limit + 50, actions)
+    assert max(ends) > NOISE_BLOCK // 2 and len(ends) >= 2
+
+
+@pytest.mark.parametrize("seed", [-1, [1, 2], [1, -2, 3], 1.5, True, "0"])
+def test_seed_errors_name_the_convention(seed):
+    vec = gym.make_vec("EdgeFollow/Curved-v0", num_envs=3, backend="model")
+    with pytest.raises(ValueError, match=r"seed: expected"):
+        vec.reset(seed=seed)
