@@ -38,7 +38,9 @@ def _linear(weight: np.ndarray, bias: np.ndarray) -> Callable[[np.ndarray], np.n
     w, b = weight.astype(np.float32).T.copy(), bias.astype(np.float32).copy()
 
     def linear(x: np.ndarray) -> np.ndarray:
-        return x @ w + b
+        # Row by row ((n, 1, k) @ (k, m)): each row's product is the one of a batch of one, so an action
+        # does not depend on the batch it is computed in (a (n, k) product sums in another order).
+        return (x[..., None, :] @ w)[..., 0, :] + b
 
     return linear
 

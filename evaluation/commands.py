@@ -111,13 +111,18 @@ def register(subparsers: Any) -> None:
 
 
 def add_execution_options(p: argparse.ArgumentParser) -> None:
-    """``--executor``, ``--ray-address``, ``--workers``: where the jobs run (evaluate and robustness)."""
+    """``--executor``, ``--ray-address``, ``--workers``, ``--no-batch``: where and how the jobs run."""
     p.add_argument("--executor", choices=EXECUTORS, default="local", help="local processes or Ray")
     p.add_argument("--ray-address", help="address of a running Ray cluster (default: start one locally)")
     p.add_argument(
         "--workers",
         type=int_at_least(1, "number of worker processes"),
         help="local worker processes (default: os.cpu_count())",
+    )
+    p.add_argument(
+        "--no-batch",
+        action="store_true",
+        help="model backend: one env per episode instead of batched vector envs (the same results, ~10x the CPU)",
     )
 
 
@@ -324,7 +329,8 @@ def _evaluate(args: argparse.Namespace, config: EvaluateConfig, out: pathlib.Pat
     start = time.perf_counter()
     try:
         progress = not args.no_progress
-        with executors.make_executor(args.executor, args.workers, progress, args.ray_address, store) as executor:
+        batch = not getattr(args, "no_batch", False)
+        with executors.make_executor(args.executor, args.workers, progress, args.ray_address, store, batch) as executor:
             results = run_evaluation(config, executor)
     except ImportError as exc:
         print(f"edgefollow evaluate: {exc}", file=sys.stderr)
@@ -389,7 +395,7 @@ def run_full_protocol(args: argparse.Namespace) -> int:
     robust = argparse.Namespace(
         controllers=None, tasks=None, axes=None, backend=None, seeds=None, training_seeds=None, quick=False,
         executor=args.executor, ray_address=args.ray_address, workers=args.workers, out=base, resume=args.resume,
-        skip_figures=args.skip_figures, no_progress=args.no_progress,
+        skip_figures=args.skip_figures, no_progress=args.no_progress, no_batch=args.no_batch,
     )  # fmt: skip
     print(f"== stage {len(times) + 1}: robustness suite -> {base}/", file=sys.stderr)
     code = robustness_report.run(robust)

@@ -9,6 +9,11 @@ so that an interrupted ``edgefollow evaluate`` continues where it stopped. A job
 SHA-256 of the job, the configuration hash (experiment and resolved env) and the code (git commit and
 package versions), so that a changed configuration or code never reuses a stale result.
 
+Batches. With ``batch=True`` the model backend's jobs of one controller and task run together in the
+batched vector env (:func:`edgefollow.evaluation.batch.run_batch`, a batch per worker task, at most
+``MAX_BATCH_EPISODES`` episodes); other jobs (PyBullet, a sensor delay) run one per task as before. The
+results are the single envs' (``tests/test_evaluation_batch.py``).
+
 Progress. The evaluation calls ``map`` once per stage: the sweeps and traces first, then one round of
 the speed searches after another (how many depends on the results). Each stage gets its own bar with
 a fixed total, so that its rate and ETA are honest; jobs taken from the store count as done.
@@ -29,6 +34,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from types import TracebackType
 from typing import Any, Protocol
 
+from edgefollow.evaluation.batch import MAX_BATCH_EPISODES, batchable, job_kwargs, run_batch
 from edgefollow.evaluation.config import EXECUTORS
 from edgefollow.evaluation.metrics import EpisodeMetrics
 from edgefollow.evaluation.provenance import git_commit, package_versions
@@ -43,6 +49,8 @@ JobFunction = Callable[[EpisodeJob], JobResult]
 JOBS_FILE = ".evaluate_jobs.jsonl"
 #: Progress-bar labels: the first ``map`` call, then every later one (``{round}`` from 1).
 FIRST_STAGE, LATER_STAGE = "sweeps and traces", "speed search, round {round}"
+#: Ray tasks a batched ``map`` aims at (at least one per worker of a small cluster).
+RAY_UNITS = 8
 
 
 class Executor(Protocol):
@@ -140,8 +148,13 @@ class _Progress:
 class _BaseExecutor:
     """The shared ``map``: take stored jobs, run the rest (any order), store and count each as it finishes."""
 
-    def __init__(self, progress: bool, store: JobStore | None) -> None:
-        self.progress, self.store = _Progress(progress), store
+    def __init__(self, progress: bool, store: JobStore | None, batch: bool = False, workers: int = 1) -> None:
+        self.progress, self.store, self.batch = _Progress(progress), store, batch
+        self.parallel = workers
+
+    def _units(self, jobs: list[EpisodeJob]) -> list[tuple[EpisodeJob, ...]]:
+        """The worker tasks: one job each, or (``batch``) the batches of :func:`batch_units`."""
+        return batch_units(jobs, self.parallel) if self.batch else [(job,) for job in jobs]
 
     def _stream(self, jobs: list[EpisodeJob]) -> Iterator[JobResult]:
         raise NotImplementedError
@@ -192,9 +205,10 @@ class LocalExecutor(_BaseExecutor):
         progress: bool = True,
         function: JobFunction = run_job,
         store: JobStore | None = None,
+        batch: bool = False,
     ) -> None:
-        super().__init__(progress, store)
         self.workers = workers or os.cpu_count() or 1
+        super().__init__(progress, store, batch, self.workers)
         self.function = function
         self.pool: ProcessPoolExecutor | None = None
 
@@ -214,6 +228,21 @@ class LocalExecutor(_BaseExecutor):
         self.pool.shutdown(wait=True, cancel_futures=True)
 
     def _stream(self, jobs: list[EpisodeJob]) -> Iterator[JobResult]:
+        if not self.batch:
+            yield from self._stream_jobs(jobs)
+            return
+        units = self._units(jobs)
+        if self.pool is None:
+            for unit in units:
+                yield from run_batch(unit)
+            return
+        pending: set[Future[list[JobResult]]] = {self.pool.submit(run_batch, unit) for unit in units}
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in finished:
+                yield from future.result()
+
+    def _stream_jobs(self, jobs: list[EpisodeJob]) -> Iterator[JobResult]:
         if self.pool is None:
             yield from map(self.function, jobs)
             return
@@ -233,6 +262,7 @@ class RayExecutor(_BaseExecutor):
         progress: bool = True,
         function: JobFunction = run_job,
         store: JobStore | None = None,
+        batch: bool = False,
     ) -> None:
         try:
             import ray
@@ -241,10 +271,11 @@ class RayExecutor(_BaseExecutor):
                 "executor 'ray': Ray is not installed; install it with pip install 'edgefollow[ray]' "
                 "or use --executor local"
             ) from exc
-        super().__init__(progress, store)
+        super().__init__(progress, store, batch, RAY_UNITS)
         self.ray, self.address = ray, address
         self.remote: Any = ray.remote(function)
         self.started = False
+        self.batch_remote: Any = None
 
     def __enter__(self) -> RayExecutor:
         if not self.ray.is_initialized():
@@ -259,10 +290,48 @@ class RayExecutor(_BaseExecutor):
             self.ray.shutdown()
 
     def _stream(self, jobs: list[EpisodeJob]) -> Iterator[JobResult]:
+        if self.batch:
+            self.batch_remote = self.batch_remote or self.ray.remote(run_batch)
+            pending = [self.batch_remote.remote(unit) for unit in self._units(jobs)]
+            while pending:
+                ready, pending = self.ray.wait(pending, num_returns=1)
+                yield from self.ray.get(ready[0])
+            return
         pending = [self.remote.remote(job) for job in jobs]
         while pending:
             ready, pending = self.ray.wait(pending, num_returns=1)
             yield self.ray.get(ready[0])
+
+
+def batch_units(jobs: Sequence[EpisodeJob], workers: int = 1) -> list[tuple[EpisodeJob, ...]]:
+    """Worker tasks for ``jobs``: the model backend's jobs of one controller and task together.
+
+    A batch holds at most ``MAX_BATCH_EPISODES`` episodes; the largest are halved until every worker has
+    one (a batch's wall time is about its longest episode's, so fewer, larger batches waste workers).
+    Jobs the batched backend does not run (PyBullet, a sensor delay) are one task each.
+    """
+    groups: dict[tuple[str, str], list[EpisodeJob]] = {}
+    units: list[list[EpisodeJob]] = []
+    for job in jobs:
+        if batchable(job.setting.task, job_kwargs(job.setting, job.tangential_speed)):
+            groups.setdefault((job.setting.controller, job.setting.task), []).append(job)
+        else:
+            units.append([job])
+    for group in groups.values():
+        unit: list[EpisodeJob] = []
+        for job in group:
+            if unit and sum(len(j.seeds) for j in unit) + len(job.seeds) > MAX_BATCH_EPISODES:
+                units.append(unit)
+                unit = []
+            unit.append(job)
+        units.append(unit)
+    while len(units) < workers:
+        largest = max(units, key=len)
+        if len(largest) < 2:
+            break
+        units.remove(largest)
+        units += [largest[: len(largest) // 2], largest[len(largest) // 2 :]]
+    return [tuple(unit) for unit in units]
 
 
 def make_executor(
@@ -271,10 +340,14 @@ def make_executor(
     progress: bool = True,
     address: str | None = None,
     store: JobStore | None = None,
+    batch: bool = False,
 ) -> Executor:
-    """``"local"`` (processes) or ``"ray"``; ``store`` keeps finished jobs for a resumed run."""
+    """``"local"`` (processes) or ``"ray"``; ``store`` keeps finished jobs for a resumed run.
+
+    ``batch``: run the model backend's jobs as batched vector envs (:func:`batch_units`).
+    """
     if name == "local":
-        return LocalExecutor(workers, progress, run_job, store)
+        return LocalExecutor(workers, progress, run_job, store, batch)
     if name == "ray":
-        return RayExecutor(address, progress, run_job, store)
+        return RayExecutor(address, progress, run_job, store, batch)
     raise ValueError(f"executor: expected one of {EXECUTORS}, got {name!r}.{suggest(name, EXECUTORS)}")

@@ -124,7 +124,8 @@ def write(config: Any, out: pathlib.Path, args: argparse.Namespace) -> int:
     if store.resumed:
         print(f"resuming: {store.resumed} finished jobs from {store.path}", file=sys.stderr)
     start = time.perf_counter()
-    with executors.make_executor(args.executor, args.workers, not args.no_progress, args.ray_address, store) as ex:
+    batch, progress = not getattr(args, "no_batch", False), not args.no_progress
+    with executors.make_executor(args.executor, args.workers, progress, args.ray_address, store, batch) as ex:
         results = robustness.run_suite(config, ex)
     elapsed = time.perf_counter() - start
     rows = robustness.suite_rows(results, config, provenance(digest))

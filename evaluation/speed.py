@@ -139,6 +139,31 @@ def next_index(grid: SpeedGrid, known: Mapping[int, bool]) -> int | None:
     return None
 
 
+def pending_indices(grid: SpeedGrid, known: Mapping[int, bool]) -> list[int]:
+    """The grid indices the search evaluates next that do not depend on each other's outcome.
+
+    The missing low speeds together; else :func:`next_index` and, once the coarse scan has failed, the
+    probes above the failure not yet known (they are run whatever the bisection finds). Evaluating them in
+    one round leaves every result as :func:`next_index` alone would (the same speeds in fewer rounds).
+    """
+    low = [k for k in grid.low if k not in known]
+    if low:
+        return low
+    k = next_index(grid, known)
+    if k is None:
+        return []
+    coarse = grid.coarse()
+    failed = None
+    for c in coarse:
+        if c not in known:
+            break
+        if not known[c]:
+            failed = c
+            break
+    probes = [] if failed is None else [c for c in coarse if c > failed][: grid.probe_above]
+    return [k, *(c for c in probes if c not in known and c != k)]
+
+
 def search_result(grid: SpeedGrid, known: Mapping[int, bool]) -> SpeedResult:
     """Summarize a finished search (``next_index`` returned None)."""
     if next_index(grid, known) is not None:
@@ -180,6 +205,9 @@ def search_speeds(
 ) -> dict[Key, SpeedResult]:
     """Run the searches of all ``keys`` together, one wave of evaluations per round.
 
+    A round evaluates every key's :func:`pending_indices` (its next speed and the probes above a failure),
+    so that the batched evaluation runs them as one batch.
+
     Args:
         keys: What is searched (e.g. (controller, task) settings).
         grid: The speed grid.
@@ -194,7 +222,7 @@ def search_speeds(
     grids = {key: (grid_of or {}).get(key, grid) for key in keys}
     state = {key: dict(known.get(key, {})) if known else {} for key in keys}
     while True:
-        wave = [(key, k) for key in keys if (k := next_index(grids[key], state[key])) is not None]
+        wave = [(key, k) for key in keys for k in pending_indices(grids[key], state[key])]
         if not wave:
             return {key: search_result(grids[key], state[key]) for key in keys}
         outcomes = evaluate([(key, grid.speed(k)) for key, k in wave])

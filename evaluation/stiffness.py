@@ -136,3 +136,54 @@ def completes(
     finally:
         env.close()
     return all(e.completed for e in episodes), float(np.mean([e.rms_force_error for e in episodes]))
+
+
+#: A simulated point: (controller, stiffness N/m, speed m/s, seeds, gain scale, task).
+Point = tuple[str, float, float, tuple[int, ...], float, str]
+
+
+def completes_all(points: list[Point], batch: bool = True) -> list[tuple[bool, float]]:
+    """:func:`completes` of every point; ``batch``: each controller's points as batched episodes.
+
+    The batched rows (:func:`edgefollow.evaluation.batch.run_rows`) give the single envs' episodes; a
+    controller without a batched ``predict`` runs :func:`completes` point by point.
+    """
+    out: dict[int, tuple[bool, float]] = {}
+    by_controller: dict[str, list[int]] = {}
+    for index, point in enumerate(points):
+        by_controller.setdefault(point[0], []).append(index)
+    for controller, indices in by_controller.items():
+        episodes = _batched_points(controller, [points[i] for i in indices]) if batch else None
+        for i, result in zip(indices, episodes or [completes(*points[i]) for i in indices], strict=True):
+            out[i] = result
+    return [out[i] for i in range(len(points))]
+
+
+def _batched_points(controller: str, points: list[Point]) -> list[tuple[bool, float]] | None:
+    """The points of one controller in batched rows (None: its controller has no batched ``predict``)."""
+    from edgefollow.evaluation.batch import EpisodeRow, run_rows
+
+    rows = [
+        EpisodeRow(task, _study_kwargs(stiffness, speed), seed, scale)
+        for _, stiffness, speed, seeds, scale, task in points
+        for seed in seeds
+    ]
+    metrics = run_rows(rows, lambda scale, env: make_policy(controller, env, float(scale)))
+    if metrics is None:
+        return None
+    results, at = [], 0
+    for point in points:
+        episodes = metrics[at : at + len(point[3])]
+        at += len(point[3])
+        results.append((all(e.completed for e in episodes), float(np.mean([e.rms_force_error for e in episodes]))))
+    return results
+
+
+def _study_kwargs(stiffness: float, speed: float) -> tuple[tuple[str, Any], ...]:
+    """The env kwargs of :func:`completes` (the preview at its nominal scale)."""
+    return (
+        ("backend", STUDY_BACKEND),
+        ("tangential_speed", speed),
+        ("stiffness", stiffness),
+        ("preview_stiffness", STIFFNESS_N_M),
+    )

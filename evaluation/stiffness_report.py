@@ -30,7 +30,7 @@ from edgefollow.evaluation.stiffness import (
     STUDY_CONTROLLERS,
     STUDY_SEEDS,
     STUDY_SPEED_M_S,
-    completes,
+    completes_all,
     predict,
 )
 
@@ -70,58 +70,66 @@ MAP = Schema(
 
 
 def study_rows(
-    controllers: tuple[str, ...], grid: tuple[float, ...], seeds: tuple[int, ...], bar: Any = None
+    controllers: tuple[str, ...],
+    grid: tuple[float, ...],
+    seeds: tuple[int, ...],
+    bar: Any = None,
+    batch: bool = True,
 ) -> list[dict[str, Any]]:
     """One row per (controller, stiffness): prediction, simulated stability and rms (speeds: the robustness suite).
 
-    ``bar``: a tqdm bar advanced by one per row (None: no progress).
+    ``bar``: a tqdm bar advanced by one per row (None: no progress); ``batch``: batched episodes
+    (:func:`~edgefollow.evaluation.stiffness.completes_all`, the same numbers).
     """
+    points = [(c, k, STUDY_SPEED_M_S, seeds, 1.0, "straight") for c in controllers for k in grid]
     rows = []
-    for controller in controllers:
-        for stiffness in grid:
-            pred = predict(controller, stiffness)
-            stable, rms = completes(controller, stiffness, STUDY_SPEED_M_S, seeds)
-            rows.append(
-                {
-                    "controller": controller,
-                    "stiffness_n_m": stiffness,
-                    "predicted_gain_margin": pred.exact,
-                    "predicted_stable": None if pred.exact is None else pred.exact > 1.0,
-                    "sufficient_bound_scale": pred.sufficient,
-                    "stable_in_simulation": stable,
-                    "rms_force_error_n": rms,
-                    "n_seeds": len(seeds),
-                    "seeds": _seeds(seeds),
-                }
-            )
-            if bar is not None:
-                bar.update(1)
+    for (controller, stiffness, *_), (stable, rms) in zip(points, completes_all(points, batch), strict=True):
+        pred = predict(controller, stiffness)
+        rows.append(
+            {
+                "controller": controller,
+                "stiffness_n_m": stiffness,
+                "predicted_gain_margin": pred.exact,
+                "predicted_stable": None if pred.exact is None else pred.exact > 1.0,
+                "sufficient_bound_scale": pred.sufficient,
+                "stable_in_simulation": stable,
+                "rms_force_error_n": rms,
+                "n_seeds": len(seeds),
+                "seeds": _seeds(seeds),
+            }
+        )
+        if bar is not None:
+            bar.update(1)
     return rows
 
 
 def map_rows(
-    controllers: tuple[str, ...], grid: tuple[float, ...], scales: tuple[float, ...], bar: Any = None
+    controllers: tuple[str, ...],
+    grid: tuple[float, ...],
+    scales: tuple[float, ...],
+    bar: Any = None,
+    batch: bool = True,
 ) -> list[dict[str, Any]]:
     """Stability map: simulated stability on seed 0 vs the exact and sufficient linear limits (``bar``: per point)."""
+    points = [
+        (c, k, STUDY_SPEED_M_S, MAP_SEEDS, c_scale, "straight") for c in controllers for k in grid for c_scale in scales
+    ]
     rows = []
-    for controller in controllers:
-        for stiffness in grid:
-            pred = predict(controller, stiffness)
-            for scale in scales:
-                stable, _ = completes(controller, stiffness, STUDY_SPEED_M_S, MAP_SEEDS, scale)
-                rows.append(
-                    {
-                        "controller": controller,
-                        "stiffness_n_m": stiffness,
-                        "gain_scale": scale,
-                        "stable_in_simulation": stable,
-                        "predicted_stable": bool(pred.exact and scale < pred.exact),
-                        "within_sufficient_bound": None if pred.sufficient is None else scale < pred.sufficient,
-                        "seeds": _seeds(MAP_SEEDS),
-                    }
-                )
-                if bar is not None:
-                    bar.update(1)
+    for (controller, stiffness, _, _, scale, _), (stable, _) in zip(points, completes_all(points, batch), strict=True):
+        pred = predict(controller, stiffness)
+        rows.append(
+            {
+                "controller": controller,
+                "stiffness_n_m": stiffness,
+                "gain_scale": scale,
+                "stable_in_simulation": stable,
+                "predicted_stable": bool(pred.exact and scale < pred.exact),
+                "within_sufficient_bound": None if pred.sufficient is None else scale < pred.sufficient,
+                "seeds": _seeds(MAP_SEEDS),
+            }
+        )
+        if bar is not None:
+            bar.update(1)
     return rows
 
 
@@ -235,6 +243,9 @@ def register(subparsers: Any) -> None:
         "--quick", action="store_true", help=f"only E = {QUICK_GRID_N_M} N/m, one seed, no map (into {QUICK_OUT}/)"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--no-batch", action="store_true", help="one env per episode instead of batched vector envs (same results)"
+    )
     parser.set_defaults(func=run)
 
 
@@ -257,8 +268,9 @@ def run(args: argparse.Namespace) -> int:
     points = len(controllers) * len(grid) + len(mapped) * len(grid) * len(GAIN_SCALES)
     figures = out / "figures"
     with tqdm(total=points, unit="point", desc="stiffness study", disable=args.no_progress, dynamic_ncols=True) as bar:
-        rows = [{**row, **stamp} for row in study_rows(controllers, grid, seeds, bar)]
-        stability = [{**row, **stamp} for row in map_rows(mapped, grid, GAIN_SCALES, bar)] if mapped else []
+        batch = not getattr(args, "no_batch", False)
+        rows = [{**row, **stamp} for row in study_rows(controllers, grid, seeds, bar, batch)]
+        stability = [{**row, **stamp} for row in map_rows(mapped, grid, GAIN_SCALES, bar, batch)] if mapped else []
     merge(out, STUDY, rows)
     figure_bounds(figures / "stiffness_bounds_fig5.png")
     if stability:

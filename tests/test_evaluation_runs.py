@@ -79,7 +79,7 @@ def test_an_interrupted_evaluate_resumes_without_recomputing_and_matches_an_unin
     config = _small_config(tmp_path)
     reference = Counting()
     monkeypatch.setattr(executors, "run_job", reference)
-    assert _evaluate("--config", config, "--out", str(tmp_path / "reference"), "--skip-figures") == 0
+    assert _evaluate("--no-batch", "--config", config, "--out", str(tmp_path / "reference"), "--skip-figures") == 0
     total = len(reference.jobs)
     assert total > 6
 
@@ -87,7 +87,7 @@ def test_an_interrupted_evaluate_resumes_without_recomputing_and_matches_an_unin
     interrupted = Counting(stop_after=5)
     monkeypatch.setattr(executors, "run_job", interrupted)
     capsys.readouterr()
-    assert _evaluate("--config", config, "--out", str(out), "--skip-figures") == 130
+    assert _evaluate("--no-batch", "--config", config, "--out", str(out), "--skip-figures") == 130
     err = [line for line in capsys.readouterr().err.strip().splitlines() if not line.startswith("note:")]
     assert len(err) == 1 and "interrupted; 5 finished jobs kept in" in err[0] and "Traceback" not in err[0]
     assert len((out / executors.JOBS_FILE).read_text().splitlines()) == 5
@@ -95,7 +95,7 @@ def test_an_interrupted_evaluate_resumes_without_recomputing_and_matches_an_unin
 
     resumed = Counting()
     monkeypatch.setattr(executors, "run_job", resumed)
-    assert _evaluate("--config", config, "--out", str(out), "--skip-figures") == 0
+    assert _evaluate("--no-batch", "--config", config, "--out", str(out), "--skip-figures") == 0
     assert "resuming: 5 finished jobs" in capsys.readouterr().err
     assert len(resumed.jobs) == total - 5 and not set(resumed.jobs) & set(interrupted.jobs)
     assert _tables(out) == _tables(tmp_path / "reference")
@@ -107,11 +107,36 @@ def test_no_resume_recomputes_and_another_config_does_not_reuse_jobs(tmp_path, m
 
     config, out = _small_config(tmp_path), tmp_path / "out"
     monkeypatch.setattr(executors, "run_job", Counting(stop_after=4))
-    assert _evaluate("--config", config, "--out", str(out), "--skip-figures") == 130
+    assert _evaluate("--no-batch", "--config", config, "--out", str(out), "--skip-figures") == 130
     fresh = Counting()
     monkeypatch.setattr(executors, "run_job", fresh)
-    assert _evaluate("--config", config, "--out", str(out), "--skip-figures", "--no-resume") == 0
+    assert _evaluate("--no-batch", "--config", config, "--out", str(out), "--skip-figures", "--no-resume") == 0
     assert len(fresh.jobs) > 4 and not (out / executors.JOBS_FILE).exists()
+
+
+def test_an_interrupted_batched_evaluate_resumes_and_matches_single_envs(tmp_path, monkeypatch, capsys):
+    from edgefollow.evaluation import executors
+
+    config = _small_config(tmp_path)
+    assert _evaluate("--no-batch", "--config", config, "--out", str(tmp_path / "single"), "--skip-figures") == 0
+    units, run_batch = [], executors.run_batch
+
+    def interrupted(jobs):
+        if len(units) == 2:
+            raise KeyboardInterrupt
+        units.append(jobs)
+        return run_batch(jobs)
+
+    monkeypatch.setattr(executors, "run_batch", interrupted)
+    out = tmp_path / "batched"
+    assert _evaluate("--config", config, "--out", str(out), "--skip-figures") == 130
+    kept = sum(len(unit) for unit in units)
+    assert len((out / executors.JOBS_FILE).read_text().splitlines()) == kept > 0
+    monkeypatch.undo()
+    capsys.readouterr()
+    assert _evaluate("--config", config, "--out", str(out), "--skip-figures") == 0
+    assert f"resuming: {kept} finished jobs" in capsys.readouterr().err
+    assert _tables(out) == _tables(tmp_path / "single")
 
 
 def test_job_store_skips_a_line_cut_by_a_crash(tmp_path):

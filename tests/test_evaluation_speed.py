@@ -41,15 +41,27 @@ def test_search_finds_the_known_limit(limit, top, coarse, first_failure, low_fai
     assert result.monotone
 
 
-def test_search_runs_low_speeds_then_coarse_then_bisects_then_probes_above():
-    calls = []
+def test_search_runs_low_speeds_then_coarse_then_bisects_with_the_probes_above():
+    waves = []
 
     def evaluate(wave):
-        calls.extend(round(speed * 1000) for _, speed in wave)
+        waves.append([round(speed * 1000) for _, speed in wave])
         return threshold(LIMIT_M_S)(wave)
 
     search_speeds(["c"], GRID, evaluate)
-    assert calls == [2, 5, 10, 20, 30, 40, 50, 45, 47, 48, 60, 70, 80]
+    # the low speeds in one round, the probes above the failure with the first bisection step
+    assert waves == [[2, 5], [10], [20], [30], [40], [50], [45, 60, 70, 80], [47], [48]]
+
+
+@pytest.mark.parametrize("passes", [{2, 5, 10, 20, 30, 50, 60}, set(range(1, 48)), {2, 5, *range(10, 130)}, set()])
+def test_rounds_of_pending_speeds_give_the_one_speed_at_a_time_result(passes):
+    def one_at_a_time():
+        known: dict[int, bool] = {}
+        while (k := next_index(GRID, known)) is not None:
+            known[k] = k in passes
+        return search_result(GRID, known)
+
+    assert search_speeds(["c"], GRID, lambda w: [round(v * 1000) in passes for _, v in w])["c"] == one_at_a_time()
 
 
 def test_the_low_speed_rule_fails_a_controller_that_fails_at_2_mm_s():
@@ -91,7 +103,7 @@ def test_searches_run_in_waves_and_reuse_known_results():
     results = search_speeds(["a", "b"], GRID, evaluate, known)
     assert results["a"].top_speed == pytest.approx(0.047)
     assert results["b"].top_speed == pytest.approx(0.023)
-    assert waves[0] == 2  # both searches advance together
+    assert waves[0] == 2 + 3  # both searches advance together (b's low speeds; a's 45 and probes 70, 80)
     assert sum(waves) == 5 + 12  # a: 45, 47, 48, probes 70, 80; b: 2, 5, 10, 20, 30, 25, 22, 23, 24, 40, 50, 60
 
 

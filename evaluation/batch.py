@@ -1,0 +1,321 @@
+"""Batched episodes: many model-backend episodes of one controller stepped as one batched vector env.
+
+:func:`run_rows` runs a list of :class:`EpisodeRow` (task, tangential speed, env overrides, evaluation
+seed; the reset seed also draws the Random contour, the noise and the per-episode draws) for one controller
+and returns, per row, the :class:`~edgefollow.evaluation.metrics.EpisodeMetrics` that
+:func:`~edgefollow.evaluation.runner.run_episode` returns for the single env ``reset(seed=seed)``, bit for
+bit: the rows run in :class:`~edgefollow.envs.batched.BatchedEdgeModel`, whose env i is the single env of
+its seed (``tests/test_vector_seeding.py``), each with its own :class:`~edgefollow.envs.config.EnvConfig`
+(speed and physics); an episode that ends leaves the batch, the others go on.
+
+The controller's ``predict`` runs once per step for all rows that share it, so it must be batched: the
+classical controllers of :mod:`edgefollow.baselines.policies` (``BatchedController``) and the zoo agents
+whose actor runs in NumPy (:mod:`edgefollow.agents.inference`) are; for any other controller :func:`run_rows`
+returns None and the caller runs single envs. A controller is built per (controller key, env) as the
+single-env path builds it, and rows whose controllers are equal (the same state and parameters, the env's
+config aside, which these controllers read only when they are built) share one ``predict``. A batched
+matrix product sums in another order than one row's, so an agent's or a preview controller's action can
+differ from the single-env path's in the last bits; the tests compare the evaluation's results.
+
+:func:`run_batch` is the executor's unit: the :class:`~edgefollow.evaluation.runner.EpisodeJob` of one
+controller and task (any speeds, seeds and env options) in batches; jobs the batched backend cannot run
+(PyBullet, a sensor delay, an unbatched controller) run on single envs (:func:`~runner.run_job`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import pickle
+from collections.abc import Callable, Hashable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from edgefollow.envs.config import EnvConfig
+from edgefollow.envs.edge_env import END_MARGIN_M, START_OFFSET_M
+from edgefollow.evaluation.controllers import Policy, load_controller, training_budget
+from edgefollow.evaluation.metrics import EpisodeMetrics, episode_metrics
+from edgefollow.evaluation.runner import (
+    EpisodeJob,
+    JobResult,
+    Setting,
+    _share_models,
+    env_of_task,
+    run_job,
+)
+
+#: Episodes per batch at most (the traces of a batch are kept until it ends; ~24 bytes per episode step).
+MAX_BATCH_EPISODES = 1024
+#: A batch drops its finished envs once this fraction of them has finished.
+COMPACT_FRACTION = 0.25
+
+PolicyFactory = Callable[[Hashable, Any], Policy]
+
+
+@dataclass(frozen=True)
+class EpisodeRow:
+    """One episode: ``reset(seed=seed)`` of the env ``env_kwargs`` (gym.make's, without the id) of ``task``.
+
+    ``policy``: the key the batch's policy factory builds this row's controller from.
+    """
+
+    task: str
+    env_kwargs: tuple[tuple[str, Any], ...]
+    seed: int
+    policy: Hashable = None
+    keep_trace: bool = False
+
+
+def batchable(task: str, env_kwargs: dict[str, Any]) -> bool:
+    """Whether the batched backend runs this env: the model backend without a sensor delay."""
+    return env_kwargs.get("backend") == "model" and not env_kwargs.get("measurement_delay", 0)
+
+
+def job_kwargs(setting: Setting, speed: float) -> dict[str, Any]:
+    """The env kwargs of :func:`~edgefollow.evaluation.runner.make_env` (without the id's own)."""
+    return {
+        "backend": setting.backend,
+        "tangential_speed": speed,
+        "preview_steps": setting.preview_steps,
+        "preview_model": setting.preview_model,
+        **dict(setting.env_options),
+    }
+
+
+# ------------------------------------------------------------------ the executor's unit
+def run_batch(jobs: Sequence[EpisodeJob]) -> list[JobResult]:
+    """Run ``jobs`` (results in their order): batched where the backend allows, else on single envs."""
+    _share_models()
+    results: dict[EpisodeJob, JobResult] = {}
+    groups: dict[tuple[str, str], list[EpisodeJob]] = {}
+    for job in dict.fromkeys(jobs):
+        if batchable(job.setting.task, job_kwargs(job.setting, job.tangential_speed)):
+            groups.setdefault((job.setting.controller, job.setting.task), []).append(job)
+        else:
+            results[job] = run_job(job)
+    for group in groups.values():
+        results.update(_run_jobs(group))
+    return [results[job] for job in jobs]
+
+
+def _run_jobs(jobs: list[EpisodeJob]) -> dict[EpisodeJob, JobResult]:
+    """One controller's jobs on one task as batched rows (single envs if its controller is not batched)."""
+    rows = [
+        EpisodeRow(job.setting.task, _items(job_kwargs(job.setting, job.tangential_speed)), seed, job, job.keep_trace)
+        for job in jobs
+        for seed in job.seeds
+    ]
+    budgets: dict[str, str] = {}
+
+    def factory(job: Hashable, env: Any) -> Policy:
+        assert isinstance(job, EpisodeJob)
+        policy = load_controller(job.setting.controller, env)
+        budgets.setdefault("budget", training_budget(policy))
+        return policy
+
+    with _shared_models():
+        metrics = run_rows(rows, factory, key_of=lambda job: job.setting)  # type: ignore[attr-defined]
+    if metrics is None:
+        return {job: run_job(job) for job in jobs}
+    out: dict[EpisodeJob, list[EpisodeMetrics]] = {}
+    for row, episode in zip(rows, metrics, strict=True):
+        out.setdefault(row.policy, []).append(episode)
+    return {job: JobResult(job, tuple(out[job]), budgets.get("budget", "")) for job in jobs}
+
+
+# ------------------------------------------------------------------ batched rows
+def run_rows(
+    rows: Sequence[EpisodeRow],
+    factory: PolicyFactory,
+    key_of: Callable[[Hashable], Hashable] = lambda key: key,
+) -> list[EpisodeMetrics] | None:
+    """The metrics of every row (in order), or None if a controller has no batched ``predict``.
+
+    Args:
+        rows: Episodes; every one must be :func:`batchable`.
+        factory: ``factory(row.policy, env)``, the controller for a single env of the row's kwargs.
+        key_of: Rows whose ``key_of(row.policy)`` and env kwargs (the speed aside) are equal get one controller.
+    """
+    policies: dict[tuple[Hashable, tuple], Policy] = {}
+    for row in rows:
+        key = (key_of(row.policy), _without_speed(row))
+        if key not in policies:
+            env = _single_env(row)
+            try:
+                policies[key] = factory(row.policy, env)
+            finally:
+                env.close()
+    prints = {key: fingerprint(policy) for key, policy in policies.items()}
+    if any(p is None for p in prints.values()):
+        return None
+    shared: dict[bytes, Policy] = {}
+    policy_of = {key: shared.setdefault(prints[key], policy) for key, policy in policies.items()}  # type: ignore[arg-type]
+    batches: dict[tuple, list[int]] = {}
+    configs = [_config(row) for row in rows]
+    for r, (row, config) in enumerate(zip(rows, configs, strict=True)):
+        batches.setdefault((row.task, _shared_fields(config)), []).append(r)
+    out: list[EpisodeMetrics | None] = [None] * len(rows)
+    for members in batches.values():
+        for start in range(0, len(members), MAX_BATCH_EPISODES):
+            part = members[start : start + MAX_BATCH_EPISODES]
+            groups = _policy_groups([policy_of[(key_of(rows[r].policy), _without_speed(rows[r]))] for r in part])
+            episodes = _run(rows[part[0]].task, [rows[r] for r in part], [configs[r] for r in part], groups)
+            for r, episode in zip(part, episodes, strict=True):
+                out[r] = episode
+    return out
+
+
+def _policy_groups(policies: list[Policy]) -> list[tuple[Policy, np.ndarray]]:
+    """(policy, the batch rows it drives) for every distinct policy object."""
+    rows: dict[int, list[int]] = {}
+    by_id: dict[int, Policy] = {}
+    for r, policy in enumerate(policies):
+        rows.setdefault(id(policy), []).append(r)
+        by_id[id(policy)] = policy
+    return [(by_id[key], np.array(members)) for key, members in rows.items()]
+
+
+def _run(
+    task: str, rows: list[EpisodeRow], configs: list[EnvConfig], groups: list[tuple[Policy, np.ndarray]]
+) -> list[EpisodeMetrics]:
+    """Step the rows in one :class:`BatchedEdgeModel` until every episode ended; their metrics."""
+    from edgefollow.envs.batched import BatchedEdgeModel
+
+    kind, contour = _batched_task(task)
+    n = len(rows)
+    model = BatchedEdgeModel(n, kind, configs[0], contour, num_threads=_threads(), row_configs=configs)
+    model.reset(slice(None), seed=[row.seed for row in rows])
+    obs = model.observe()[0]  # obs[e]: episode e's latest observation (finished ones keep their last)
+    length = model.contour_length
+    ids = np.arange(n)  # the episode of each model row
+    live = np.ones(n, dtype=bool)  # per model row: its episode is still running
+    reason = np.empty(n, dtype=object)
+    arc = np.zeros(n)
+    trace: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    actions = np.zeros((n, 1), dtype=np.float32)
+    start = True
+    while True:
+        flags = np.full(n, start)
+        for policy, members in groups:  # each policy sees its whole group (its per-env state stays aligned)
+            actions[members], _ = policy.predict(obs[members], episode_start=flags[members], deterministic=True)
+        start = False
+        new, _, terminated, truncated, info = model.step(actions[ids])
+        running = ids[live]
+        trace.append((running, info["force_error"][live], info["normal_velocity_command"][live]))
+        obs[running] = new[live]
+        ended = live & (terminated | truncated)
+        if ended.any():
+            reason[ids[ended]], arc[ids[ended]] = info["termination_reason"][ended], info["arc_length"][ended]
+            live &= ~ended
+            if not live.any():
+                break
+            if (~live).sum() >= COMPACT_FRACTION * len(live):
+                keep = np.flatnonzero(live)
+                model.keep(keep)
+                ids, live = ids[keep], live[keep]
+        actions[ids[~live]] = 0.0  # finished envs still in the batch: stepped, not recorded
+    return _metrics(rows, trace, reason, arc, length)
+
+
+def _metrics(
+    rows: list[EpisodeRow],
+    trace: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+    reason: np.ndarray,
+    arc: np.ndarray,
+    length: np.ndarray,
+) -> list[EpisodeMetrics]:
+    """:func:`episode_metrics` of every episode from the per-step records (episode, e, v_n)."""
+    ids = np.concatenate([t[0] for t in trace])
+    order = np.argsort(ids, kind="stable")  # per episode, its steps in order
+    errors, commands = np.concatenate([t[1] for t in trace])[order], np.concatenate([t[2] for t in trace])[order]
+    bounds = np.concatenate(([0], np.cumsum(np.bincount(ids, minlength=len(rows)))))
+    out = []
+    for e, row in enumerate(rows):
+        lo, hi = bounds[e], bounds[e + 1]
+        span = length[e] - END_MARGIN_M - START_OFFSET_M
+        completion = (float(arc[e]) - START_OFFSET_M) / span  # as runner.completion
+        out.append(episode_metrics(errors[lo:hi], commands[lo:hi], reason[e], completion, row.keep_trace))
+    return out
+
+
+# ------------------------------------------------------------------ helpers
+def fingerprint(policy: Any) -> bytes | None:
+    """Bytes equal for controllers that act alike (their state and parameters); None if not batched."""
+    from edgefollow.baselines.policies import BatchedController
+
+    if isinstance(policy, BatchedController):
+        state = {k: v for k, v in vars(policy).items() if k != "config"}  # read at construction only
+        return pickle.dumps((type(policy).__module__, type(policy).__qualname__, state))
+    inner = getattr(policy, "policy", None)
+    if type(policy).__name__ == "ScaledPolicy" and inner is not None:
+        base = fingerprint(inner)
+        return None if base is None else pickle.dumps(("scaled", policy.scale, base))
+    try:
+        from edgefollow.agents.policies import LearnedController
+    except ImportError:
+        return None
+    if isinstance(policy, LearnedController) and policy._forward is not None:
+        base = b"" if policy.base is None else fingerprint(policy.base)
+        return None if base is None else pickle.dumps(("learned", str(policy.model_dir.resolve()), base))
+    return None
+
+
+def _threads() -> int | None:
+    """The kernels' threads: one in a worker process (the workers share the cores), else all."""
+    import multiprocessing
+
+    return None if multiprocessing.parent_process() is None else 1
+
+
+def _batched_task(task: str) -> tuple[str, Any]:
+    """(batched task, fixed contour) of an evaluation task ("test:<name>": that contour of the split)."""
+    kind, _, name = task.partition(":")
+    if not name:
+        return kind, None
+    from edgefollow.envs.tasks import make_contour
+
+    return "straight", make_contour(kind, None, {"name": name})
+
+
+def _config(row: EpisodeRow) -> EnvConfig:
+    """The row's env config (the test split's contour name is the batch's contour, not an option)."""
+    return EnvConfig.from_kwargs(dict(row.env_kwargs))
+
+
+def _shared_fields(config: EnvConfig) -> tuple[str, ...]:
+    from edgefollow.envs.batched import SHARED_FIELDS
+
+    return tuple(repr(getattr(config, name)) for name in SHARED_FIELDS)
+
+
+def _items(kwargs: dict[str, Any]) -> tuple[tuple[str, Any], ...]:
+    return tuple(kwargs.items())
+
+
+def _without_speed(row: EpisodeRow) -> tuple:
+    return tuple((k, repr(v)) for k, v in row.env_kwargs if k != "tangential_speed")
+
+
+def _single_env(row: EpisodeRow) -> Any:
+    """The single env of ``row`` (a controller is built for it as the single-env path builds it)."""
+    import gymnasium as gym
+
+    env_id, extra = env_of_task(row.task)
+    return gym.make(env_id, **extra, **dict(row.env_kwargs), disable_env_checker=True)
+
+
+@contextlib.contextmanager
+def _shared_models() -> Iterator[None]:
+    """Load a zoo agent's network once for all the controllers of a batch (restored afterwards)."""
+    try:
+        from edgefollow.agents import policies
+    except ImportError:
+        yield
+        return
+    was = bool(getattr(policies, "_SHARING", False))
+    policies.share_loaded_models(True)
+    try:
+        yield
+    finally:
+        if not was:
+            policies.share_loaded_models(False)

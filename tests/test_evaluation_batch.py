@@ -1,0 +1,122 @@
+"""The batched evaluation (evaluation/batch.py) gives the single envs' metrics and results, cell for cell."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from edgefollow.evaluation import config as cfg
+from edgefollow.evaluation import robustness as rb
+from edgefollow.evaluation.batch import EpisodeRow, fingerprint, run_batch, run_rows
+from edgefollow.evaluation.executors import LocalExecutor, batch_units
+from edgefollow.evaluation.provenance import PROVENANCE_COLUMNS
+from edgefollow.evaluation.runner import EpisodeJob, Setting, run_job
+from edgefollow.evaluation.sweep import run_evaluation
+
+#: Conditions of the robustness axes (a delayed one runs on single envs) and the test split's contours.
+OPTIONS = ((), (("friction", 0.14),), (("bias_force", 8.0),), (("force_noise_std", 0.3),), (("measurement_delay", 1),))
+
+
+def _jobs(controllers, tasks, speeds=(0.005, 0.06), seeds=(0, 1), options=OPTIONS):
+    return [
+        EpisodeJob(Setting(c, t, "model", 5, o), v, seeds, keep_trace=v == speeds[0])
+        for c in controllers
+        for t in tasks
+        for o in options
+        for v in speeds
+    ]
+
+
+@pytest.mark.parametrize(
+    "controllers, tasks",
+    [
+        (("standard", "fep", "fdp", "compliance"), ("curved", "random")),
+        (("ppo", "sac", "ppo_residual"), ("step", "test:wave")),
+    ],
+)
+def test_batched_jobs_equal_single_env_jobs(controllers, tasks):
+    jobs = _jobs(controllers, tasks)
+    assert run_batch(jobs) == [run_job(job) for job in jobs]  # every metric and trace, bit for bit
+
+
+class Unbatched:
+    """A policy of one observation at a time (no batched ``predict``)."""
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        assert np.ndim(observation) == 1
+        return np.clip(np.array([0.05 * -observation[0]], dtype=np.float32), -1.0, 1.0), state
+
+
+def unbatched(env):
+    return Unbatched()
+
+
+def test_a_controller_without_a_batched_predict_runs_on_single_envs():
+    rows = [EpisodeRow("straight", (("backend", "model"), ("tangential_speed", 0.06)), 0)]
+    assert run_rows(rows, lambda key, env: Unbatched()) is None
+    job = EpisodeJob(Setting(f"{__name__}:unbatched", "straight", "model", 5), 0.06, (0, 1))
+    assert run_batch([job]) == [run_job(job)]
+
+
+def test_equal_controllers_share_a_predict_and_others_do_not():
+    from edgefollow.baselines import make_controller
+    from edgefollow.envs.config import EnvConfig
+
+    nominal, biased = EnvConfig(backend="model"), EnvConfig(backend="model", bias_force=8.0)
+    assert fingerprint(make_controller("fep", nominal)) == fingerprint(make_controller("fep", biased))
+    assert fingerprint(make_controller("compliance", nominal)) != fingerprint(make_controller("compliance", biased))
+
+
+def test_batch_units_group_a_controller_s_model_jobs_and_keep_others_apart():
+    jobs = _jobs(("standard", "fep"), ("curved",))
+    bullet = EpisodeJob(Setting("standard", "curved", "pybullet", 5), 0.02, (0,))
+    units = batch_units([*jobs, bullet], workers=1)
+    delayed = [j for j in jobs if dict(j.setting.env_options).get("measurement_delay")]
+    assert sorted(len(u) for u in units) == [1] * (len(delayed) + 1) + [8, 8]
+    assert len(batch_units(jobs, workers=6)) >= 6  # split until every worker has a batch
+
+
+def _rows(config, batch):
+    with LocalExecutor(workers=1, progress=False, batch=batch) as executor:
+        results = rb.run_suite(config, executor)
+    rows = rb.suite_rows(results, config, {c: "" for c in PROVENANCE_COLUMNS})
+    return rows, results
+
+
+@pytest.mark.slow
+def test_robustness_suite_on_a_reduced_grid_is_the_same_batched():
+    config = rb.RobustnessConfig(
+        controllers=("standard", "fdp", "ppo"),
+        seeds=(0, 1),
+        training_seeds=(0,),
+        axes=("friction", "measurement_delay", "bias_force"),
+        search=cfg.SearchGrid(start_m_s=0.020, coarse_step_m_s=0.040, maximum_m_s=0.140),
+    )
+    single, single_results = _rows(config, batch=False)
+    batched, batched_results = _rows(config, batch=True)
+    assert batched == single  # every cell
+    assert batched_results.jobs == single_results.jobs
+    assert any(r["failure_reason"] for r in single) and len({r["top_speed_mm_s"] for r in single}) > 3
+
+
+@pytest.mark.slow
+def test_evaluate_quick_grid_is_the_same_batched():
+    config = dataclasses.replace(
+        cfg.quick_config(),
+        controllers=("standard", "fep"),
+        tasks=("curved", "random", "test:zigzag"),
+        seeds=(0, 1),
+    )
+    results = []
+    for batch in (False, True):
+        with LocalExecutor(workers=1, progress=False, batch=batch) as executor:
+            results.append(run_evaluation(config, executor))
+    assert results[0].jobs == results[1].jobs and results[0].speeds == results[1].speeds
+
+
+def test_stiffness_study_rows_are_the_same_batched():
+    from edgefollow.evaluation.stiffness_report import map_rows, study_rows
+
+    controllers, grid = ("standard", "compliance", "ppo"), (2000.0, 13850.0, 200000.0)
+    assert study_rows(controllers, grid, (0, 1), batch=True) == study_rows(controllers, grid, (0, 1), batch=False)
+    maps = [map_rows(("fdp", "compliance"), grid, (0.5, 3.0), batch=batch) for batch in (True, False)]
+    assert maps[0] == maps[1] and {r["stable_in_simulation"] for r in maps[0]} == {True, False}
