@@ -17,7 +17,7 @@ Finished environments are reset in the same step (the final observation is kept)
 
 The Random task draws each row's contour from its generator (about 20 ms a contour; the contour of a
 given reset seed is cached). ``random_pool_size=N`` instead draws contours from a seeded pool of N
-(fast resets for training; the episodes are then not the single env's).
+(fast resets for training, the default of the SB3 adapter; the episodes are then not the single env's).
 
 Per-row episode options: ``row_configs`` gives every row its own :class:`EnvConfig` (tangential speed,
 physics, sensor noise, ...) on the shared observation layout and contour (the batched evaluation runs

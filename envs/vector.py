@@ -103,8 +103,17 @@ class EdgeFollowVectorEnv(VectorEnv):
         return obs, reward, terminated, truncated, info
 
 
+#: The training adapter's Random pool (a Random contour costs ~20 ms, too slow for every training reset).
+SB3_RANDOM_POOL_SIZE = 512
+
+
 class EdgeFollowSB3VecEnv(VecEnv):
-    """stable-baselines3 ``VecEnv`` over the batched model backend (``infos`` is a list of dicts)."""
+    """stable-baselines3 ``VecEnv`` over the batched model backend (``infos`` is a list of dicts).
+
+    The training adapter: env i of ``seed`` s is seeded s + i, but the Random task draws its contours from
+    a seeded pool of ``random_pool_size`` (default :data:`SB3_RANDOM_POOL_SIZE`; None: each env's own
+    contour, the single env's episodes, ~20 ms a reset).
+    """
 
     def __init__(
         self,
@@ -115,6 +124,7 @@ class EdgeFollowSB3VecEnv(VecEnv):
         **kwargs: Any,
     ) -> None:
         task = _task_of(env_id_or_task)
+        kwargs.setdefault("random_pool_size", SB3_RANDOM_POOL_SIZE)
         self.model = _make_model(num_envs, task, contour, kwargs)
         obs_space, act_space = _spaces(self.model)
         super().__init__(num_envs, obs_space, act_space)
