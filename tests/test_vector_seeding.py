@@ -82,3 +82,10 @@ def test_seed_errors_name_the_convention(seed):
     vec = gym.make_vec("EdgeFollow/Curved-v0", num_envs=3, backend="model")
     with pytest.raises(ValueError, match=r"seed: expected"):
         vec.reset(seed=seed)
+
+
+def test_the_approach_draws_its_noise_from_each_env_s_stream():
+    rng = np.random.default_rng(2)
+    kwargs = {**DRAWS, "start": "approach", "max_episode_steps": 30}
+    ends = _lockstep("EdgeFollow/Curved-v0", kwargs, 4, [4, 5], 70, lambda o: rng.uniform(-0.3, 0.3, (2, 1)))
+    assert len(ends) >= 2
