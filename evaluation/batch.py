@@ -50,6 +50,9 @@ MAX_BATCH_EPISODES = 1024
 COMPACT_FRACTION = 0.25
 
 PolicyFactory = Callable[[Hashable, Any], Policy]
+#: Controllers of the jobs' settings kept for later batches in this process (a preview design costs ~50 ms).
+POLICY_CACHE_SIZE = 256
+_JOB_POLICIES: dict[tuple[Hashable, tuple], tuple[Policy, bytes | None]] = {}
 
 
 @dataclass(frozen=True)
@@ -105,22 +108,22 @@ def _run_jobs(jobs: list[EpisodeJob]) -> dict[EpisodeJob, JobResult]:
         for job in jobs
         for seed in job.seeds
     ]
-    budgets: dict[str, str] = {}
 
     def factory(job: Hashable, env: Any) -> Policy:
         assert isinstance(job, EpisodeJob)
-        policy = load_controller(job.setting.controller, env)
-        budgets.setdefault("budget", training_budget(policy))
-        return policy
+        return load_controller(job.setting.controller, env)
 
     with _shared_models():
-        metrics = run_rows(rows, factory, key_of=lambda job: job.setting)  # type: ignore[attr-defined]
+        metrics = run_rows(rows, factory, key_of=lambda job: job.setting, cache=_JOB_POLICIES)  # type: ignore[attr-defined]
+    while len(_JOB_POLICIES) > POLICY_CACHE_SIZE:
+        _JOB_POLICIES.pop(next(iter(_JOB_POLICIES)))
     if metrics is None:
         return {job: run_job(job) for job in jobs}
     out: dict[EpisodeJob, list[EpisodeMetrics]] = {}
     for row, episode in zip(rows, metrics, strict=True):
         out.setdefault(row.policy, []).append(episode)
-    return {job: JobResult(job, tuple(out[job]), budgets.get("budget", "")) for job in jobs}
+    budget = training_budget(_JOB_POLICIES[(jobs[0].setting, _without_speed(rows[0]))][0])
+    return {job: JobResult(job, tuple(out[job]), budget) for job in jobs}
 
 
 # ------------------------------------------------------------------ batched rows
@@ -128,6 +131,7 @@ def run_rows(
     rows: Sequence[EpisodeRow],
     factory: PolicyFactory,
     key_of: Callable[[Hashable], Hashable] = lambda key: key,
+    cache: dict[tuple[Hashable, tuple], tuple[Policy, bytes | None]] | None = None,
 ) -> list[EpisodeMetrics] | None:
     """The metrics of every row (in order), or None if a controller has no batched ``predict``.
 
@@ -135,21 +139,24 @@ def run_rows(
         rows: Episodes; every one must be :func:`batchable`.
         factory: ``factory(row.policy, env)``, the controller for a single env of the row's kwargs.
         key_of: Rows whose ``key_of(row.policy)`` and env kwargs (the speed aside) are equal get one controller.
+        cache: (controller, its :func:`fingerprint` when built) by that key, reused and filled (a batch
+            starts every env's episode, which resets a reused controller's state for it).
     """
-    policies: dict[tuple[Hashable, tuple], Policy] = {}
+    policies = {} if cache is None else cache
     for row in rows:
         key = (key_of(row.policy), _without_speed(row))
         if key not in policies:
             env = _single_env(row)
             try:
-                policies[key] = factory(row.policy, env)
+                policy = factory(row.policy, env)
             finally:
                 env.close()
-    prints = {key: fingerprint(policy) for key, policy in policies.items()}
-    if any(p is None for p in prints.values()):
+            policies[key] = (policy, fingerprint(policy))
+    used = {(key_of(row.policy), _without_speed(row)) for row in rows}
+    if any(policies[key][1] is None for key in used):
         return None
-    shared: dict[bytes, Policy] = {}
-    policy_of = {key: shared.setdefault(prints[key], policy) for key, policy in policies.items()}  # type: ignore[arg-type]
+    shared: dict[bytes | None, Policy] = {}
+    policy_of = {key: shared.setdefault(policies[key][1], policies[key][0]) for key in used}
     batches: dict[tuple, list[int]] = {}
     configs = [_config(row) for row in rows]
     for r, (row, config) in enumerate(zip(rows, configs, strict=True)):
