@@ -112,7 +112,7 @@ def info(
     code: Any,
     speed: Any,
     stiffness: Any,
-    bias_force: float,
+    bias_force: Any,
     reward_force: Any = None,
     reward_effort: Any = None,
 ) -> dict[str, Any]:
@@ -120,7 +120,8 @@ def info(
 
     ``force``: the sensed |F| (N); ``v_n``: the normal velocity command (m/s); ``arc``: the arc length (m);
     ``tool``: the tool centre (m), an (x, y) pair or (n, 2); ``code``: the :class:`Termination` code;
-    ``speed`` (m/s) and ``stiffness`` (N/m): the episode's v_d and K_t; the reward terms of a step (a
+    ``speed`` (m/s) and ``stiffness`` (N/m): the episode's v_d and K_t; ``bias_force`` (N): f_d (per env in a
+    batch whose rows have their own configs); the reward terms of a step (a
     reset has none). Explicit values rather than a :class:`~edgefollow.envs.step_layout.Period`: naming
     the single env's period costs 10 % of its step (see :meth:`EdgeFollowEnv.step`); one dict literal, as
     inserting the reward terms afterwards would resize it.

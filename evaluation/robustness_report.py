@@ -148,7 +148,7 @@ def write(config: RobustnessConfig, out: pathlib.Path, execution: Execution) -> 
         print(f"resuming: {store.resumed} finished jobs from {store.path}", file=sys.stderr)
     start = time.perf_counter()
     with executors.make_executor(
-        execution.executor, execution.workers, execution.progress, execution.ray_address, store
+        execution.executor, execution.workers, execution.progress, execution.ray_address, store, execution.batch
     ) as ex:
         results = robustness.run_suite(config, ex)
     elapsed = time.perf_counter() - start
