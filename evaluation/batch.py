@@ -46,6 +46,8 @@ from edgefollow.evaluation.runner import (
 
 #: Episodes per batch at most (the traces of a batch are kept until it ends; ~24 bytes per episode step).
 MAX_BATCH_EPISODES = 1024
+#: Fewer episodes than this run on single envs (a batched step's fixed cost, ~0.1-0.3 ms, exceeds theirs).
+MIN_BATCH_EPISODES = 16
 #: A batch drops its finished envs once this fraction of them has finished.
 COMPACT_FRACTION = 0.25
 
@@ -97,7 +99,8 @@ def run_batch(jobs: Sequence[EpisodeJob]) -> list[JobResult]:
         else:
             results[job] = run_job(job)
     for group in groups.values():
-        results.update(_run_jobs(group))
+        small = sum(len(job.seeds) for job in group) < MIN_BATCH_EPISODES
+        results.update({job: run_job(job) for job in group} if small else _run_jobs(group))
     return [results[job] for job in jobs]
 
 

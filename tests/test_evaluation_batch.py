@@ -53,8 +53,9 @@ def unbatched(env):
 def test_a_controller_without_a_batched_predict_runs_on_single_envs():
     rows = [EpisodeRow("straight", (("backend", "model"), ("tangential_speed", 0.06)), 0)]
     assert run_rows(rows, lambda key, env: Unbatched()) is None
-    job = EpisodeJob(Setting(f"{__name__}:unbatched", "straight", "model", 5), 0.06, (0, 1))
-    assert run_batch([job]) == [run_job(job)]
+    spec = f"{__name__}:unbatched"
+    jobs = [EpisodeJob(Setting(spec, "straight", "model", 5), v, tuple(range(8))) for v in (0.05, 0.06)]
+    assert run_batch(jobs) == [run_job(job) for job in jobs]
 
 
 def test_equal_controllers_share_a_predict_and_others_do_not():
