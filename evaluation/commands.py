@@ -130,6 +130,7 @@ class Execution:
         progress: Show a progress bar.
         figures: Draw the figures.
         resume: Take the finished jobs of an interrupted run from the output folder.
+        batch: Run the model backend's jobs as batched vector envs (``--no-batch``: one env per episode).
     """
 
     executor: str = "local"
@@ -138,6 +139,7 @@ class Execution:
     progress: bool = True
     figures: bool = True
     resume: bool = True
+    batch: bool = True
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> Execution:
@@ -149,17 +151,23 @@ class Execution:
             progress=not args.no_progress,
             figures=not args.skip_figures,
             resume=args.resume,
+            batch=not args.no_batch,
         )
 
 
 def add_execution_options(p: argparse.ArgumentParser) -> None:
-    """``--executor``, ``--ray-address``, ``--workers``: where the jobs run (evaluate and robustness)."""
+    """``--executor``, ``--ray-address``, ``--workers``, ``--no-batch``: where and how the jobs run."""
     p.add_argument("--executor", choices=EXECUTORS, default="local", help="local processes or Ray")
     p.add_argument("--ray-address", help="address of a running Ray cluster (default: start one locally)")
     p.add_argument(
         "--workers",
         type=int_at_least(1, "number of worker processes"),
         help="local worker processes (default: os.cpu_count())",
+    )
+    p.add_argument(
+        "--no-batch",
+        action="store_true",
+        help="model backend: one env per episode instead of batched vector envs (the same results, ~10x the CPU)",
     )
 
 
@@ -393,7 +401,7 @@ def _evaluate(config: EvaluateConfig, out: pathlib.Path, store: Any, execution: 
     start = time.perf_counter()
     try:
         with executors.make_executor(
-            execution.executor, execution.workers, execution.progress, execution.ray_address, store
+            execution.executor, execution.workers, execution.progress, execution.ray_address, store, execution.batch
         ) as executor:
             results = run_evaluation(config, executor)
     except ImportError as exc:

@@ -203,11 +203,33 @@ def test_the_full_protocol_passes_each_stage_the_typed_execution_options(tmp_pat
         robustness_report, "run_config", lambda config, out, ex: calls.append(("suite", config, out, ex)) or 0
     )
     argv = ["evaluate", "--protocol", "full", "--out", str(tmp_path), "--workers", "3", "--no-progress", "--no-resume"]
-    assert main(argv) == 0
-    expected = commands.Execution(workers=3, progress=False, resume=False)
+    assert main([*argv, "--no-batch"]) == 0
+    expected = commands.Execution(workers=3, progress=False, resume=False, batch=False)
     assert [(kind, out, ex) for kind, _, out, ex in calls] == [
         ("stage", tmp_path, expected),
         ("stage", tmp_path / "b", dataclasses.replace(expected, figures=False)),
         ("suite", tmp_path, expected),
     ]
     assert calls[0][1] == tiny and calls[2][1] == rb.RobustnessConfig()
+
+
+@pytest.mark.parametrize("batch", [True, False])
+def test_evaluate_and_the_suite_hand_the_executor_the_batch_option(tmp_path, monkeypatch, batch):
+    from edgefollow.evaluation import commands, executors, robustness_report
+    from edgefollow.evaluation import config as cfg
+
+    class Made(Exception):
+        pass
+
+    def make_executor(*args):
+        raise Made(args[5])
+
+    monkeypatch.setattr(executors, "make_executor", make_executor)
+    execution = commands.Execution(progress=False, figures=False, batch=batch)
+    store = executors.JobStore(tmp_path / executors.JOBS_FILE, "0" * 64, resume=False)
+    with pytest.raises(Made) as made:
+        commands._evaluate(cfg.quick_config(), tmp_path, store, execution)
+    assert made.value.args == (batch,)
+    with pytest.raises(Made) as made:
+        robustness_report.run_config(rb.RobustnessConfig(), tmp_path / "suite", execution)
+    assert made.value.args == (batch,)
