@@ -15,21 +15,12 @@ from edgefollow.agents.config import TrainConfig
 from edgefollow.agents.train import TrainResult, train
 
 from edgefollow.cli import main
+from tests.test_agents import TINY as AGENTS_TINY
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-#: A tiny, fast run (2,048 env steps, an [8] network) of each algorithm, on the batched model backend.
-TINY = {
-    "env_id": "EdgeFollow/Random-v0",
-    "env_kwargs": {"backend": "model", "tangential_speed_range": [0.015, 0.05], "random_pool_size": 8},
-    "n_envs": 8,
-    "policy_kwargs": {"net_arch": [8]},
-    "eval_freq": 0,
-    "checkpoint_freq": 0,
-    "n_eval_episodes": 1,
-    "progress_bar": False,
-    "tensorboard": False,
-    "eval_env_kwargs": {"tangential_speed": 0.05},
-}
+#: A tiny, fast run (2,048 env steps, an [8] network) of each algorithm, on the batched model backend:
+#: test_agents' tiny config with 8 envs, without checkpoints or evaluations (they are not what is compared).
+TINY = {**AGENTS_TINY, "n_envs": 8, "eval_freq": 0, "checkpoint_freq": 0, "tensorboard": False}
 TINY_RUNS = {
     "ppo": {"n_timesteps": 2048, "hyperparams": {"n_steps": 32, "batch_size": 64, "n_epochs": 2}},
     "sac": {"n_timesteps": 512, "hyperparams": {"learning_starts": 64, "batch_size": 32, "buffer_size": 1000}},
