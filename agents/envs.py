@@ -35,7 +35,16 @@ LOG = logging.getLogger(__name__)
 #: Seconds a worker process has to exit after "close" (then it is terminated; as long again, then killed).
 CLOSE_TIMEOUT_S = 2.0
 #: Training-only env arguments not carried over to evaluation on a fixed-speed paper task.
-TRAINING_ONLY_KWARGS = ("tangential_speed_range", "contour_options", *BATCHED_ONLY_KWARGS)
+TRAINING_ONLY_KWARGS = (
+    "tangential_speed_range",
+    "tangential_speed_draw",
+    "friction_range",
+    "force_noise_std_range",
+    "bias_force_range",
+    "measurement_delay_range",
+    "contour_options",
+    *BATCHED_ONLY_KWARGS,
+)
 
 
 def single_env_kwargs(env_kwargs: dict[str, Any]) -> dict[str, Any]:

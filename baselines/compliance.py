@@ -101,6 +101,12 @@ class ComplianceController(BatchedController):
     ) -> None:
         super().__init__(env)
         config = env_config(env)
+        if config.bias_force_range is not None:
+            raise ValueError(
+                f"bias_force_range: the compliance controller regulates the env's fixed bias_force (its reference "
+                f"r, Kazerooni eq. (13)), got a range {config.bias_force_range!r} drawn per episode; give the env "
+                "a fixed bias_force"
+            )
         self.stiffness = float(design_stiffness if design_stiffness is not None else 13850.0)
         self.bounds = compliance_bounds(self.stiffness, alpha)
         if not 0.0 < bound_fraction:

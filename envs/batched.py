@@ -10,8 +10,9 @@ single env's functions (:mod:`edgefollow.envs.episode`).
 
 Seeding (Gymnasium's vector convention): every env (row) has its own generator, seeded as the single
 env's (``gymnasium.utils.seeding.np_random``), and draws from it what the single env draws from its
-``np_random`` in the same order: the Random task's contour, the episode's speed and stiffness, then the
-sensor noise in blocks of ``NOISE_BLOCK``. So row i after ``reset(seed=s)`` is ``gym.make(id,
+``np_random`` in the same order: the Random task's contour, the episode's draws (:meth:`EnvConfig.draw`:
+speed, stiffness, then friction, sensor noise, bias force and sensor delay where their ranges are set),
+then the sensor noise in blocks of ``NOISE_BLOCK``. So row i after ``reset(seed=s)`` is ``gym.make(id,
 backend="model").reset(seed=s + i)`` bit for bit, a list gives every row its seed, and a reset without a
 seed (the auto-reset) continues the row's own stream as the single env's next ``reset()`` would.
 Finished environments are reset in the same step (the final observation is kept).
@@ -21,8 +22,9 @@ given reset seed is cached). ``random_pool_size=N`` instead draws contours from 
 (fast resets for training, the default of the SB3 adapter; the episodes are then not the single env's).
 
 Per-row episode options: ``row_configs`` gives every row its own :class:`EnvConfig` (tangential speed,
-physics, sensor noise, ...) on the shared observation layout and contour (the batched evaluation runs
-many settings of one controller in one batch); :meth:`BatchedEdgeModel.keep` drops finished rows.
+physics, sensor noise, sensor delay, ...; the delay rings are sized for the longest) on the shared
+observation layout and contour (the batched evaluation runs many settings of one controller in one
+batch); :meth:`BatchedEdgeModel.keep` drops finished rows.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from typing import Any
 import numpy as np
 from edgefollow.envs import episode
 from edgefollow.envs import step_layout as lay
-from edgefollow.envs.config import EnvConfig
+from edgefollow.envs.config import EnvConfig, EpisodeDraw
 from edgefollow.envs.contours import Contour
 from edgefollow.envs.edge_env import NOISE_BLOCK
 from edgefollow.envs.episode import START_OFFSET_M
@@ -47,7 +49,7 @@ from gymnasium.utils import seeding
 #: Seed of the Random pool (``random_pool_size``) when none is given.
 RANDOM_POOL_SEED = 20260101
 #: The config fields every row shares (the observation layout, the contour, the loop's period).
-SHARED_FIELDS = ("backend", "preview_steps", "history", "measurement_delay", "period", "tool_radius", "contour_options")
+SHARED_FIELDS = ("backend", "preview_steps", "history", "period", "tool_radius", "contour_options")
 #: Random contours of seeded resets kept (seed and options -> contour and the generator after it).
 CONTOUR_CACHE_SIZE = 256
 _CONTOURS: OrderedDict[tuple[int, str], tuple[Contour, Any]] = OrderedDict()
@@ -89,11 +91,6 @@ class BatchedEdgeModel:
                 f"backend: the batched simulator runs the 'model' backend only, got {config.backend!r}; for "
                 "PyBullet envs use gym.make_vec(..., vectorization_mode='sync') or 'async'"
             )
-        if config.measurement_delay:
-            raise ValueError(
-                f"measurement_delay: the batched simulator has no sensor delay yet, expected 0, got "
-                f"{config.measurement_delay}; use gym.make_vec(..., vectorization_mode='sync') for delayed envs"
-            )
         if random_pool_size is not None and not (isinstance(random_pool_size, int) and random_pool_size >= 1):
             raise ValueError(f"random_pool_size: expected None or a positive integer, got {random_pool_size!r}")
         import numba  # imported with the first batched env, not with edgefollow
@@ -117,13 +114,14 @@ class BatchedEdgeModel:
         self._contours_of_envs = self.pool.pooled(self.cid)  # the kernels' view of the pool and cid
         self.state = np.zeros(n, dtype=lay.STATE)  # per env: the state record of step_kernel
         self.params = _params_of(self.configs)  # per env: the episode's constants
-        self.buffers = np.zeros((n, lay.buffer_layout(config.preview_steps, config.history, 0)[-1]))
+        delay = max(c.max_delay for c in self.configs)  # every row's delay ring fits the longest
+        self.buffers = np.zeros((n, lay.buffer_layout(config.preview_steps, config.history, delay)[-1]))
         self.obs = np.zeros((n, self.layout.size), dtype=np.float32)
         self._out = np.zeros(n, dtype=lay.PERIOD)
         self._quiet = np.zeros((n, 2))  # the noise draws when there is no sensor noise
         self._all = np.arange(n)
         self._scratch = np.empty((n, kernels.SCRATCH_ROWS, 3))  # per env: its contact queries' work rows
-        self._noisy = any(c.force_noise_std > 0.0 for c in self.configs)
+        self._noisy = any(c.noisy for c in self.configs)
         self._blocks = np.zeros((n, NOISE_BLOCK if self._noisy else 0))  # per env: its block of noise draws
         self._at = np.full(n, NOISE_BLOCK, dtype=np.int64)  # the next draw in the block (NOISE_BLOCK: none left)
 
@@ -152,22 +150,23 @@ class BatchedEdgeModel:
         seeds = _seeds(seed, m)
         if m == 0:
             return
-        speed, stiffness = np.empty(m), np.empty(m)
+        draws: list[EpisodeDraw] = []
         contours: list[Contour] = []
         for r, i in enumerate(index):
             row_seed = None if seeds is None else seeds[r]
             if row_seed is not None or self.rngs[i] is None:
                 self.rngs[i] = seeding.np_random(row_seed)[0]
-            speed[r], stiffness[r], new = self._draw_episode(i, row_seed)
+            draw, new = self._draw_episode(i, row_seed)
+            draws.append(draw)
             if new is not None:
                 contours.append(new)
         if self.per_row_contours:
             self._place_contours(index, contours)
         self._at[index] = NOISE_BLOCK  # the first reading draws a new block, as the single env's
-        self._start(index, speed, stiffness)
+        self._start(index, EpisodeDraw(*(np.array(values) for values in zip(*draws, strict=True))))
 
-    def _draw_episode(self, i: int, seed: int | None) -> tuple[float, float, Contour | None]:
-        """Row i's episode draws, in the single env's order: (speed m/s, K_t N/m, new contour)."""
+    def _draw_episode(self, i: int, seed: int | None) -> tuple[EpisodeDraw, Contour | None]:
+        """Row i's episode draws, in the single env's order: the new contour, then :meth:`EnvConfig.draw`."""
         config, rng = self.configs[i], self.rngs[i]
         assert rng is not None  # set by reset
         contour = None
@@ -175,9 +174,7 @@ class BatchedEdgeModel:
             contour = _random_contour(rng, seed, config.contour_options)
         elif len(self.pool.contours) > 1:
             self.cid[i] = rng.integers(len(self.pool.contours))
-        lo_hi = config.tangential_speed_range
-        speed = float(rng.uniform(*lo_hi)) if lo_hi else config.tangential_speed
-        return speed, float(config.draw_stiffness(rng)), contour
+        return config.draw(rng), contour
 
     def _place_contours(self, index: np.ndarray, contours: list[Contour]) -> None:
         """Put the new contours of rows ``index`` into their slots of the pool (slot ``cid[i]`` is row i's)."""
@@ -198,7 +195,7 @@ class BatchedEdgeModel:
         self.pool = pool
         self._contours_of_envs = pool.pooled(self.cid)
 
-    def _start(self, index: np.ndarray, speed: np.ndarray, stiffness: np.ndarray) -> None:
+    def _start(self, index: np.ndarray, draw: EpisodeDraw) -> None:
         """Place rows ``index`` at the start of their episodes (:func:`episode.place`, per row config) and observe."""
         pool, cid = self.pool, self.cid[index]
         start = episode.Start(pool.start_point[cid], pool.start_normal[cid], pool.start_hint[cid], pool.total[cid])
@@ -206,7 +203,7 @@ class BatchedEdgeModel:
         for config, at in self._groups(index, _place_key):
             part = episode.Start(*(values[at] for values in start))
             placed, row_params = state[at], params[at]
-            episode.place(config, placed, row_params, part, speed[at], stiffness[at])
+            episode.place(config, placed, row_params, part, EpisodeDraw(*(values[at] for values in draw)))
             state[at], params[at] = placed, row_params
         self.state[index], self.params[index] = state, params
         self._rows(self._step.ROWS_READ, index)
@@ -262,7 +259,7 @@ class BatchedEdgeModel:
         for r in np.flatnonzero(at >= NOISE_BLOCK):
             i = rows[r]
             rng = self.rngs[i]
-            if self.configs[i].force_noise_std > 0.0 and rng is not None:  # a noiseless row draws nothing
+            if self.configs[i].noisy and rng is not None:  # a noiseless row draws nothing
                 self._blocks[i] = rng.standard_normal(NOISE_BLOCK)
             at[r] = 0
         self._at[rows] = at + 2
@@ -296,9 +293,8 @@ class BatchedEdgeModel:
             self._contours_of_envs, self.state, self.params, work, a, self.obs, out
         )  # the whole period of every env (step_kernel.model_step)
         p = Period._make(out[name].copy() for name in Period._fields)
-        speed, stiffness, tool = self.state["speed"].copy(), self.state["stiffness"].copy(), np.stack((p.x, p.y), -1)
-        bias, rewards = self.params["bias"], (p.reward_force, p.reward_effort)
-        info = episode.info(p.force, p.v_n, p.arc, tool, p.code, speed, stiffness, bias, *rewards)
+        rewards = (p.reward_force, p.reward_effort)
+        info = episode.info(p.force, p.v_n, p.arc, np.stack((p.x, p.y), -1), p.code, self.draws, *rewards)
         return self.obs.copy(), p.reward_force + p.reward_effort, p.code > 0, p.truncated, info
 
     # ---------------------------------------------------------- observation
@@ -306,6 +302,19 @@ class BatchedEdgeModel:
         """Observations (N, size) float32 and the current contact points (N, 2); of ``rows`` only if given."""
         sel = slice(None) if rows is None else rows
         return self.obs[sel].copy(), self.state["point"][sel].copy()
+
+    @property
+    def draws(self) -> EpisodeDraw:
+        """Every env's episode draws (:meth:`EnvConfig.draw`), an array per field (copies)."""
+        state, params = self.state, self.params
+        return EpisodeDraw(
+            state["speed"].copy(),
+            state["stiffness"].copy(),
+            params["friction"].copy(),
+            params["noise_std"].copy(),
+            params["bias"].copy(),
+            params["delay"].copy(),
+        )
 
     @property
     def stiffness(self) -> np.ndarray:
@@ -344,7 +353,7 @@ def _params_of(configs: list[EnvConfig]) -> np.ndarray:
 
 def _place_key(config: EnvConfig) -> Hashable:
     """What :func:`episode.place` reads of a row's config (rows with equal keys are placed together)."""
-    return (config.start, config.bias_force, config.approach_distance, config.max_episode_steps)
+    return (config.start, config.approach_distance, config.max_episode_steps, config.max_force, config.min_force)
 
 
 def _approach_key(config: EnvConfig) -> Hashable:

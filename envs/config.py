@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from edgefollow.envs.loop import PERIOD_S, STIFFNESS_N_M
@@ -54,6 +54,9 @@ WORKSPACE_MARGIN_RANGE_M = (1.0e-4, 0.5)
 NORMAL_SPEED_RANGE_M_S = (1.0e-4, 1.0)
 #: s, control period T: from a 10 kHz force loop to 10 Hz (Yong: 28 ms).
 PERIOD_RANGE_S = (1.0e-4, 0.1)
+#: How ``tangential_speed_range`` is drawn: "uniform" in m/s, or "log-uniform" (uniform in log v_d, so that
+#: 2 mm/s and 500 mm/s are both seen: a uniform draw on [2, 500] mm/s falls below 20 mm/s 3.6 % of the time).
+SPEED_DRAWS = ("uniform", "log-uniform")
 BACKENDS = ("model", "pybullet")
 STARTS = ("contact", "approach")
 #: What fills the preview window (docs/design.md §2): "geometry" (the paper's: the contour ahead along the true
@@ -79,6 +82,29 @@ PHYSICAL_ARGUMENTS: tuple[tuple[str, tuple[float, float], str, str], ...] = (
 )
 
 
+class EpisodeDraw(NamedTuple):
+    """What an episode draws from its seed (:meth:`EnvConfig.draw`): floats of one env, or arrays of a batch.
+
+    Without its ``*_range`` argument a field is the fixed argument (``tangential_speed``, ``stiffness``, ...).
+    """
+
+    tangential_speed: Any  # m/s, v_d
+    stiffness: Any  # N/m, the true K_t
+    friction: Any  # Coulomb mu
+    force_noise_std: Any  # N, per axis
+    bias_force: Any  # N, f_d
+    measurement_delay: Any  # periods (int)
+
+
+#: (range argument, fixed argument) of the per-episode draws after the speed and stiffness, in draw order.
+EPISODE_RANGES = (
+    ("friction_range", "friction"),
+    ("force_noise_std_range", "force_noise_std"),
+    ("bias_force_range", "bias_force"),
+    ("measurement_delay_range", "measurement_delay"),
+)
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """Every environment argument, with its unit. See :class:`~edgefollow.envs.edge_env.EdgeFollowEnv`.
@@ -90,7 +116,8 @@ class EnvConfig:
 
     backend: str = "pybullet"  # "pybullet" (PUMA 560) or "model" (the planar model of docs/design.md §1, compiled)
     tangential_speed: float = 0.020  # m/s, v_d (Yong §5: 15-93 mm/s)
-    tangential_speed_range: tuple[float, float] | None = None  # m/s, per-episode uniform draw of v_d
+    tangential_speed_range: tuple[float, float] | None = None  # m/s, per-episode draw of v_d (replaces the fixed one)
+    tangential_speed_draw: str = "uniform"  # how the range is drawn: "uniform" or "log-uniform" (SPEED_DRAWS)
     preview_steps: int = 5  # N_p, Yong §3 (5 was best on the robot); 0 = no preview
     preview_model: str = "geometry"  # "geometry" (Yong eq. 2, the default) or "path" (see PREVIEW_MODELS)
     bias_force: float = 12.0  # N, f_d (Yong §5.1: 9.5-14 N)
@@ -100,6 +127,12 @@ class EnvConfig:
     friction: float = 0.07  # Coulomb mu, calibrated on the standard controller's straight-edge speed (README)
     force_noise_std: float = 0.1  # N, Gaussian wrist-sensor noise per axis
     measurement_delay: int = 0  # extra control periods between the force reading and what the controller sees
+    # Per-episode uniform draws (each replaces its fixed argument above; drawn from the episode's seed after
+    # the speed and stiffness, in this order; reported in info): the robustness axes as training ranges.
+    friction_range: tuple[float, float] | None = None  # Coulomb mu
+    force_noise_std_range: tuple[float, float] | None = None  # N
+    bias_force_range: tuple[float, float] | None = None  # N, f_d (the default max_force follows: 2 f_d - min_force)
+    measurement_delay_range: tuple[int, int] | None = None  # periods, integers, both ends included
     history: int = 4  # past force errors and normal velocity commands kept in the observation
     tool_radius: float = 0.005  # m, spherical tool tip
     start: str = "contact"  # "contact" (at the bias force) or "approach" (Yong §2.1)
@@ -151,14 +184,34 @@ class EnvConfig:
             _speed("tangential_speed_range[1]", hi)
             if lo > hi:
                 raise ValueError(f"tangential_speed_range: expected low <= high, got {self.tangential_speed_range!r}")
+        if self.tangential_speed_draw not in SPEED_DRAWS:
+            raise ValueError(
+                f"tangential_speed_draw: expected one of {SPEED_DRAWS}, got {self.tangential_speed_draw!r}."
+                f"{suggest(str(self.tangential_speed_draw), SPEED_DRAWS)}"
+            )
+        if self.tangential_speed_draw != "uniform" and self.tangential_speed_range is None:
+            raise ValueError(
+                f"tangential_speed_draw: {self.tangential_speed_draw!r} draws from tangential_speed_range, which is "
+                "None; give tangential_speed_range=(low, high) m/s or leave tangential_speed_draw at 'uniform'"
+            )
         for name, bounds, what, unit in PHYSICAL_ARGUMENTS:
             _in_range(name, getattr(self, name), bounds, what, unit)
-        if self.stiffness_range is not None:
-            lo, hi = _pair("stiffness_range", self.stiffness_range, "N/m")
-            _in_range("stiffness_range[0]", lo, STIFFNESS_RANGE_N_M, "a stiffness", "N/m")
-            _in_range("stiffness_range[1]", hi, STIFFNESS_RANGE_N_M, "a stiffness", "N/m")
+        ranges = {a[0]: a for a in PHYSICAL_ARGUMENTS}
+        for range_name, fixed in EPISODE_RANGES[:3]:
+            _, bounds, what, unit = ranges[fixed]
+            _range(range_name, getattr(self, range_name), bounds, what, unit)
+        if self.measurement_delay_range is not None:
+            lo, hi = _pair("measurement_delay_range", self.measurement_delay_range, "periods")
+            for end, value in (("[0]", lo), ("[1]", hi)):
+                _count(f"measurement_delay_range{end}", value, minimum=0)
+                if value > MAX_MEASUREMENT_DELAY:
+                    raise ValueError(
+                        f"measurement_delay_range{end}: expected at most {MAX_MEASUREMENT_DELAY} control periods, "
+                        f"got {value}"
+                    )
             if lo > hi:
-                raise ValueError(f"stiffness_range: expected low <= high, got {self.stiffness_range!r}")
+                raise ValueError(f"measurement_delay_range: expected low <= high, got {self.measurement_delay_range!r}")
+        _range("stiffness_range", self.stiffness_range, STIFFNESS_RANGE_N_M, "a stiffness", "N/m")
         if self.preview_stiffness is not None:
             _in_range("preview_stiffness", self.preview_stiffness, STIFFNESS_RANGE_N_M, "a stiffness", "N/m")
         for name in ("preview_steps", "history", "measurement_delay"):
@@ -184,6 +237,13 @@ class EnvConfig:
                 f"bias_force: expected min_force < bias_force < max_force, got {self.min_force} < "
                 f"{self.bias_force} < {self.force_ceiling} N"
             )
+        if self.bias_force_range is not None:
+            lo, hi = self.bias_force_range
+            if not self.min_force < lo or not hi < self.ceiling_of(hi):
+                raise ValueError(
+                    f"bias_force_range: expected min_force < low <= high < max_force, got {self.min_force} < {lo} "
+                    f"<= {hi} < {self.ceiling_of(hi)} N"
+                )
         self._check_start_deflection()
         if not isinstance(self.contour_options, dict):
             raise ValueError(f"contour_options: expected a dict, got {type(self.contour_options).__name__}")
@@ -198,14 +258,15 @@ class EnvConfig:
         name, softest = "stiffness", self.stiffness
         if self.stiffness_range is not None:
             name, softest = "stiffness_range[0]", self.stiffness_range[0]
+        bias = self.bias_force if self.bias_force_range is None else self.bias_force_range[1]
         limit = 2.0 * self.tool_radius + self.workspace_margin
-        depth = self.bias_force / softest
+        depth = bias / softest
         if depth > limit:
             raise ValueError(
-                f"{name}: the bias force {self.bias_force:g} N presses a {softest:g} N/m contact "
+                f"{name}: the bias force {bias:g} N presses a {softest:g} N/m contact "
                 f"{depth * 1e3:.1f} mm deep, more than 2 tool_radius + workspace_margin = {limit * 1e3:.1f} mm, "
                 "so every episode would end at its first step ('workspace'); expected a stiffness of at least "
-                f"{self.bias_force / limit:.0f} N/m for this bias_force (or a smaller bias_force or a larger "
+                f"{bias / limit:.0f} N/m for this bias_force (or a smaller bias_force or a larger "
                 "workspace_margin)"
             )
 
@@ -216,7 +277,11 @@ class EnvConfig:
         "Keeping the desired force level" (Yong §5) is read as a band symmetric about the bias force:
         |e| <= f_d - min_force on either side.
         """
-        return self.max_force if self.max_force is not None else 2.0 * self.bias_force - self.min_force
+        return self.ceiling_of(self.bias_force)
+
+    def ceiling_of(self, bias_force: Any) -> Any:
+        """The excessive-force threshold (N) of an episode whose bias force is ``bias_force`` (N)."""
+        return self.max_force if self.max_force is not None else 2.0 * bias_force - self.min_force
 
     @property
     def preview_gain(self) -> float:
@@ -234,10 +299,47 @@ class EnvConfig:
         lo, hi = self.stiffness_range
         return np.exp(rng.uniform(math.log(lo), math.log(hi), size=size))
 
+    def draw(self, rng: np.random.Generator) -> EpisodeDraw:
+        """One episode's draws from ``rng`` (after the Random task's contour), in this order.
+
+        The speed (uniform or log-uniform in ``tangential_speed_range``), the stiffness (log-uniform in
+        ``stiffness_range``), then uniformly ``friction_range``, ``force_noise_std_range``,
+        ``bias_force_range`` and the integers of ``measurement_delay_range`` (both ends included). An
+        argument without its range draws nothing, so the episodes of configs without ranges are unchanged.
+        """
+        speed = self.tangential_speed
+        if self.tangential_speed_range is not None:
+            lo, hi = self.tangential_speed_range
+            if self.tangential_speed_draw == "log-uniform":
+                speed = math.exp(float(rng.uniform(math.log(lo), math.log(hi))))
+            else:
+                speed = float(rng.uniform(lo, hi))
+        values: list[Any] = [speed, float(self.draw_stiffness(rng))]
+        for range_name, fixed in EPISODE_RANGES:
+            bounds = getattr(self, range_name)
+            if bounds is None:
+                values.append(getattr(self, fixed))
+            elif range_name == "measurement_delay_range":
+                values.append(int(rng.integers(bounds[0], bounds[1] + 1)))
+            else:
+                values.append(float(rng.uniform(*bounds)))
+        return EpisodeDraw(*values)
+
     @property
     def max_speed(self) -> float:
         """Largest tangential speed an episode can draw (m/s)."""
         return self.tangential_speed_range[1] if self.tangential_speed_range else self.tangential_speed
+
+    @property
+    def max_delay(self) -> int:
+        """Largest sensor delay an episode can draw (periods): the size of the delay ring."""
+        return self.measurement_delay_range[1] if self.measurement_delay_range else self.measurement_delay
+
+    @property
+    def noisy(self) -> bool:
+        """Whether an episode can have sensor noise (the env then draws noise blocks from its generator)."""
+        high = self.force_noise_std_range[1] if self.force_noise_std_range else self.force_noise_std
+        return high > 0.0
 
 
 def _in_range(name: str, value: Any, bounds: tuple[float, float], what: str, unit: str) -> None:
@@ -248,6 +350,17 @@ def _in_range(name: str, value: Any, bounds: tuple[float, float], what: str, uni
             f"{name}: expected {what} in [{lo:g}, {hi:g}] {unit}, got {value!r} (SI units; the plausible ranges "
             "are the *_RANGE constants of edgefollow.envs.config)"
         )
+
+
+def _range(name: str, value: Any, bounds: tuple[float, float], what: str, unit: str) -> None:
+    """Validate an optional (low, high) range argument whose ends must lie in ``bounds``."""
+    if value is None:
+        return
+    lo, hi = _pair(name, value, unit)
+    _in_range(f"{name}[0]", lo, bounds, what, unit)
+    _in_range(f"{name}[1]", hi, bounds, what, unit)
+    if lo > hi:
+        raise ValueError(f"{name}: expected low <= high, got {value!r}")
 
 
 def _number(name: str, value: Any, unit: str) -> None:

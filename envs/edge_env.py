@@ -12,7 +12,7 @@ import numpy as np
 from edgefollow.envs import episode
 from edgefollow.envs import step_layout as lay
 from edgefollow.envs.backends import make_backend
-from edgefollow.envs.config import EnvConfig, check_no_reset_options
+from edgefollow.envs.config import EnvConfig, EpisodeDraw, check_no_reset_options
 from edgefollow.envs.contact import ContactLaw
 from edgefollow.envs.contours import Contour
 from edgefollow.envs.episode import END_MARGIN_M as END_MARGIN_M  # (re-exported: the evaluation names them here)
@@ -149,8 +149,16 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         self._model_step, self._substep_force = entries.get("model_step_row"), entries.get("substep_force")
         self._command, self._backend_finish = entries.get("command_row"), entries.get("backend_finish_row")
         self._obs_size = self.layout.size
-        self._buffer_size = buffer_layout(config.preview_steps, config.history, config.measurement_delay)[-1]
-        self._noisy = config.force_noise_std > 0.0
+        self._buffer_size = buffer_layout(config.preview_steps, config.history, config.max_delay)[-1]
+        self._noisy = config.noisy
+        self._draw = EpisodeDraw(
+            config.tangential_speed,
+            config.stiffness,
+            config.friction,
+            config.force_noise_std,
+            config.bias_force,
+            config.measurement_delay,
+        )  # until the first reset draws the episode's
         self._noise = np.zeros(0)
         self.backend = make_backend(config.backend, config.period, config.tool_radius, gui=render_mode == "human")
         if render_mode == "human" and config.backend == "model":
@@ -177,11 +185,9 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         cfg = self.config
         if self._fixed_contour is None and self.task == "random":
             self.contour = make_contour("random", self.np_random, cfg.contour_options)
-        rng = self.np_random
-        speed = float(rng.uniform(*cfg.tangential_speed_range)) if cfg.tangential_speed_range else cfg.tangential_speed
-        stiffness = float(cfg.draw_stiffness(rng))
-        self.law = ContactLaw(stiffness, cfg.friction, cfg.tool_radius)
-        self._place(speed, stiffness)
+        self._draw = draw = cfg.draw(self.np_random)
+        self.law = ContactLaw(draw.stiffness, draw.friction, cfg.tool_radius)
+        self._place(draw)
         if cfg.start == "approach":
             episode.approach(cfg, self._rows[1], np.zeros(1, dtype=np.int64), self._approach_period, self._settle)
         obs = np.empty(self.layout.size, dtype=np.float32)
@@ -189,12 +195,9 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         (x, y), force = self.tool, float(self._state["force"])
         self._path = [(x, y, force)]
         self._reset_done = True
-        self._episode, self._bias_force = (speed, stiffness), cfg.bias_force
-        return obs, episode.info(
-            force, 0.0, self.arc_length, (x, y), int(Termination.none), speed, stiffness, cfg.bias_force
-        )
+        return obs, episode.info(force, 0.0, self.arc_length, (x, y), int(Termination.none), draw)
 
-    def _place(self, speed: float, stiffness: float) -> None:
+    def _place(self, draw: EpisodeDraw) -> None:
         """The episode's state (:func:`episode.place`) and the first reading, at rest (in contact or off the edge)."""
         cfg, law = self.config, self.law
         self._arrays = arrays = self._kernels.ContourArrays.of(self.contour)
@@ -202,11 +205,11 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         self._params, self._state = params_row[0], state_row[0]  # views of the rows
         self._noise_at = state_row["noise_at"]  # a view: its [0] reads in 0.06 us, state["noise_at"] in 0.43
         start = episode.Start.of(self.contour)
-        origin = episode.place(cfg, state_row, params_row, start, np.array([speed]), np.array([stiffness]))
+        origin = episode.place(cfg, state_row, params_row, start, EpisodeDraw(*(np.array([v]) for v in draw)))
         self.max_steps = int(params_row["max_steps"][0])
         self._callback_arguments = (
             (arrays.pieces, arrays.vertices),
-            (cfg.tool_radius, stiffness, cfg.friction, self._scratch),
+            (cfg.tool_radius, draw.stiffness, draw.friction, self._scratch),
         )
         self._work = Work(np.zeros(self._buffer_size), self._noise, self._scratch)
         x, y = origin[0].tolist()
@@ -250,9 +253,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
             self._path.append((x, y, force))
             if self.render_mode == "human":  # Gymnasium: human mode shows every step without a render() call
                 self.render()
-        speed, stiffness = self._episode
-        bias = self._bias_force
-        info = episode.info(force, v_n, arc, (x, y), code, speed, stiffness, bias, reward_force, reward_effort)
+        info = episode.info(force, v_n, arc, (x, y), code, self._draw, reward_force, reward_effort)
         return obs, reward_force + reward_effort, code != 0, truncated, info
 
     def _backend_step(self, a: float, obs: np.ndarray) -> tuple:
@@ -394,16 +395,16 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         if self.render_mode == "human":
             show = getattr(self.backend, "show_in_gui", None)
             if show is not None:
-                show(force, self.config.bias_force)
+                show(force, self._draw.bias_force)
             return None
         if self.render_mode != "rgb_array":
             return None
         camera = getattr(self.backend, "render_rgb", None)
         if camera is not None:  # the PyBullet camera (tiny renderer, works headless)
-            return camera(force=force, bias_force=self.config.bias_force)
+            return camera(force=force, bias_force=self._draw.bias_force)
         from edgefollow.envs.render import top_down_image
 
-        return top_down_image(self.contour, self._path, self.config.bias_force)
+        return top_down_image(self.contour, self._path, self._draw.bias_force)
 
     def close(self) -> None:
         """Release the backend."""

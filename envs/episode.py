@@ -16,7 +16,7 @@ import numpy as np
 from edgefollow.envs.step_layout import REASONS, Termination
 
 if TYPE_CHECKING:
-    from edgefollow.envs.config import EnvConfig
+    from edgefollow.envs.config import EnvConfig, EpisodeDraw
     from edgefollow.envs.contours import Contour
 
 #: The tool starts this far (m) along the contour and succeeds this far before its end.
@@ -61,20 +61,24 @@ def period_limit(config: EnvConfig, length_m: np.ndarray, speed_m_s: np.ndarray)
     return np.ceil((2.0 * length_m / speed_m_s + EXTRA_TIME_S) / config.period).astype(np.int64)
 
 
-def place(
-    config: EnvConfig, state: np.ndarray, params: np.ndarray, start: Start, speed: np.ndarray, stiffness: np.ndarray
-) -> np.ndarray:
+def place(config: EnvConfig, state: np.ndarray, params: np.ndarray, start: Start, draw: EpisodeDraw) -> np.ndarray:
     """Start the episodes of the rows of ``state`` and ``params`` (record arrays); returns the origins (m, 2) m.
 
     The tool is at rest at ``start``, in contact at the bias force (``start="contact"``: the gap -f_d / K_t)
-    or ``approach_distance`` off the edge; ``speed`` (m/s) and ``stiffness`` (N/m) per env. The counters
-    and the arm start at zero; ``params`` gets the episode's success arc length and period limit.
+    or ``approach_distance`` off the edge; ``draw`` holds the episodes' draws (:meth:`EnvConfig.draw`), an
+    array per field with one entry per row. The counters and the arm start at zero; ``params`` gets the
+    episode's draws (friction, sensor noise, bias force and its excessive-force threshold, sensor delay),
+    success arc length and period limit.
     """
-    gap = -config.bias_force / stiffness if config.start == "contact" else np.full(len(state), config.approach_distance)
+    speed, stiffness, bias = draw.tangential_speed, draw.stiffness, draw.bias_force
+    gap = -bias / stiffness if config.start == "contact" else np.full(len(state), config.approach_distance)
     origin = start.point + start.normal * (config.tool_radius + gap)[:, None]
     state[:] = 0
     state["origin"], state["tool"], state["frame"], state["point"] = origin, origin, start.normal, start.point
     state["arc"], state["hint"], state["speed"], state["stiffness"] = START_OFFSET_M, start.hint, speed, stiffness
+    params["friction"], params["noise_std"] = draw.friction, draw.force_noise_std
+    params["delay"] = draw.measurement_delay
+    params["bias"], params["ceiling"] = bias, config.ceiling_of(bias)
     params["success_arc"] = start.length - END_MARGIN_M
     params["max_steps"] = period_limit(config, start.length, speed)
     return origin
@@ -110,9 +114,7 @@ def info(
     arc: Any,
     tool: Any,
     code: Any,
-    speed: Any,
-    stiffness: Any,
-    bias_force: Any,
+    draw: EpisodeDraw,
     reward_force: Any = None,
     reward_effort: Any = None,
 ) -> dict[str, Any]:
@@ -120,12 +122,13 @@ def info(
 
     ``force``: the sensed |F| (N); ``v_n``: the normal velocity command (m/s); ``arc``: the arc length (m);
     ``tool``: the tool centre (m), an (x, y) pair or (n, 2); ``code``: the :class:`Termination` code;
-    ``speed`` (m/s) and ``stiffness`` (N/m): the episode's v_d and K_t; ``bias_force`` (N): f_d (per env in a
-    batch whose rows have their own configs); the reward terms of a step (a
-    reset has none). Explicit values rather than a :class:`~edgefollow.envs.step_layout.Period`: naming
-    the single env's period costs 10 % of its step (see :meth:`EdgeFollowEnv.step`); one dict literal, as
-    inserting the reward terms afterwards would resize it.
+    ``draw``: the episode's :class:`~edgefollow.envs.config.EpisodeDraw` (v_d m/s, K_t N/m, mu, noise std N,
+    f_d N, delay periods; per env in a batch); the reward terms of a step (a reset has none). Explicit
+    values rather than a :class:`~edgefollow.envs.step_layout.Period`: naming the single env's period costs
+    10 % of its step (see :meth:`EdgeFollowEnv.step`); one dict literal, as inserting the reward terms
+    afterwards would resize it.
     """
+    speed, stiffness, friction, noise_std, bias_force, delay = draw
     found = {
         "contact_force": force,
         "force_error": force - bias_force,
@@ -133,6 +136,10 @@ def info(
         "arc_length": arc,
         "tangential_speed": speed,
         "stiffness": stiffness,
+        "friction": friction,
+        "force_noise_std": noise_std,
+        "bias_force": bias_force,
+        "measurement_delay": delay,
         "tool_position": tool,
         "is_success": code == _SUCCESS,
         "termination_reason": REASONS[code] if type(code) is int else _REASONS[code],

@@ -72,8 +72,8 @@ class EpisodeRow:
 
 
 def batchable(task: str, env_kwargs: dict[str, Any]) -> bool:
-    """Whether the batched backend runs this env: the model backend without a sensor delay."""
-    return env_kwargs.get("backend") == "model" and not env_kwargs.get("measurement_delay", 0)
+    """Whether the batched backend runs this env: the model backend (sensor delays included)."""
+    return env_kwargs.get("backend") == "model"
 
 
 def job_kwargs(setting: Setting, speed: float) -> dict[str, Any]:

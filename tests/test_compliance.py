@@ -98,3 +98,9 @@ def test_bad_compliance_arguments():
         compliance_bounds(-5.0)
     with pytest.raises(ValueError, match="alpha"):
         tracking_filter(1.5)
+
+
+def test_the_compliance_controller_refuses_a_drawn_bias_force():
+    env = gym.make("EdgeFollow/Straight-v0", backend="model", bias_force_range=(8.0, 16.0))
+    with pytest.raises(ValueError, match=r"bias_force_range: the compliance controller regulates the env's fixed"):
+        make_controller("compliance", env)

@@ -71,8 +71,7 @@ def test_batch_units_group_a_controller_s_model_jobs_and_keep_others_apart():
     jobs = _jobs(("standard", "fep"), ("curved",))
     bullet = EpisodeJob(Setting("standard", "curved", "pybullet", 5), 0.02, (0,))
     units = batch_units([*jobs, bullet], workers=1)
-    delayed = [j for j in jobs if dict(j.setting.env_options).get("measurement_delay")]
-    assert sorted(len(u) for u in units) == [1] * (len(delayed) + 1) + [8, 8]
+    assert sorted(len(u) for u in units) == [1, len(OPTIONS) * 2, len(OPTIONS) * 2]  # delayed jobs batch too
     assert len(batch_units(jobs, workers=6)) >= 6  # split until every worker has a batch
 
 

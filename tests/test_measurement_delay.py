@@ -9,7 +9,7 @@ import edgefollow  # noqa: F401
 PULSE = [0.0] * 5 + [0.05] + [0.0] * 30  # an open-loop normal-velocity pulse (normalized action)
 
 
-def _run(delay: int, backend: str = "model", **kwargs):
+def _run(delay: int, backend: str = "model", seed: int = 0, **kwargs):
     env = gym.make(
         "EdgeFollow/Straight-v0",
         backend=backend,
@@ -19,7 +19,7 @@ def _run(delay: int, backend: str = "model", **kwargs):
         disable_env_checker=True,
         **kwargs,
     )
-    obs, _ = env.reset(seed=0)
+    obs, _ = env.reset(seed=seed)
     seen, true = [obs[0]], []
     for a in PULSE:
         obs, _, term, trunc, info = env.step(np.array([a], dtype=np.float32))
@@ -88,12 +88,22 @@ def test_bad_delay_is_refused_with_the_argument_named(bad):
         gym.make("EdgeFollow/Straight-v0", backend="model", measurement_delay=bad)
 
 
-def test_batched_backend_refuses_a_delay():
-    with pytest.raises(ValueError, match="measurement_delay"):
-        gym.make_vec(
-            "EdgeFollow/Straight-v0",
-            num_envs=2,
-            vectorization_mode="vector_entry_point",
-            backend="model",
-            measurement_delay=1,
-        )
+def test_the_batched_backend_delays_as_the_single_env():
+    """``gym.make_vec`` on the batched backend with a delay: every env the single env of its seed, bit for bit."""
+    vec = gym.make_vec(
+        "EdgeFollow/Straight-v0",
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        backend="model",
+        measurement_delay=2,
+        force_noise_std=0.0,
+        friction=0.0,
+    )
+    obs, _ = vec.reset(seed=0)
+    seen0, _ = _run(2)
+    seen1, _ = _run(2, seed=1)
+    batch = [obs[:, 0]]
+    for a in PULSE:
+        obs, *_ = vec.step(np.full((2, 1), a, dtype=np.float32))
+        batch.append(obs[:, 0])
+    np.testing.assert_array_equal(np.array(batch), np.stack((seen0, seen1), axis=1))

@@ -14,7 +14,27 @@ DRAWS = {
     "stiffness_range": (5000.0, 50000.0),
     "force_noise_std": 0.1,
 }
-INFO_KEYS = ("contact_force", "force_error", "normal_velocity_command", "arc_length", "tangential_speed", "stiffness")
+#: Every per-episode draw: the log-uniform speed and the robustness axes' ranges (the delay included).
+ALL_DRAWS = {
+    **DRAWS,
+    "tangential_speed_draw": "log-uniform",
+    "friction_range": (0.0, 0.2),
+    "force_noise_std_range": (0.05, 0.3),
+    "bias_force_range": (8.0, 16.0),
+    "measurement_delay_range": (0, 3),
+}
+INFO_KEYS = (
+    "contact_force",
+    "force_error",
+    "normal_velocity_command",
+    "arc_length",
+    "tangential_speed",
+    "stiffness",
+    "friction",
+    "force_noise_std",
+    "bias_force",
+    "measurement_delay",
+)
 
 
 def _kwargs(env_id: str) -> dict:
@@ -49,10 +69,11 @@ def _lockstep(env_id: str, kwargs: dict, seed, singles_seeds, steps: int, action
     return lengths
 
 
+@pytest.mark.parametrize("draws", [DRAWS, ALL_DRAWS], ids=["speed-stiffness", "all-draws"])
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_env_i_is_the_single_env_of_seed_s_plus_i(env_id):
+def test_env_i_is_the_single_env_of_seed_s_plus_i(env_id, draws):
     rng = np.random.default_rng(0)
-    kwargs = {**_kwargs(env_id), **DRAWS, "max_episode_steps": 25}
+    kwargs = {**_kwargs(env_id), **draws, "max_episode_steps": 25}
     ends = _lockstep(env_id, kwargs, 11, [11, 12, 13], 60, lambda obs: rng.uniform(-0.4, 0.4, (len(obs), 1)))
     assert len(ends) >= 6  # every env ran at least three episodes
 
@@ -118,3 +139,32 @@ def test_rows_of_their_own_configs_are_the_single_envs_of_those_configs():
             assert (reward[i], terminated[i], truncated[i]) == (r, term, trunc)
             assert all(info[key][i] == inf[key] for key in INFO_KEYS), (i, info, inf)
     assert len({float(p) for p in model.params["bias"]}) == 3 and len(set(model.params["max_steps"])) >= 3
+
+
+def test_rows_of_their_own_sensor_delays_are_the_single_envs_of_those_delays():
+    """The batched sensor delay: rows of delays 0-3 (fixed or drawn) in one batch, each the single env's."""
+    from edgefollow.envs.batched import BatchedEdgeModel
+    from edgefollow.envs.config import EnvConfig
+
+    rows = [
+        {"measurement_delay": 0},
+        {"measurement_delay": 2},
+        {**ALL_DRAWS, "max_episode_steps": 30},
+        {"measurement_delay": 3, "force_noise_std": 0.2},
+    ]
+    configs = [EnvConfig.from_kwargs({"backend": "model", **row}) for row in rows]
+    model = BatchedEdgeModel(len(rows), "step", configs[0], row_configs=configs)
+    model.reset(slice(None), seed=2)
+    singles = [gym.make("EdgeFollow/Step-v0", backend="model", disable_env_checker=True, **row) for row in rows]
+    np.testing.assert_array_equal(model.observe()[0], np.array([e.reset(seed=2 + i)[0] for i, e in enumerate(singles)]))
+    controllers = LeadCompensator(n=len(rows))
+    obs = model.observe()[0]
+    for _ in range(25):
+        action = controllers(obs)
+        obs, reward, terminated, truncated, info = model.step(action)
+        for i, env in enumerate(singles):
+            o, r, term, trunc, inf = env.step(action[i])
+            np.testing.assert_array_equal(obs[i], o)
+            assert (reward[i], terminated[i], truncated[i]) == (r, term, trunc)
+            assert all(info[key][i] == inf[key] for key in INFO_KEYS), (i, info, inf)
+    assert list(model.params["delay"][[0, 1, 3]]) == [0, 2, 3]
