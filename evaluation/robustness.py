@@ -11,18 +11,22 @@ stiffness in training: it is the one exception, and says so in its name):
   stiffness it was designed for;
 * ``friction`` μ = 0-0.2;
 * ``force_noise_std`` 2 and 3 times the default 0.1 N;
-* ``measurement_delay`` one and two extra control periods between the reading and the controller;
+* ``measurement_delay`` one to three extra control periods between the reading and the controller (the
+  third is one beyond the two a wrist sensor's filter and bus add: how far past the standard controller
+  an agent holds);
 * ``bias_force`` 8-16 N (the excessive-force band follows it: 2 f_d - min_force).
 
 Each (controller, task, perturbation) gets the leaderboard's tolerable-speed search (low speeds,
 coarse scan, bisection, probes above the failure; :mod:`edgefollow.evaluation.speed`) and the rms force
 error at 20 mm/s, with the failure reason. A learned agent named without a seed runs over its training
 seeds and is aggregated as on the leaderboard (IQM, 95 % interval). The default runs on the model backend
-(the planar loop: 13 controllers x 22 conditions would take hours on PyBullet) on Curved with seeds 0-2.
+(the planar loop: 14 controllers x 23 conditions would take hours on PyBullet) on Curved and Step (the
+concave corner, where learned agents fail at low speed) with seeds 0-2. A zoo agent of :data:`LEARNED`
+whose folder is absent (``ppo_robust`` before it is trained) is left out of the default controllers, with a
+warning naming it.
 
-``where_it_breaks`` turns the table into "where each controller breaks": per controller and axis, the
-perturbation that lowers its tolerable speed most and the ratio to its nominal speed; an entry below
-:data:`BREAK_RATIO` (or a low-speed failure) counts as broken.
+What the table says (where each controller breaks, whether it holds wherever the standard controller
+holds) is :mod:`edgefollow.evaluation.robustness_summary`'s.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import pathlib
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -78,25 +82,42 @@ AXES = (
     ),
     Axis("friction", (0.0, 0.035, 0.14, 0.2), ""),
     Axis("force_noise_std", (0.2, 0.3), "N"),
-    Axis("measurement_delay", (1, 2), "periods"),
+    Axis("measurement_delay", (1, 2, 3), "periods"),
     Axis("bias_force", (8.0, 10.0, 14.0, 16.0), "N"),
 )
 AXIS_NAMES = tuple(a.name for a in AXES)
-#: The learned agents of the suite (each with the preview length and window it was trained for).
-LEARNED = ("ppo", "ppo_residual", "sac", "ppo_stiffness", "ppo_np10", "ppo_nopreview", "ppo_path")
+#: The learned agents of the suite (each with the preview length and window it was trained for); the
+#: default controllers leave out those the zoo does not hold (:func:`default_controllers`).
+LEARNED = ("ppo", "ppo_robust", "ppo_residual", "sac", "ppo_stiffness", "ppo_np10", "ppo_nopreview", "ppo_path")
 CONTROLLERS = (*CLASSICAL_CONTROLLERS, *LEARNED)
+#: The controller the others are held against (``against_the_standard``): Yong's standard LQ preview loop.
+STANDARD = "standard"
 #: Below this fraction of its nominal tolerable speed a controller counts as broken by a perturbation.
 BREAK_RATIO = 0.5
 #: The nominal condition's label in the table.
 NOMINAL_LABEL = "nominal"
 
 
+def default_controllers() -> tuple[str, ...]:
+    """:data:`CONTROLLERS` without the :data:`LEARNED` agents absent from the zoo (a warning names them)."""
+    from edgefollow.agents.zoo import ZOO_DIR, zoo_agents
+
+    present = set(zoo_agents())
+    absent = [name for name in LEARNED if name not in present]
+    if absent:
+        warnings.warn(
+            f"robustness: the zoo ({ZOO_DIR}) has no {', '.join(absent)}; the suite runs without them",
+            stacklevel=3,
+        )
+    return tuple(c for c in CONTROLLERS if c not in absent)
+
+
 @dataclass(frozen=True)
 class RobustnessConfig:
     """Everything that decides the suite's numbers (hashed into its rows' ``config_sha256``)."""
 
-    controllers: tuple[str, ...] = CONTROLLERS
-    tasks: tuple[str, ...] = ("curved",)
+    controllers: tuple[str, ...] = field(default_factory=default_controllers)
+    tasks: tuple[str, ...] = ("curved", "step")
     backend: str = "model"
     seeds: tuple[int, ...] = (0, 1, 2)
     training_seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
@@ -239,9 +260,9 @@ def suite_rows(results: EvaluationResults, config: RobustnessConfig, provenance:
             axis, value = label[options]
             unit = next((a.unit for a in AXES if a.name == axis), "")
             rows.append({**row, "perturbation": axis, "value": fmt(value) if value != "" else "", "unit": unit})
-    nominal = {_who(r): r for r in rows if r["perturbation"] == NOMINAL_LABEL}
+    nominal = {setting_key(r): r for r in rows if r["perturbation"] == NOMINAL_LABEL}
     for row in rows:
-        base = nominal.get(_who(row))
+        base = nominal.get(setting_key(row))
         if base is not None:
             row["nominal_top_speed_mm_s"] = base["top_speed_mm_s"]
             reference = float(base["top_speed_mm_s"])
@@ -249,112 +270,6 @@ def suite_rows(results: EvaluationResults, config: RobustnessConfig, provenance:
     return rows
 
 
-def _who(row: Row) -> tuple[str, ...]:
+def setting_key(row: Row) -> tuple[str, ...]:
+    """The setting columns of a row (controller, task, backend, preview steps and window)."""
     return tuple(row[c] for c in SETTING_COLUMNS)
-
-
-def where_it_breaks(rows: list[Row]) -> list[Row]:
-    """Per (controller, task): for every axis the harshest value and its speed ratio; "broken" below the ratio."""
-    out: list[Row] = []
-    for who in dict.fromkeys(_who(r) for r in rows):
-        mine = [r for r in rows if _who(r) == who]
-        nominal = next((r for r in mine if r["perturbation"] == NOMINAL_LABEL), None)
-        if nominal is None:
-            continue
-        entry: Row = {"controller": who[0], "task": who[1], "nominal_top_speed_mm_s": nominal["top_speed_mm_s"]}
-        for axis in dict.fromkeys(r["perturbation"] for r in mine if r["perturbation"] != NOMINAL_LABEL):
-            points = [r for r in mine if r["perturbation"] == axis and r.get("ratio_to_nominal")]
-            if not points:
-                entry[axis] = "n/a (nominal speed 0)"
-                continue
-            worst = min(points, key=lambda r: (float(r["ratio_to_nominal"]), float(r["value"])))
-            broken = [r for r in points if float(r["ratio_to_nominal"]) < BREAK_RATIO or r["low_speed_failure_mm_s"]]
-            ratio = float(worst["ratio_to_nominal"])
-            text = f"{ratio:.2f} at {_value(worst)}"
-            if broken:
-                values = ", ".join(_value(r) for r in broken)
-                text = f"breaks at {values} ({text}{_reason(worst)})"
-            entry[axis] = text
-        out.append(entry)
-    return out
-
-
-def _value(row: Row) -> str:
-    value = float(row["value"])
-    text = f"{value:,.0f}" if value >= 100 else f"{value:g}"
-    return f"{text} {row['unit']}".strip()
-
-
-def _reason(row: Row) -> str:
-    if row.get("low_speed_failure_mm_s"):
-        return f"; fails at {row['low_speed_failure_mm_s']} mm/s"
-    return f"; {row['failure_reason']}" if row.get("failure_reason") and float(row["top_speed_mm_s"]) == 0 else ""
-
-
-def breaks_markdown(rows: list[Row], axes: tuple[str, ...] = AXIS_NAMES) -> str:
-    """The "where each controller breaks" table (Markdown)."""
-    entries = where_it_breaks(rows)
-    present = [a for a in axes if any(a in e for e in entries)]
-    header = "| controller | task | nominal (mm/s) | " + " | ".join(present) + " |"
-    rule = "|---|---|---:|" + "---|" * len(present)
-    body = [
-        f"| {e['controller']} | {e['task']} | {e['nominal_top_speed_mm_s']} | "
-        + " | ".join(e.get(a, "") for a in present)
-        + " |"
-        for e in entries
-    ]
-    return "\n".join([header, rule, *body]) + "\n"
-
-
-def robustness_figure(rows: list[Row], out: pathlib.Path) -> pathlib.Path:
-    """Tolerable speed against each perturbation (columns) per task (rows), one line per controller."""
-    import numpy as np
-    from edgefollow.evaluation.figures import plt, save_figure, series_colour
-
-    axes_present = [a for a in AXES if any(r["perturbation"] == a.name for r in rows)]
-    tasks = list(dict.fromkeys(r["task"] for r in rows))
-    fig, grid = plt.subplots(
-        len(tasks), len(axes_present), figsize=(3.4 * len(axes_present), 3.2 * len(tasks) + 0.8), squeeze=False
-    )
-    controllers = list(dict.fromkeys(r["controller"] + _model(r) for r in rows))
-    for i, task in enumerate(tasks):
-        for j, axis in enumerate(axes_present):
-            ax = grid[i, j]
-            for k, name in enumerate(controllers):
-                mine = [r for r in rows if r["task"] == task and r["controller"] + _model(r) == name]
-                nominal = [r for r in mine if r["perturbation"] == NOMINAL_LABEL]
-                points = sorted(
-                    [(float(r["value"]), r) for r in mine if r["perturbation"] == axis.name]
-                    + [(float(axis.nominal), r) for r in nominal],
-                    key=lambda p: p[0],
-                )
-                if not points:
-                    continue
-                x = np.array([p[0] for p in points])
-                y = np.array([float(p[1]["top_speed_mm_s"]) for p in points])
-                style = "s--" if name.endswith(")") else "o-"
-                ax.plot(x, y, style, ms=3, lw=1, color=series_colour(k), label=name)
-                lo = [p[1].get("top_speed_ci_low_mm_s") for p in points]
-                if all(lo):
-                    hi = [float(p[1]["top_speed_ci_high_mm_s"]) for p in points]
-                    ax.fill_between(x, [float(v) for v in lo], hi, color=series_colour(k), alpha=0.15, lw=0)
-            ax.axvline(float(axis.nominal), color="grey", lw=0.8, ls=":")
-            if axis.name == "stiffness":
-                ax.set_xscale("log")
-            ax.set_xlabel(f"{axis.name} ({axis.unit})" if axis.unit else axis.name)
-            ax.set_title(f"{task}: {axis.name}", fontsize=9)
-            if j == 0:
-                ax.set_ylabel("tolerable speed (mm/s)")
-    handles, labels = grid[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncols=min(len(labels), 7), fontsize=7)
-    fig.suptitle(
-        "Robustness: one perturbation at a time (dotted: nominal)\n"
-        "agents: IQM over training seeds, band: 95 % interval; 0: failed a low speed or every speed",
-        fontsize=9,
-    )
-    fig.tight_layout(rect=(0, 0.08, 1, 0.96))
-    return save_figure(fig, out / "robustness.png")
-
-
-def _model(row: Row) -> str:
-    return "" if row["preview_model"] == NOMINAL.preview_model else f" ({row['preview_model']})"

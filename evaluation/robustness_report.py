@@ -1,13 +1,13 @@
 """``edgefollow robustness``: the robustness suite (``evaluation/robustness.py``) into ``results/``.
 
 Writes ``robustness.csv`` (one row per perturbation, controller and task; merged by key with earlier
-runs), ``robustness.md`` ("where each controller breaks", then the full table), ``robustness_config.json``
-and ``figures/robustness.png``. An interrupted run keeps its finished jobs (``.robustness_jobs.jsonl``)
-and the same command resumes from them.
+runs), ``robustness.md`` ("where each controller breaks", "against the standard controller", then the
+full table), ``robustness_config.json`` and ``figures/robustness.png``. An interrupted run keeps its
+finished jobs (``.robustness_jobs.jsonl``) and the same command resumes from them.
 
 Examples::
 
-    edgefollow robustness                                  # every controller, Curved, model backend
+    edgefollow robustness                                  # every controller, Curved and Step, model backend
     edgefollow robustness --controllers standard fdp ppo --axes stiffness measurement_delay
     edgefollow robustness --quick                          # 2 controllers, 2 axes, into results/quick/
 """
@@ -60,12 +60,14 @@ def register(subparsers: Any) -> None:
         metavar="SPEC",
         help="as for evaluate (default: every classical and zoo one)",
     )
-    p.add_argument("--tasks", nargs="+", metavar="TASK", help=f"tasks from {', '.join(TASK_NAMES)} (default: curved)")
+    p.add_argument(
+        "--tasks", nargs="+", metavar="TASK", help=f"tasks from {', '.join(TASK_NAMES)} (default: curved step)"
+    )
     p.add_argument("--axes", nargs="+", metavar="AXIS", help=f"perturbed arguments from {', '.join(AXIS_NAMES)}")
     p.add_argument("--backend", choices=BACKENDS, help="env backend (default: model)")
     p.add_argument("--seeds", help="evaluation seeds, e.g. 0-2 (default 0-2)")
     p.add_argument("--training-seeds", help="training seeds of the zoo agents, e.g. 0-4 (default 0-4)")
-    p.add_argument("--quick", action="store_true", help="standard and fdp, two axes, one seed, into results/quick/")
+    p.add_argument("--quick", action="store_true", help="standard, fdp, two axes, seed 0, Curved, into results/quick/")
     add_execution_options(p)
     p.add_argument("--out", type=output_dir, help="output directory (default results/, with --quick results/quick/)")
     p.add_argument("--resume", action=argparse.BooleanOptionalAction, default=True, help="resume an interrupted run")
@@ -74,11 +76,13 @@ def register(subparsers: Any) -> None:
 
 
 def default_config(quick: bool = False) -> RobustnessConfig:
-    """The suite without options (the full protocol's), or ``--quick``'s: standard and fdp, two axes, one seed."""
+    """The suite without options (the full protocol's), or ``--quick``'s: standard, fdp, two axes, seed 0, Curved."""
     from edgefollow.evaluation.robustness import RobustnessConfig
 
     if quick:
-        return RobustnessConfig(controllers=("standard", "fdp"), axes=("stiffness", "measurement_delay"), seeds=(0,))
+        return RobustnessConfig(
+            controllers=("standard", "fdp"), tasks=("curved",), axes=("stiffness", "measurement_delay"), seeds=(0,)
+        )
     return RobustnessConfig()
 
 
@@ -136,7 +140,7 @@ def run_config(config: RobustnessConfig, out: pathlib.Path, execution: Execution
 
 def write(config: RobustnessConfig, out: pathlib.Path, execution: Execution) -> int:
     """Run the suite and write its files under ``out``."""
-    from edgefollow.evaluation import executors, robustness
+    from edgefollow.evaluation import executors, robustness, robustness_summary
     from edgefollow.evaluation.leaderboard import upsert
     from edgefollow.evaluation.provenance import provenance
 
@@ -158,7 +162,7 @@ def write(config: RobustnessConfig, out: pathlib.Path, execution: Execution) -> 
     text = markdown(merged)
     atomic.write_text(out / MARKDOWN_FILE, text)
     if execution.figures:
-        robustness.robustness_figure(merged, out / "figures")
+        robustness_summary.robustness_figure(merged, out / "figures")
     store.remove()
     episodes = sum(len(job.seeds) for job in results.jobs)
     print(text)
@@ -170,8 +174,8 @@ def write(config: RobustnessConfig, out: pathlib.Path, execution: Execution) -> 
 
 
 def markdown(rows: list[dict[str, str]]) -> str:
-    """``robustness.md``: where each controller breaks, then every row."""
-    from edgefollow.evaluation import robustness
+    """``robustness.md``: where each controller breaks, against the standard controller, then every row."""
+    from edgefollow.evaluation import robustness, robustness_summary
     from edgefollow.evaluation.leaderboard import markdown_table
 
     columns = (
@@ -179,11 +183,18 @@ def markdown(rows: list[dict[str, str]]) -> str:
         ("task", "task"), ("speed", "tolerable speed (mm/s)"), ("ratio_to_nominal", "× nominal"),
         ("failure_reason", "failure"), ("rms_force_error_n", "rms @20 mm/s (N)"),
     )  # fmt: skip
+    ratio = robustness.BREAK_RATIO
     return (
         "# Robustness: where each controller breaks\n\n"
         f'Per axis: the harshest perturbation\'s tolerable speed as a fraction of the nominal one; "breaks" '
-        f"below {robustness.BREAK_RATIO} or on a low-speed failure.\n\n"
-        + robustness.breaks_markdown(rows)
+        f"below {ratio} or on a low-speed failure.\n\n"
+        + robustness_summary.breaks_markdown(rows)
+        + "\n## Against the standard controller\n\n"
+        f"A controller holds at a perturbation if it keeps {ratio}× its own nominal tolerable speed and passes "
+        f'the low speeds. "Holds wherever the standard holds": at every perturbation where the standard '
+        f'controller holds (the first one where not, with its ratio); "beyond": where it holds and the '
+        f"standard controller does not.\n\n"
+        + robustness_summary.against_markdown(rows)
         + "\n## Every perturbation\n\n"
         + markdown_table(rows, columns)
     )

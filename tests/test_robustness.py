@@ -7,6 +7,7 @@ import pathlib
 import numpy as np
 import pytest
 from edgefollow.evaluation import robustness as rb
+from edgefollow.evaluation import robustness_summary as summary
 from edgefollow.evaluation.config import full_protocol
 from edgefollow.evaluation.executors import LocalExecutor
 from edgefollow.evaluation.metrics import EpisodeMetrics
@@ -19,7 +20,9 @@ STAMP = dict.fromkeys(PROVENANCE_COLUMNS, "x")
 
 
 def _options(axis: str, value):
-    return next(o for a, v, o in rb.conditions(rb.RobustnessConfig()) if a == axis and v == value)
+    return next(
+        o for a, v, o in rb.conditions(rb.RobustnessConfig(controllers=("standard",))) if a == axis and v == value
+    )
 
 
 def _env(axis, value, backend="model", **extra):
@@ -36,7 +39,7 @@ def test_the_axes_cover_the_issue_ranges():
     assert max(values["force_noise_std"]) == pytest.approx(3 * rb.NOMINAL.force_noise_std)
     assert 1 in values["measurement_delay"]
     assert min(values["bias_force"]) == 8.0 and max(values["bias_force"]) == 16.0
-    labels = rb.conditions(rb.RobustnessConfig())
+    labels = rb.conditions(rb.RobustnessConfig(controllers=("standard",)))
     assert labels[0] == (rb.NOMINAL_LABEL, "", ()) and len(labels) == 1 + sum(len(v) for v in values.values())
 
 
@@ -92,9 +95,10 @@ def test_bias_axis_sets_the_desired_force_and_its_band(bias):
     assert env.unwrapped.config.force_ceiling == pytest.approx(2 * bias - rb.NOMINAL.min_force)
 
 
-def test_delay_axis_sets_the_env_argument():
-    env = _env("measurement_delay", 1)
-    assert env.unwrapped.config.measurement_delay == 1  # its effect: tests/test_measurement_delay.py
+@pytest.mark.parametrize("delay", rb.AXES[3].values)
+def test_delay_axis_sets_the_env_argument(delay):
+    env = _env("measurement_delay", delay)
+    assert env.unwrapped.config.measurement_delay == delay  # its effect: tests/test_measurement_delay.py
 
 
 # ---------------------------------------------------------------- the suite on a synthetic controller
@@ -114,7 +118,7 @@ def fake_run_job(job):
 
 def test_suite_rows_and_where_it_breaks():
     config = rb.RobustnessConfig(
-        controllers=("standard",), seeds=(0,), axes=("stiffness", "friction", "measurement_delay")
+        controllers=("standard",), tasks=("curved",), seeds=(0,), axes=("stiffness", "friction", "measurement_delay")
     )
     with LocalExecutor(workers=1, progress=False, function=fake_run_job) as executor:
         results = rb.run_suite(config, executor)
@@ -126,11 +130,11 @@ def test_suite_rows_and_where_it_breaks():
     assert by[("stiffness", "100000.0000")]["ratio_to_nominal"] == "0.30"
     assert by[("friction", "0.2000")]["top_speed_mm_s"] == "0"
     assert by[("friction", "0.2000")]["low_speed_failure_mm_s"] == "2"
-    (entry,) = rb.where_it_breaks(rows)
+    (entry,) = summary.where_it_breaks(rows)
     assert entry["stiffness"].startswith("breaks at 60,000 N/m, 100,000 N/m, 200,000 N/m (0.30 at")
     assert entry["friction"].startswith("breaks at 0.2 (0.00 at 0.2")
     assert entry["measurement_delay"] == "0.90 at 1 periods"
-    assert "| standard | curved | 40 |" in rb.breaks_markdown(rows)
+    assert "| standard | curved | 40 |" in summary.breaks_markdown(rows)
 
 
 def test_bad_axis_names_are_refused():
@@ -155,7 +159,7 @@ def test_robustness_quick_cli_writes_its_files(tmp_path):
     code = main(["robustness", "--quick", "--axes", "measurement_delay", "--out", str(tmp_path), "--no-progress"])
     assert code == 0
     text = (tmp_path / "robustness.csv").read_text()
-    assert text.count("\n") == 1 + 2 * 3  # nominal + delay 1, 2 for standard and fdp
+    assert text.count("\n") == 1 + 2 * 4  # nominal + delay 1, 2, 3 for standard and fdp, on Curved
     assert (tmp_path / "figures" / "robustness.png").stat().st_size > 1000
     assert "where each controller breaks" in (tmp_path / "robustness.md").read_text()
     assert main(["robustness", "--axes", "bogus", "--out", str(tmp_path)]) == 2
@@ -183,7 +187,7 @@ def test_the_full_protocol_runs_its_stages_into_their_folders(tmp_path, monkeypa
     assert "straight" in (tmp_path / "leaderboard.csv").read_text()
     assert "step" in (tmp_path / "sub" / "leaderboard.csv").read_text()
     assert not (tmp_path / "sub" / "figures").exists()  # stage two draws no figures
-    assert (tmp_path / "robustness.csv").read_text().count("\n") == 1 + 3
+    assert (tmp_path / "robustness.csv").read_text().count("\n") == 1 + 2 * 4  # nominal + 3 delays, 2 tasks
     assert "full protocol:" in capsys.readouterr().out
     assert main(["evaluate", "--protocol", "full", "--tasks", "step", "--out", str(tmp_path)]) == 2
 
