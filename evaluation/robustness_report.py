@@ -15,7 +15,6 @@ Examples::
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import pathlib
 import sys
@@ -75,22 +74,25 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
-def default_config(quick: bool = False) -> RobustnessConfig:
-    """The suite without options (the full protocol's), or ``--quick``'s: standard, fdp, two axes, seed 0, Curved."""
+def default_config(quick: bool = False, **changes: Any) -> RobustnessConfig:
+    """The suite without options (the full protocol's), or ``--quick``'s: standard, fdp, two axes, seed 0, Curved.
+
+    ``changes`` replace fields; given ``controllers``, the default ones (and their warning about agents
+    absent from the zoo) are never made.
+    """
     from edgefollow.evaluation.robustness import RobustnessConfig
 
+    quick_fields: dict[str, Any] = {}
     if quick:
-        return RobustnessConfig(
-            controllers=("standard", "fdp"), tasks=("curved",), axes=("stiffness", "measurement_delay"), seeds=(0,)
-        )
-    return RobustnessConfig()
+        quick_fields = {"controllers": ("standard", "fdp"), "tasks": ("curved",),
+                        "axes": ("stiffness", "measurement_delay"), "seeds": (0,)}  # fmt: skip
+    return RobustnessConfig(**{**quick_fields, **changes})
 
 
 def build_config(args: argparse.Namespace) -> RobustnessConfig:
     """The suite's config from the defaults (or ``--quick``) and the given options (:func:`run_config` checks it)."""
     from edgefollow.evaluation.commands import _names, parse_seeds
 
-    config = default_config(args.quick)
     changes: dict[str, Any] = {
         "controllers": _names("--controllers", args.controllers),
         "tasks": _names("--tasks", args.tasks),
@@ -99,7 +101,7 @@ def build_config(args: argparse.Namespace) -> RobustnessConfig:
         "seeds": _seeds("--seeds", args.seeds, parse_seeds),
         "training_seeds": _seeds("--training-seeds", args.training_seeds, parse_seeds),
     }
-    return dataclasses.replace(config, **{k: v for k, v in changes.items() if v is not None})
+    return default_config(args.quick, **{k: v for k, v in changes.items() if v is not None})
 
 
 def _seeds(option: str, text: str | None, parse: Any) -> tuple[int, ...] | None:

@@ -3,6 +3,7 @@
 import argparse
 import dataclasses
 import pathlib
+import re
 
 import numpy as np
 import pytest
@@ -161,7 +162,9 @@ def test_robustness_quick_cli_writes_its_files(tmp_path):
     text = (tmp_path / "robustness.csv").read_text()
     assert text.count("\n") == 1 + 2 * 4  # nominal + delay 1, 2, 3 for standard and fdp, on Curved
     assert (tmp_path / "figures" / "robustness.png").stat().st_size > 1000
-    assert "where each controller breaks" in (tmp_path / "robustness.md").read_text()
+    report = (tmp_path / "robustness.md").read_text()
+    assert "where each controller breaks" in report and "| standard | curved | reference |  |" in report
+    assert re.search(r"^\| fdp \| curved \| (yes|no \(measurement_delay [123] periods: .*\)) \| ", report, re.M)
     assert main(["robustness", "--axes", "bogus", "--out", str(tmp_path)]) == 2
 
 

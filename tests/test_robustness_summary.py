@@ -69,6 +69,18 @@ def test_default_controllers_keep_every_zoo_agent_present_without_a_warning(tmp_
         assert rb.default_controllers() == rb.CONTROLLERS
 
 
+def test_named_controllers_make_no_default_list_and_no_warning(tmp_path, monkeypatch):
+    from edgefollow.cli import main
+
+    monkeypatch.setattr(zoo, "ZOO_DIR", _fake_zoo(tmp_path / "zoo", ("ppo",)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert robustness_report.default_config(controllers=("standard",)).controllers == ("standard",)
+        assert main(["robustness", "--controllers", "standard", "--axes", "bogus", "--out", str(tmp_path)]) == 2
+    with pytest.warns(UserWarning, match="ppo_robust"):
+        assert main(["robustness", "--axes", "bogus", "--out", str(tmp_path)]) == 2
+
+
 def test_the_default_suite_validates_with_the_committed_zoo():
     """With or without a ``ppo_robust`` folder: absent agents are left out, present ones run."""
     with warnings.catch_warnings():
