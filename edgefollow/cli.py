@@ -40,6 +40,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "render": ("edgefollow.evaluation.render", "render an episode of a controller to a GIF"),
     "train": ("edgefollow.agents.commands", "train a PPO/SAC agent from a YAML config"),
+    "tune": ("edgefollow.agents.commands", "tune a training config's hyperparameters with Optuna"),
 }
 #: Subcommand modules, in the order shown by ``--help``.
 COMMAND_MODULES = tuple(dict.fromkeys(module for module, _ in COMMANDS.values()))
