@@ -104,7 +104,7 @@ def evaluation_env_kwargs(config: TrainConfig) -> dict[str, Any]:
 
 def objective_value(run_dir: pathlib.Path, config: TrainConfig, space: Space) -> tuple[float, tuple[float, ...], int]:
     """(fraction completed, fraction per condition, episodes) of the agent in ``run_dir``; see the module docstring."""
-    from edgefollow.evaluation.batch import EpisodeRow, batchable, run_rows
+    from edgefollow.evaluation.batch import EpisodeRow, _shared_models
 
     grid = space.objective
     base = evaluation_env_kwargs(config)
@@ -116,6 +116,21 @@ def objective_value(run_dir: pathlib.Path, config: TrainConfig, space: Space) ->
                 kwargs = {**base, **condition, "tangential_speed": speed}
                 rows += [EpisodeRow(task, tuple(kwargs.items()), seed) for seed in grid.seeds]
                 condition_of += [c] * len(grid.seeds)
+    # The agent's network is loaded once for every env setting (SB3's load rebuilds and re-initializes the
+    # network, ~0.4 s; 27 loads took 11 of the objective's 28 s under the profiler).
+    with _shared_models():
+        completed = _completed(run_dir, rows)
+    fractions = []
+    for c in range(1 + len(grid.conditions)):
+        members = [completed[r] for r in range(len(rows)) if condition_of[r] == c]
+        fractions.append(sum(members) / len(members))
+    return sum(completed) / len(rows), tuple(fractions), len(rows)
+
+
+def _completed(run_dir: pathlib.Path, rows: list[Any]) -> list[bool]:
+    """Whether each row's episode completes: batched where :func:`batchable`, else on single envs."""
+    from edgefollow.evaluation.batch import batchable, run_rows
+
     batched = [r for r, row in enumerate(rows) if batchable(row.task, dict(row.env_kwargs))]
     completed = [False] * len(rows)
     metrics = run_rows([rows[r] for r in batched], lambda _key, env: _agent(run_dir, env)) if batched else []
@@ -126,11 +141,7 @@ def objective_value(run_dir: pathlib.Path, config: TrainConfig, space: Space) ->
     single = sorted(set(range(len(rows))) - set(batched))
     for r, ok in zip(single, _run_single(run_dir, [rows[r] for r in single]), strict=True):
         completed[r] = ok
-    fractions = []
-    for c in range(1 + len(grid.conditions)):
-        members = [completed[r] for r in range(len(rows)) if condition_of[r] == c]
-        fractions.append(sum(members) / len(members))
-    return sum(completed) / len(rows), tuple(fractions), len(rows)
+    return completed
 
 
 def _agent(run_dir: pathlib.Path, env: Any) -> Any:

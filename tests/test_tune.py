@@ -163,6 +163,20 @@ def test_a_trained_agents_objective_is_a_fraction_and_the_batched_rows_match_sin
     assert tune.objective_value(tiny_agent, config, single)[0] == np.mean(episodes_single) == fractions[0]
 
 
+def test_the_objective_loads_the_agent_once_for_all_its_envs(
+    tiny_agent: pathlib.Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import stable_baselines3
+
+    loads = []
+    load = stable_baselines3.PPO.load
+    monkeypatch.setattr(stable_baselines3.PPO, "load", lambda *a, **k: loads.append(a) or load(*a, **k))
+    config = tune.trial_config(_config(), {}, 256)
+    grid = {"tasks": ["straight", "step"], "seeds": [0], "speeds_m_s": [0.05, 0.2]}
+    space = parse_space(_space(objective=grid, objective_conditions=[{"measurement_delay": 1}]), config)
+    assert tune.objective_value(tiny_agent, config, space)[2] == 8 and len(loads) == 1
+
+
 # ------------------------------------------------------------------ the study
 def _write_inputs(tmp_path: pathlib.Path, **config_changes: object) -> tuple[pathlib.Path, pathlib.Path]:
     config = tmp_path / f"tiny{len(config_changes)}.yaml"
