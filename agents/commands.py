@@ -81,7 +81,7 @@ def register(subparsers: Any) -> None:
 
 TUNE_DESCRIPTION = """Tune a training config's hyperparameters with Optuna (TPE, seeded by --seed).
 
-Each trial trains the config with one draw of the space (--space, default configs/agents/tune_space.yaml)
+Each trial trains the config with one draw of the space (--space, default configs/tuning/ppo_space.yaml)
 for --timesteps env steps on the batched model backend and scores the agent: the fraction of episodes it
 completes over the space's objective grid (tasks x speeds x seeds, nominal and perturbed envs). The study
 lives in OUT/study.db: the same command continues it until it has --trials finished trials. After every
@@ -105,7 +105,7 @@ def register_tune(subparsers: Any) -> None:
     )
     parser.add_argument("--out", required=True, type=output_dir, help="study folder (study.db, trials.csv, best.yaml)")
     parser.add_argument("--seed", type=int_at_least(0, "seed"), default=0, help="the sampler's seed (default 0)")
-    parser.add_argument("--space", type=pathlib.Path, help="search space YAML (default configs/agents/tune_space.yaml)")
+    parser.add_argument("--space", type=pathlib.Path, help="search space YAML (default configs/tuning/ppo_space.yaml)")
     parser.set_defaults(func=run_tune)
 
 

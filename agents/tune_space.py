@@ -1,6 +1,6 @@
 """The search space of ``edgefollow tune``: a YAML file, validated against the training config it tunes.
 
-A space file (``configs/agents/tune_space.yaml``) has three keys::
+A space file (``configs/tuning/ppo_space.yaml``) has three keys::
 
     params:                  # name -> range; a name is a key of the config
       learning_rate: {low: 1.0e-5, high: 1.0e-3, log: true}   # float (log-uniform)
@@ -40,7 +40,7 @@ DEFAULT_DEPTH = 2
 SPACE_KEYS = ("params", "objective", "objective_conditions")
 PARAM_KEYS = ("low", "high", "log", "choices")
 #: The space file shipped with the configs.
-DEFAULT_SPACE = pathlib.Path(__file__).resolve().parents[1] / "configs" / "agents" / "tune_space.yaml"
+DEFAULT_SPACE = pathlib.Path(__file__).resolve().parents[1] / "configs" / "tuning" / "ppo_space.yaml"
 
 
 @dataclass(frozen=True)
@@ -141,7 +141,7 @@ def parse_space(data: Any, config: TrainConfig) -> Space:
     params_data = data.get("params")
     if not isinstance(params_data, dict) or not params_data:
         raise ValueError(f"params: expected a mapping of parameter name -> range, got {params_data!r}")
-    params = tuple(_param(str(name), spec, where) for name, spec in params_data.items())
+    params = tuple(_param(str(name), spec, where, config.algo_class_name) for name, spec in params_data.items())
     space = Space(params, _grid(data), where, config.policy_kwargs.get("net_arch"))
     for param in params:  # every end of every range must make a valid config
         for value in param.corners():
@@ -170,9 +170,9 @@ def known_names(config: TrainConfig) -> dict[str, str]:
     return {**where, NET_ARCH_WIDTH: "policy_kwargs"}
 
 
-def _param(name: str, spec: Any, where: dict[str, str]) -> Param:
+def _param(name: str, spec: Any, where: dict[str, str], algo: str) -> Param:
     if name not in where:
-        raise ValueError(f"params.{name}: not a key of the config (an argument of its algorithm or policy, "
+        raise ValueError(f"params.{name}: not a key of this {algo} config (an argument of {algo} or its policy, "
                          f"{', '.join(CONFIG_FIELDS)} or {NET_ARCH_WIDTH}).{suggest(name, list(where))}")  # fmt: skip
     _check_keys(spec, PARAM_KEYS, f"params.{name}", "{low: L, high: H[, log: true]} or {choices: [...]}")
     if "choices" in spec:
