@@ -217,6 +217,30 @@ def test_a_study_writes_its_table_and_best_and_the_same_command_continues_it(
     assert (out / tune.STUDY_FILE).is_file() and (out / tune.TRIALS_DIR / "2" / "model.zip").is_file()
 
 
+def test_an_interrupted_trial_exits_130_and_the_same_command_runs_it_again(
+    tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import optuna
+
+    config, space = _write_inputs(tmp_path)
+    out = tmp_path / "study"
+    assert _tune(config, space, out, trials=1) == 0
+    storage = f"sqlite:///{out / tune.STUDY_FILE}"
+    optuna.load_study(study_name="edgefollow-tune", storage=storage).ask()  # a trial left RUNNING by a killed run
+    run_trial = tune.run_trial
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(tune, "run_trial", interrupted)
+    assert _tune(config, space, out, trials=2) == 130
+    assert "the same command continues the study" in capsys.readouterr().err
+    monkeypatch.setattr(tune, "run_trial", run_trial)
+    assert _tune(config, space, out, trials=2) == 0
+    states = [(r["number"], r["state"]) for r in _rows(out)]
+    assert states == [("0", "COMPLETE"), ("1", "FAIL"), ("2", "FAIL"), ("3", "COMPLETE")]
+
+
 def test_a_study_of_another_config_in_the_out_folder_is_a_usage_error(
     tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
