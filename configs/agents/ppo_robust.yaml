@@ -1,6 +1,8 @@
 # Robust reference agent: PPO as ppo.yaml, trained on what the benchmark scores. Every episode of the
-# seeded Random contours draws (from its seed) the tangential speed log-uniformly from 2 to 500 mm/s (the
-# speed search's whole range, where ppo saw 15-120 mm/s), the true contact stiffness log-uniformly from
+# seeded Random contours draws (from its seed) the tangential speed uniformly from 2 to 500 mm/s (the
+# speed search's whole range, where ppo saw 15-120 mm/s; an episode at speed v lasts ~1/v periods, so a
+# uniform draw spreads the training steps log-uniformly over the speeds: 42 % of them below 20 mm/s; the
+# log-uniform draw puts 60 % below 5 mm/s, see the ablation in docs/results.md), the true contact stiffness log-uniformly from
 # 1,000 to 200,000 N/m (the robustness suite's grid; the preview stays scaled by the nominal 13,850 N/m),
 # and uniformly the friction (mu 0-0.2), the sensor noise (0-0.3 N, 3x the default), the bias force
 # (8-16 N) and the sensor delay (0-3 periods): randomize what the evaluation varies (Peng et al. 2018).
@@ -14,7 +16,7 @@ env_kwargs:
   preview_steps: 5
   history: 4
   tangential_speed_range: [0.002, 0.5]  # m/s
-  tangential_speed_draw: log-uniform
+  tangential_speed_draw: uniform  # an episode at v lasts ~1/v periods: uniform in v spreads the steps log-uniformly
   stiffness_range: [1000.0, 200000.0]  # N/m, true K_t per episode (log-uniform)
   friction_range: [0.0, 0.2]
   force_noise_std_range: [0.0, 0.3]  # N
@@ -43,8 +45,9 @@ normalize: true
 norm_reward: false
 clip_obs: 10.0
 eval_env_id: EdgeFollow/Curved-v0
-eval_env_kwargs:
+eval_env_kwargs:  # the nominal Curved task (the draws are training-only; null drops the stiffness draw)
   tangential_speed: 0.020  # m/s
+  stiffness_range: null
 eval_freq: 500000
 n_eval_episodes: 4
 checkpoint_freq: 500000
