@@ -1,8 +1,7 @@
 # Robust reference agent: PPO as ppo.yaml, trained on what the benchmark scores. Every episode of the
-# seeded Random contours draws (from its seed) the tangential speed uniformly from 2 to 500 mm/s (the
-# speed search's whole range, where ppo saw 15-120 mm/s; an episode at speed v lasts ~1/v periods, so a
-# uniform draw spreads the training steps log-uniformly over the speeds: 42 % of them below 20 mm/s; the
-# log-uniform draw puts 60 % below 5 mm/s, see the ablation in docs/results.md), the true contact stiffness log-uniformly from
+# seeded Random contours draws (from its seed) the tangential speed log-uniformly from 2 to 500 mm/s (the
+# speed search's whole range, where ppo saw 15-120 mm/s; a uniform draw did worse on Straight and Curved,
+# see the ablation in docs/results.md), the true contact stiffness log-uniformly from
 # 1,000 to 200,000 N/m (the robustness suite's grid; the preview stays scaled by the nominal 13,850 N/m),
 # and uniformly the friction (mu 0-0.2), the sensor noise (0-0.3 N, 3x the default), the bias force
 # (8-16 N) and the sensor delay (0-3 periods): randomize what the evaluation varies (Peng et al. 2018).
@@ -16,7 +15,7 @@ env_kwargs:
   preview_steps: 5
   history: 4
   tangential_speed_range: [0.002, 0.5]  # m/s
-  tangential_speed_draw: uniform  # an episode at v lasts ~1/v periods: uniform in v spreads the steps log-uniformly
+  tangential_speed_draw: log-uniform  # 2 and 500 mm/s both seen
   stiffness_range: [1000.0, 200000.0]  # N/m, true K_t per episode (log-uniform)
   friction_range: [0.0, 0.2]
   force_noise_std_range: [0.0, 0.3]  # N
