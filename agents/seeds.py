@@ -20,7 +20,7 @@ import pathlib
 import shlex
 import time
 import traceback
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, cast
 
 #: Where the seeds run (the evaluation's executors).
@@ -97,9 +97,15 @@ def run_dir(config_path: pathlib.Path, seed: int, out_root: pathlib.Path | None)
 
 
 def seed_jobs(
-    config_path: pathlib.Path, overrides: Sequence[str], seeds: Sequence[int], out_root: pathlib.Path | None = None
+    config_path: pathlib.Path,
+    overrides: Sequence[str],
+    seeds: Sequence[int],
+    out_root: pathlib.Path | None = None,
+    out_of: Callable[[int], pathlib.Path] | None = None,
 ) -> list[SeedJob]:
     """One job per seed; each config is loaded (and checked) here, before any training starts.
+
+    ``out_of(seed)``: the run folder of a seed, if not :func:`run_dir`'s (the ablation's ``DIR/<variant>/seed<k>``).
 
     Raises:
         ValueError: an override sets ``seed`` (the seeds come from ``seeds``), or the config is invalid.
@@ -111,7 +117,7 @@ def seed_jobs(
     jobs = []
     for seed in seeds:
         config = load_config(config_path, [*overrides, f"seed={seed}"])
-        out = run_dir(config_path, seed, out_root)
+        out = out_of(seed) if out_of is not None else run_dir(config_path, seed, out_root)
         argv = ["edgefollow", "train", "--config", str(config_path), *overrides, f"seed={seed}", "--out", str(out)]
         jobs.append(SeedJob(config.to_yaml(), str(out), shlex.join(argv), seed))
     return jobs

@@ -40,6 +40,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "render": ("edgefollow.evaluation.render", "render an episode of a controller to a GIF"),
     "train": ("edgefollow.agents.commands", "train a PPO/SAC agent from a YAML config"),
+    "ablation": (
+        "edgefollow.agents.ablation",
+        "train a recipe's variants over seeds and tabulate what each ingredient buys",
+    ),
 }
 #: Subcommand modules, in the order shown by ``--help``.
 COMMAND_MODULES = tuple(dict.fromkeys(module for module, _ in COMMANDS.values()))
