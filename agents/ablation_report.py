@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from edgefollow.agents.ablation import Run, Spec
+    from edgefollow.evaluation.config import SearchGrid
 
 CSV_FILE, MARKDOWN_FILE = "ablation.csv", "ablation.md"
 Row = dict[str, str]
@@ -39,9 +40,15 @@ class EvaluationPlan:
     )
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
     rms_task: str = "curved"
-    search: Any = None  # a SearchGrid; None: the leaderboard's (2 and 5 mm/s checks, 1 mm/s up to 500 mm/s)
+    search: SearchGrid | None = None  # None: the leaderboard's (2 and 5 mm/s checks, 1 mm/s up to 500 mm/s)
 
-    def grid(self) -> Any:
+    def validate(self) -> None:
+        """Raise ``ValueError`` unless the rms task and the perturbed tasks have their nominal runs (``tasks``)."""
+        for name, tasks in (("rms_task", (self.rms_task,)), ("robustness_tasks", self.robustness_tasks)):
+            if not set(tasks) <= set(self.tasks):
+                raise ValueError(f"{name}: expected tasks among tasks {self.tasks}, got {tasks}")
+
+    def grid(self) -> SearchGrid:
         """The tolerable-speed search grid."""
         from edgefollow.evaluation.config import SearchGrid
 
@@ -63,47 +70,77 @@ ID_COLUMNS = ("variant", "training_seed", "run_dir", "training_timesteps", "eval
 
 def evaluate_runs(runs: Sequence[Run], plan: EvaluationPlan, executor: Any) -> list[Row]:
     """One row (``ID_COLUMNS`` and ``plan.columns()``, no provenance) per run, in order."""
-    from edgefollow.evaluation.metrics import all_completed
-    from edgefollow.evaluation.robustness import NOMINAL_LABEL, agent_layout, conditions, suite_rows
-    from edgefollow.evaluation.runner import Setting
-    from edgefollow.evaluation.sweep import Study, run_studies
+    from edgefollow.evaluation.robustness import suite_rows
+    from edgefollow.evaluation.sweep import run_studies
 
+    plan.validate()
     suite = suite_config(runs, plan)
     suite.validate()
+    chosen = _conditions(suite, plan)
+    nominal, studies = _studies(runs, plan, suite, chosen)
+    config = dataclasses.replace(suite.evaluate_config(), tasks=plan.tasks)
+    results = run_studies(config, studies, (), {}, executor)
+    table = {_point(r): r for r in suite_rows(results, suite, {})}
+    return [_row(run, plan, chosen, results, nominal, table) for run in runs]
+
+
+def _conditions(suite: Any, plan: EvaluationPlan) -> list[tuple[str, Any, tuple[tuple[str, Any], ...]]]:
+    """The suite's (axis, value, env options) of the plan's perturbations (companions included)."""
+    from edgefollow.evaluation.robustness import NOMINAL_LABEL, conditions
+
     wanted = {(a, float(v)) for a, v in plan.perturbations}
     chosen = [(a, v, o) for a, v, o in conditions(suite) if a != NOMINAL_LABEL and (a, float(v)) in wanted]
     if len(chosen) != len(wanted):
         raise ValueError(f"perturbations: expected values of the robustness suite's axes, got {plan.perturbations}")
-    studies: list[Study] = []
-    nominal: dict[tuple[str, str], Study] = {}
-    for spec in (str(r.folder.resolve()) for r in runs):
+    return chosen
+
+
+def _studies(runs: Sequence[Run], plan: EvaluationPlan, suite: Any, chosen: list) -> tuple[dict, tuple]:
+    """(nominal study by (controller, task), every study): the plan's tasks, then the perturbed ones."""
+    from edgefollow.evaluation.robustness import agent_layout
+    from edgefollow.evaluation.runner import Setting
+    from edgefollow.evaluation.sweep import Study
+
+    nominal, studies = {}, []
+    for spec in (_spec(r) for r in runs):
         steps, window = agent_layout(spec, suite.classical_preview_steps)
         for task in plan.tasks:
             nominal[spec, task] = Study(Setting(spec, task, suite.backend, steps, (), window), plan.seeds)
-        studies += [nominal[spec, t] for t in plan.tasks]
-        studies += [Study(Setting(spec, t, suite.backend, steps, o, window), plan.seeds)
-                    for _, _, o in chosen for t in plan.robustness_tasks]  # fmt: skip
-    config = dataclasses.replace(suite.evaluate_config(), tasks=plan.tasks)
-    results = run_studies(config, tuple(dict.fromkeys(studies)), (), {}, executor)
-    table = {(r["controller"], r["task"], r["perturbation"], r["value"]): r for r in suite_rows(results, suite, {})}
-    rows = []
-    for run in runs:
-        spec = str(run.folder.resolve())
-        row = {"variant": run.variant, "training_seed": str(run.seed), "run_dir": str(run.folder),
-               "training_timesteps": _timesteps(run.folder), "eval_seeds": ";".join(map(str, plan.seeds))}  # fmt: skip
-        for task in plan.tasks:
-            for speed in plan.grid().low_speeds_m_s:
-                passed = all_completed(results.result(nominal[spec, task], speed).episodes)
-                row[f"{task}_pass_{round(speed * 1000)}mm_s"] = "yes" if passed else "no"
-            row[f"{task}_top_speed_mm_s"] = table[spec, task, NOMINAL_LABEL, ""]["top_speed_mm_s"]
-        row[f"{plan.rms_task}_rms_20mm_s_n"] = table[spec, plan.rms_task, NOMINAL_LABEL, ""]["rms_force_error_n"]
-        for axis, value, _ in chosen:
+            studies.append(nominal[spec, task])
+        for _, _, options in chosen:
             for task in plan.robustness_tasks:
-                entry = next(r for (c, t, a, _v), r in table.items() if (c, t, a) == (spec, task, axis)
-                             and float(r["value"]) == float(value))  # fmt: skip
-                row[f"{task}_ratio_{axis}_{float(value):g}"] = entry.get("ratio_to_nominal", "")
-        rows.append(row)
-    return rows
+                studies.append(Study(Setting(spec, task, suite.backend, steps, options, window), plan.seeds))
+    return nominal, tuple(dict.fromkeys(studies))
+
+
+def _row(run: Run, plan: EvaluationPlan, chosen: list, results: Any, nominal: dict, table: dict) -> Row:
+    """A run's row: the low-speed checks and speeds, the rms, the perturbed speed ratios."""
+    from edgefollow.evaluation.metrics import all_completed
+    from edgefollow.evaluation.robustness import NOMINAL_LABEL
+
+    spec = _spec(run)
+    row = {"variant": run.variant, "training_seed": str(run.seed), "run_dir": str(run.folder),
+           "training_timesteps": _timesteps(run.folder), "eval_seeds": ";".join(map(str, plan.seeds))}  # fmt: skip
+    for task in plan.tasks:
+        for speed in plan.grid().low_speeds_m_s:
+            passed = all_completed(results.result(nominal[spec, task], speed).episodes)
+            row[f"{task}_pass_{round(speed * 1000)}mm_s"] = "yes" if passed else "no"
+        row[f"{task}_top_speed_mm_s"] = table[spec, task, NOMINAL_LABEL, None]["top_speed_mm_s"]
+    row[f"{plan.rms_task}_rms_20mm_s_n"] = table[spec, plan.rms_task, NOMINAL_LABEL, None]["rms_force_error_n"]
+    for axis, value, _ in chosen:
+        for task in plan.robustness_tasks:
+            ratio = table[spec, task, axis, float(value)].get("ratio_to_nominal", "")
+            row[f"{task}_ratio_{axis}_{float(value):g}"] = ratio
+    return row
+
+
+def _spec(run: Run) -> str:
+    """A run's controller spec: its folder's absolute path (the suite reads an agent's layout from it)."""
+    return str(run.folder.resolve())
+
+
+def _point(row: Row) -> tuple[str, str, str, float | None]:
+    return row["controller"], row["task"], row["perturbation"], float(row["value"]) if row["value"] else None
 
 
 def suite_config(runs: Sequence[Run], plan: EvaluationPlan) -> Any:
@@ -111,7 +148,7 @@ def suite_config(runs: Sequence[Run], plan: EvaluationPlan) -> Any:
     from edgefollow.evaluation.robustness import RobustnessConfig
 
     return RobustnessConfig(
-        controllers=tuple(str(r.folder.resolve()) for r in runs),
+        controllers=tuple(_spec(r) for r in runs),
         tasks=plan.robustness_tasks,
         backend="model",
         seeds=plan.seeds,

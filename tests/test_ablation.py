@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import pathlib
 
 import pytest
@@ -178,6 +179,11 @@ def test_aggregate_gives_median_range_and_pass_counts() -> None:
     assert "| curved: × nominal speed at stiffness 60000 N/m |" in text and "Reproduce: `edgefollow ablation" in text
 
 
+def test_a_plan_needs_the_nominal_runs_of_its_measures() -> None:
+    with pytest.raises(ValueError, match=r"rms_task: expected tasks among tasks \('step',\), got \('curved',\)"):
+        ablation_report.evaluate_runs([], ablation_report.EvaluationPlan(tasks=("step",), robustness_tasks=()), None)
+
+
 def test_plan_columns() -> None:
     columns = ablation_report.EvaluationPlan().columns()
     assert columns[:2] == ("straight_pass_2mm_s", "straight_pass_5mm_s") and "random_top_speed_mm_s" in columns
@@ -194,6 +200,22 @@ SMALL = ablation_report.EvaluationPlan(
     seeds=(0,),
     search=SearchGrid(start_m_s=0.020, coarse_step_m_s=0.020, maximum_m_s=0.040, low_speeds_m_s=(0.005,)),
 )
+
+
+def test_a_zoo_run_is_evaluated_on_the_plan() -> None:
+    from edgefollow.agents.zoo import ZOO_DIR
+    from edgefollow.evaluation.executors import LocalExecutor
+
+    plan = dataclasses.replace(SMALL, tasks=("straight",), robustness_tasks=("straight",), rms_task="straight")
+    run = ablation.Run("ppo", 0, ZOO_DIR / "ppo" / "seed0")
+    with LocalExecutor(1, progress=False, batch=True) as executor:
+        (row,) = ablation_report.evaluate_runs([run], plan, executor)
+    assert set(row) == {*ablation_report.ID_COLUMNS, *plan.columns()}
+    # ppo follows Straight from 2 to 269 mm/s (results/leaderboard_seeds.csv): it passes 5 and reaches the cap
+    assert (row["straight_pass_5mm_s"], row["straight_top_speed_mm_s"]) == ("yes", "40")
+    assert row["training_timesteps"] == "1007616" and 0 < float(row["straight_rms_20mm_s_n"]) < 1
+    for column in ("straight_ratio_measurement_delay_2", "straight_ratio_stiffness_60000"):
+        assert 0 <= float(row[column]) <= 1
 
 
 @pytest.mark.slow
