@@ -59,8 +59,8 @@ FINISHED_FILES = ("model.zip", "summary.json")
 DEFAULT_WORKERS = 2
 #: Finished evaluation jobs of an interrupted ablation (keyed by the runs' model hashes: never stale).
 JOBS_FILE = ".ablation_jobs.jsonl"
-#: Exit codes: a bad spec or option; some runs failed to train or none could be evaluated.
-USAGE_ERROR, RUN_FAILED = 2, 1
+#: Exit codes: a bad spec or option; some runs failed to train or none could be evaluated; Ctrl-C.
+USAGE_ERROR, RUN_FAILED, INTERRUPTED = 2, 1, 130
 _NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 
 
@@ -319,7 +319,7 @@ def run(args: argparse.Namespace, plan: EvaluationPlan | None = None) -> int:
             failed = train_missing(spec, runs, args.workers)
         except KeyboardInterrupt:
             print("edgefollow ablation: interrupted; finished runs are kept, re-run to go on", file=sys.stderr)
-            return 130
+            return INTERRUPTED
         runs = plan_runs(spec, args.runs)
     missing = [r for r in runs if r.missing]
     if missing:
@@ -331,7 +331,13 @@ def run(args: argparse.Namespace, plan: EvaluationPlan | None = None) -> int:
     if not ready:
         print("edgefollow ablation: no finished run to evaluate", file=sys.stderr)
         return RUN_FAILED
-    return _evaluate(args, spec, ready, missing, plan or EvaluationPlan()) or (RUN_FAILED if failed else 0)
+    try:
+        code = _evaluate(args, spec, ready, missing, plan or EvaluationPlan())
+    except KeyboardInterrupt:
+        print(f"edgefollow ablation: interrupted; finished evaluation jobs are kept in {args.out / JOBS_FILE}, "
+              "re-run to go on", file=sys.stderr)  # fmt: skip
+        return INTERRUPTED
+    return code or (RUN_FAILED if failed else 0)
 
 
 def _evaluate(args: argparse.Namespace, spec: Spec, ready: list[Run], missing: list[Run], plan: EvaluationPlan) -> int:

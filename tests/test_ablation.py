@@ -145,6 +145,21 @@ def test_no_train_lists_what_is_missing(tmp_path: pathlib.Path, capsys: pytest.C
     assert "no finished run to evaluate" in err and not (tmp_path / "o" / ablation_report.CSV_FILE).exists()
 
 
+def test_an_interrupted_evaluation_says_how_to_go_on(
+    tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def interrupt(*_: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ablation_report, "evaluate_runs", interrupt)
+    path = write_spec(tmp_path, spec_text("  z: {zoo: ppo}\n", seeds_="[0, 1, 2]", base=str(PPO)))
+    argv = ("--spec", str(path), "--runs", str(tmp_path / "r"), "--out", str(tmp_path / "o"), "--workers", "1")
+    assert ablation.run(args(*argv, "--no-progress")) == ablation.INTERRUPTED
+    assert f"interrupted; finished evaluation jobs are kept in {tmp_path / 'o' / ablation.JOBS_FILE}" in (
+        capsys.readouterr().err
+    )
+
+
 def test_a_bad_spec_is_a_usage_error(tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = write_spec(tmp_path, spec_text("  a: {zoo: sacc}\n"))
     code = ablation.run(args("--spec", str(path), "--runs", str(tmp_path / "r"), "--out", str(tmp_path / "o")))
