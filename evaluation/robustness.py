@@ -34,6 +34,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import pathlib
 import warnings
 from dataclasses import dataclass, field
 from typing import Any
@@ -190,7 +191,7 @@ def agent_layout(spec: str, default_steps: int) -> tuple[int, str]:
     from edgefollow.agents.zoo import ZOO_DIR, agent_dir
 
     base = spec.partition("@")[0]
-    if not (ZOO_DIR / base).is_dir():
+    if not ((ZOO_DIR / base).is_dir() or pathlib.Path(spec).exists()):  # a zoo name, a run folder or a .zip
         return default_steps, NOMINAL.preview_model
     config = TrainConfig.from_dict(yaml.safe_load((agent_dir(spec) / CONFIG_FILE).read_text()), CONFIG_FILE)
     return observation_layout(config)[0], inference_env_config(config).preview_model

@@ -224,3 +224,16 @@ def test_the_suite_on_step_with_three_periods_of_delay(monkeypatch):
     assert entry["task"] == "step" and "at 3 periods" in entry["measurement_delay"]
     (verdict,) = summary.against_the_standard([nominal, delayed])
     assert verdict["holds_where_standard_holds"] == "reference"
+
+
+def test_an_agent_s_layout_is_read_from_a_relative_run_folder(tmp_path, monkeypatch):
+    """A run folder given relative to the working directory is read as the zoo's are (N_p and window)."""
+    import shutil
+
+    from edgefollow.agents.zoo import ZOO_DIR
+    from edgefollow.evaluation.robustness import agent_layout
+
+    shutil.copytree(ZOO_DIR / "ppo_np10" / "seed0", tmp_path / "run")
+    monkeypatch.chdir(tmp_path)
+    assert agent_layout("run", 5) == (10, "geometry")
+    assert agent_layout("standard", 5) == (5, "geometry")
