@@ -8,6 +8,7 @@ base: configs/agents/ppo_robust.yaml
 seeds: [0, 1, 2]
 overrides:
   - progress_bar=false
+  - n_timesteps=3014656  # ppo_robust's own budget, so that `full` is the same recipe
 variants:
   full:
     zoo: ppo_robust

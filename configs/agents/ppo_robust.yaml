@@ -22,7 +22,7 @@ env_kwargs:
   bias_force_range: [8.0, 16.0]  # N
   measurement_delay_range: [0, 3]  # periods
 n_envs: 128
-n_timesteps: 2000000
+n_timesteps: 3014656  # 368 rollouts of 128 x 64; ~4 min a seed on this machine (two at a time)
 seed: 0
 policy: MlpPolicy
 policy_kwargs:
@@ -49,4 +49,4 @@ eval_env_kwargs:  # the nominal Curved task (the draws are training-only; null d
   stiffness_range: null
 eval_freq: 500000
 n_eval_episodes: 4
-checkpoint_freq: 500000
+checkpoint_freq: 1000000
