@@ -25,11 +25,12 @@ from edgefollow.validation import is_number, suggest
 
 #: Classical controllers of the baselines registry: the paper's, then Kazerooni's compliance controller.
 CLASSICAL_CONTROLLERS = ("standard", "fep", "fdp", "fep_nopreview", "fdp_nopreview", "compliance")
-#: Saved learned agents in the default grid: the headline PPO over its five training seeds. The others
-#: (``ppo_residual``, ``sac``, ``ppo_stiffness``, ``ppo_np10``, ``ppo_nopreview``, ``ppo_path``) are in
-#: ``--protocol full`` (or ``--controllers ...``): five training seeds x 2 and 5 mm/s of every one would
-#: take the main command past its 15-minute budget on PyBullet.
-DEFAULT_LEARNED = ("ppo",)
+#: Saved learned agents in the default grid, each over its five training seeds: the headline PPO (the
+#: nominal recipe) and ``ppo_robust`` (trained on every robustness axis and 2-500 mm/s): the pair shows
+#: what the randomization buys and costs. The others (``ppo_residual``, ``sac``, ``ppo_stiffness``,
+#: ``ppo_np10``, ``ppo_nopreview``, ``ppo_path``) are in ``--protocol full`` (or ``--controllers ...``):
+#: five training seeds x 2 and 5 mm/s of every one would take the main command past its budget on PyBullet.
+DEFAULT_LEARNED = ("ppo", "ppo_robust")
 #: Also evaluated with the path preview window (docs/design.md §2), beside the default geometry window.
 PATH_CONTROLLERS = ("fep", "fdp")
 #: Zoo agents trained on the path window: ``--controllers`` runs them with that window only.
@@ -253,7 +254,17 @@ def seeded_agents(config: EvaluateConfig, specs: tuple[str, ...]) -> dict[str, t
 PROTOCOLS = ("default", "full")
 #: The test split's evaluation: the planar model (7 contours + Random x 19 agents would take hours on
 #: PyBullet), every classical controller and the N_p = 5 agents, over their training seeds.
-TEST_SPLIT_CONTROLLERS = ("standard", "fep", "fdp", "compliance", "ppo", "ppo_residual", "sac", "ppo_stiffness")
+TEST_SPLIT_CONTROLLERS = (
+    "standard",
+    "fep",
+    "fdp",
+    "compliance",
+    "ppo",
+    "ppo_robust",
+    "ppo_residual",
+    "sac",
+    "ppo_stiffness",
+)
 
 
 @dataclass(frozen=True)
