@@ -4,16 +4,20 @@ env:
   approach_speed: 0.005
   backend: pybullet
   bias_force: 12.0
+  bias_force_range: null
   contact_loss_steps: 3
   contour_options: {}
   force_ceiling_n: 23.0
   force_noise_std: 0.1
+  force_noise_std_range: null
   friction: 0.07
+  friction_range: null
   history: 4
   max_episode_steps: null
   max_force: null
   max_normal_speed: 0.1
   measurement_delay: 0
+  measurement_delay_range: null
   min_force: 1.0
   period: 0.028
   preview_model: geometry
@@ -24,6 +28,7 @@ env:
   start: contact
   stiffness: 13850.0
   stiffness_range: null
+  tangential_speed_draw: uniform
   tangential_speed_range: null
   tool_radius: 0.005
   workspace_margin: 0.02
@@ -41,6 +46,7 @@ experiment:
   - fdp_nopreview
   - compliance
   - ppo
+  - ppo_robust
   env_options: {}
   path_controllers:
   - fep
