@@ -4,16 +4,20 @@ env:
   approach_speed: 0.005
   backend: model
   bias_force: 12.0
+  bias_force_range: null
   contact_loss_steps: 3
   contour_options: {}
   force_ceiling_n: 23.0
   force_noise_std: 0.1
+  force_noise_std_range: null
   friction: 0.07
+  friction_range: null
   history: 4
   max_episode_steps: null
   max_force: null
   max_normal_speed: 0.1
   measurement_delay: 0
+  measurement_delay_range: null
   min_force: 1.0
   period: 0.028
   preview_model: geometry
@@ -24,13 +28,14 @@ env:
   start: contact
   stiffness: 13850.0
   stiffness_range: null
+  tangential_speed_draw: uniform
   tangential_speed_range: null
   tool_radius: 0.005
   workspace_margin: 0.02
 execution:
   executor: local
   ray_address: null
-  workers: null
+  workers: 2
 experiment:
   backend: model
   controllers:
@@ -39,6 +44,7 @@ experiment:
   - fdp
   - compliance
   - ppo
+  - ppo_robust
   - ppo_residual
   - sac
   - ppo_stiffness
