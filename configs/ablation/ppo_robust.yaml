@@ -3,8 +3,7 @@
 #   edgefollow ablation --spec configs/ablation/ppo_robust.yaml --runs runs/ablation --out results/ablation
 # `overrides` apply to every trained variant (the budget: set n_timesteps to ppo_robust's own when comparing
 # with `full`); a variant's overrides are edgefollow train's key=value strings, null removes a per-episode draw.
-# The speed draw (log-uniform against uniform) was compared on training seed 0 only, before this study
-# (docs/results.md); a `uniform_speed` variant would be: overrides: [env_kwargs.tangential_speed_draw=uniform].
+# The base already draws the speed log-uniformly, so that ingredient's variant is the uniform draw.
 base: configs/agents/ppo_robust.yaml
 seeds: [0, 1, 2]
 overrides:
@@ -24,3 +23,5 @@ variants:
       - env_kwargs.force_noise_std_range=null
       - env_kwargs.bias_force_range=null
       - env_kwargs.measurement_delay_range=null
+  uniform_speed:  # the speed range drawn uniformly in m/s (2-500 mm/s), not log-uniformly
+    overrides: [env_kwargs.tangential_speed_draw=uniform]
