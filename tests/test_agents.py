@@ -349,7 +349,16 @@ def test_register_learned_controllers() -> None:
     from edgefollow.baselines.registry import controller_names, make_controller
 
     registered = register_learned_controllers()
-    names = set(zoo_agents()) & {"ppo", "ppo_np10", "ppo_nopreview", "ppo_residual", "sac", "ppo_stiffness", "ppo_path"}
+    names = set(zoo_agents()) & {
+        "ppo",
+        "ppo_robust",
+        "ppo_np10",
+        "ppo_nopreview",
+        "ppo_residual",
+        "sac",
+        "ppo_stiffness",
+        "ppo_path",
+    }
     seeded = {f"{name}@{seed}" for name in names for seed in zoo_seeds(name)}
     assert set(registered) == names | seeded
     assert set(registered) <= set(controller_names())

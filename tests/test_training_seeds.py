@@ -187,6 +187,7 @@ def test_single_seed_train_records_its_command(tmp_path: pathlib.Path, monkeypat
 def test_every_zoo_config_has_seed_0_and_names_resolve() -> None:
     assert set(zoo.zoo_agents()) == {
         "ppo",
+        "ppo_robust",
         "ppo_np10",
         "ppo_nopreview",
         "ppo_residual",
