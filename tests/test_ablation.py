@@ -96,7 +96,10 @@ def test_few_seeds_and_unchanged_variants_warn(tmp_path: pathlib.Path) -> None:
 
 
 def test_a_zoo_agent_of_another_recipe_warns(tmp_path: pathlib.Path) -> None:
-    with pytest.warns(UserWarning, match=r"variants\.z\.zoo: 'ppo' .*n_timesteps: 1000000 vs 2000000") as caught:
+    from edgefollow.agents.config import load_config
+
+    budget = load_config(BASE).n_timesteps  # the recipe's own, against ppo's 1.0 M
+    with pytest.warns(UserWarning, match=rf"variants\.z\.zoo: 'ppo' .*n_timesteps: 1000000 vs {budget}") as caught:
         ablation.load_spec(write_spec(tmp_path, spec_text("  z: {zoo: ppo}\n")))
     assert "env_kwargs.measurement_delay_range: None vs [0, 3]" in str(caught[0].message)
 
