@@ -111,12 +111,6 @@ def register_tune(subparsers: Any) -> None:
 
 def run_tune(args: argparse.Namespace) -> int:
     """Check the input, run (or continue) the study, print the best parameters; returns the exit code."""
-    import importlib.util
-
-    if importlib.util.find_spec("optuna") is None:
-        print('edgefollow tune: needs Optuna, which is not installed; install it with pip install -e ".[optuna]"',
-              file=sys.stderr)  # fmt: skip
-        return EXIT_CONFIG_ERROR
     from edgefollow.agents.config import load_config
     from edgefollow.agents.tune import BEST_FILE, TRIALS_FILE, UsageError, best_yaml, tune
     from edgefollow.agents.tune_space import DEFAULT_SPACE, load_space

@@ -192,16 +192,20 @@ def tune(config: TrainConfig, space: Space, trials: int, timesteps: int, out_dir
     """Run (or continue) the study in ``out_dir`` until it has ``trials`` finished trials; returns it.
 
     Raises:
-        UsageError: ``timesteps`` below one collection of the config, or ``out_dir`` holds a study of
-            another config, space, budget or seed.
+        UsageError: ``timesteps`` below one collection of the config, ``out_dir`` holds a study of
+            another config, space, budget or seed, or Optuna is not installed.
     """
-    import optuna
+    import importlib.util
+
     from edgefollow.agents.train import collection_steps
 
     block = collection_steps(config)
     if timesteps < block:
         raise UsageError(f"--timesteps: expected at least n_envs x n_steps = {block} (one rollout of the config), "
                          f"got {timesteps}")  # fmt: skip
+    if importlib.util.find_spec("optuna") is None:  # after the input's checks, which need no Optuna
+        raise UsageError('needs Optuna, which is not installed; install it with pip install -e ".[optuna]"')
+    import optuna
     out_dir.mkdir(parents=True, exist_ok=True)
     identity = {"config": config.to_yaml(), "space": space.to_yaml(), "timesteps": timesteps, "seed": seed}
     optuna.logging.set_verbosity(optuna.logging.WARNING)

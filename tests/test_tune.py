@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import importlib.util
 import pathlib
 
 import numpy as np
@@ -23,6 +24,10 @@ TINY_SPACE = {
     "params": {"learning_rate": {"low": 1.0e-4, "high": 1.0e-3, "log": True}, "net_arch_width": {"choices": [8, 16]}},
     "objective": {"tasks": ["straight"], "seeds": [0], "speeds_m_s": [0.05, 0.2]},
 }
+
+
+#: The study's tests need Optuna (the optional extra ``.[optuna]``; CI installs it).
+needs_optuna = pytest.mark.skipif(importlib.util.find_spec("optuna") is None, reason="needs the optuna extra")
 
 
 def _config() -> TrainConfig:
@@ -197,6 +202,7 @@ def _rows(out: pathlib.Path) -> list[dict[str, str]]:
         return list(csv.DictReader(handle))
 
 
+@needs_optuna
 def test_a_study_writes_its_table_and_best_and_the_same_command_continues_it(
     tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -217,6 +223,7 @@ def test_a_study_writes_its_table_and_best_and_the_same_command_continues_it(
     assert (out / tune.STUDY_FILE).is_file() and (out / tune.TRIALS_DIR / "2" / "model.zip").is_file()
 
 
+@needs_optuna
 def test_an_interrupted_trial_exits_130_and_the_same_command_runs_it_again(
     tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -241,6 +248,7 @@ def test_an_interrupted_trial_exits_130_and_the_same_command_runs_it_again(
     assert states == [("0", "COMPLETE"), ("1", "FAIL"), ("2", "FAIL"), ("3", "COMPLETE")]
 
 
+@needs_optuna
 def test_a_study_of_another_config_in_the_out_folder_is_a_usage_error(
     tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -285,8 +293,6 @@ def test_bad_input_is_a_usage_error_without_a_traceback(
 def test_without_optuna_the_command_says_how_to_install_it(
     tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import importlib.util
-
     find_spec = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "optuna" else find_spec(name, *a))
     config, space = _write_inputs(tmp_path)
