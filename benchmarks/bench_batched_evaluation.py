@@ -9,7 +9,10 @@ with the committed files. ``search``: one controller's tolerable-speed search on
 5 seeds, no sweep) in this process (one worker), single envs then batched.
 
 Run: ``python benchmarks/bench_batched_evaluation.py [--targets robustness,test-split,search] [--workers 2]
-[--out /tmp/bench_batched] [--reference results] [--controller fdp]``.
+[--out /tmp/bench_batched] [--reference results] [--controller fdp] [--modes single,batched]
+[--robustness-controllers standard fdp ppo ...]`` (the suite's single-env run on its default grid takes
+over an hour of wall time on two cores: ``--robustness-controllers`` measures a subset side by side, and
+``--modes batched`` the whole grid batched against ``--reference``).
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import time
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 TARGETS = ("robustness", "test-split", "search")
+MODES = ("single", "batched")
 COMMANDS = {
     "robustness": ["robustness"],
     "test-split": ["evaluate", "--config", str(ROOT / "configs/experiments/test_split.yaml")],
@@ -80,22 +84,49 @@ def differences(a: dict[str, list[dict[str, str]]], b: dict[str, list[dict[str, 
     return found
 
 
-def bench_command(target: str, base: pathlib.Path, workers: int, reference: pathlib.Path | None) -> None:
-    """Single envs then batched for one target: CPU and wall time, ratio, and the CSV comparison."""
+def bench_command(
+    target: str,
+    base: pathlib.Path,
+    workers: int,
+    reference: pathlib.Path | None,
+    modes: tuple[str, ...] = MODES,
+    controllers: list[str] | None = None,
+) -> None:
+    """Single envs then batched for one target: CPU and wall time, ratio, and the CSV comparison.
+
+    ``controllers``: the robustness suite's controllers (default: its own); the committed rows of the others
+    are left out of the comparison with ``reference``.
+    """
     times = {}
-    for mode, extra in (("single", ["--no-batch"]), ("batched", [])):
+    extra_args = ["--controllers", *controllers] if controllers and target == "robustness" else []
+    for mode in modes:
         shutil.rmtree(base / target / mode, ignore_errors=True)  # robustness.csv is merged into, not replaced
-        times[mode] = run_command([*COMMANDS[target], "--workers", str(workers), *extra], base / target / mode)
+        argv = [
+            *COMMANDS[target],
+            *extra_args,
+            "--workers",
+            str(workers),
+            *(["--no-batch"] if mode == "single" else []),
+        ]
+        times[mode] = run_command(argv, base / target / mode)
         print(f"{target:11s} {mode:8s} CPU {times[mode][0]:8.1f} s  wall {times[mode][1]:8.1f} s", flush=True)
-    (cpu_single, wall_single), (cpu_batched, wall_batched) = times["single"], times["batched"]
-    print(f"{target:11s} single/batched: CPU {cpu_single / cpu_batched:.1f}x, wall {wall_single / wall_batched:.1f}x")
-    single, batched = tables(base / target / "single"), tables(base / target / "batched")
-    diff = differences(single, batched)
-    print(f"{target:11s} batched vs single: {'equal cell for cell' if not diff else diff[:20]} ({sorted(single)})")
+    found = {mode: tables(base / target / mode) for mode in modes}
+    if len(modes) == 2:
+        (cpu_single, wall_single), (cpu_batched, wall_batched) = times["single"], times["batched"]
+        print(
+            f"{target:11s} single/batched: CPU {cpu_single / cpu_batched:.1f}x, wall {wall_single / wall_batched:.1f}x"
+        )
+        diff = differences(found["single"], found["batched"])
+        verdict = "equal cell for cell" if not diff else diff[:20]
+        print(f"{target:11s} batched vs single: {verdict} ({sorted(found['single'])})")
     if reference is not None:
-        committed = tables(reference / REFERENCE[target], set(single))
-        diff = differences(committed, batched)
-        print(f"{target:11s} batched vs {reference}: {'equal cell for cell' if not diff else diff[:20]}")
+        mode = modes[-1]
+        committed = tables(reference / REFERENCE[target], set(found[mode]))
+        if extra_args:
+            names = {r["controller"] for r in found[mode].get("robustness.csv", [])}
+            committed = {k: [r for r in v if r.get("controller", "") in names] for k, v in committed.items()}
+        diff = differences(committed, found[mode])
+        print(f"{target:11s} {mode} vs {reference}: {'equal cell for cell' if not diff else diff[:20]}")
 
 
 def bench_search(controller: str) -> None:
@@ -137,7 +168,14 @@ def main() -> None:
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("/tmp/bench_batched_evaluation"))
     parser.add_argument("--reference", type=pathlib.Path, help="a results folder to compare the CSVs with")
     parser.add_argument("--controller", default="fdp", help="the controller of the search target")
+    parser.add_argument("--modes", default=",".join(MODES), help="single,batched (default) or one of them")
+    parser.add_argument(
+        "--robustness-controllers", nargs="+", help="the robustness target's controllers (default: the suite's)"
+    )
     args = parser.parse_args()
+    modes = tuple(args.modes.split(","))
+    if not modes or any(m not in MODES for m in modes):
+        parser.error(f"--modes: expected names from {MODES}, got {args.modes!r}")
     targets = args.targets.split(",")
     unknown = [t for t in targets if t not in TARGETS]
     if unknown:
@@ -147,7 +185,7 @@ def main() -> None:
         if target == "search":
             bench_search(args.controller)
         else:
-            bench_command(target, args.out, args.workers, args.reference)
+            bench_command(target, args.out, args.workers, args.reference, modes, args.robustness_controllers)
 
 
 if __name__ == "__main__":

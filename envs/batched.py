@@ -29,6 +29,7 @@ batch); :meth:`BatchedEdgeModel.keep` drops finished rows.
 
 from __future__ import annotations
 
+import dataclasses
 import numbers
 from collections import OrderedDict
 from collections.abc import Callable, Hashable, Sequence
@@ -67,10 +68,13 @@ class BatchedEdgeModel:
         seed: Seed of the Random pool (``random_pool_size`` only).
         num_threads: The kernels' threads (default all).
         row_configs: Every row's configuration (default ``config``); :data:`SHARED_FIELDS` must be ``config``'s.
+        row_contours: Every row's contour, instead of ``task`` and ``contour``: a :class:`Contour` (fixed, as
+            the single env's ``contour=``) or ``"random"`` (drawn at each reset from the row's generator, as
+            the Random task); rows on different contours then step in one batch.
     """
 
     #: Attributes with a leading row axis (what :meth:`keep` subsets).
-    ROW_ARRAYS = ("cid", "state", "params", "buffers", "obs", "_out", "_quiet", "_scratch", "_blocks", "_at")
+    ROW_ARRAYS = ("cid", "_drawn", "state", "params", "buffers", "obs", "_out", "_quiet", "_scratch", "_blocks", "_at")
     ROW_LISTS = ("rngs", "configs")
 
     def __init__(
@@ -83,6 +87,7 @@ class BatchedEdgeModel:
         seed: int | None = None,
         num_threads: int | None = None,
         row_configs: Sequence[EnvConfig] | None = None,
+        row_contours: Sequence[Contour | str] | None = None,
     ) -> None:
         if not (isinstance(num_envs, int) and num_envs >= 1):
             raise ValueError(f"num_envs: expected a positive integer, got {num_envs!r}")
@@ -105,12 +110,21 @@ class BatchedEdgeModel:
         self._numba, self._step, self._kernels = numba, step_kernel, kernels
         self.layout = ObservationLayout(config.preview_steps, config.history)
         self.rngs: list[np.random.Generator | None] = [None] * num_envs
-        self.per_row_contours = contour is None and task == "random" and random_pool_size is None
         n = num_envs
+        fixed = _fixed_contours(n, row_contours, contour, random_pool_size)
+        # per row: its contour is drawn at each reset from its generator (the Random task's)
+        drawn = contour is None and task == "random" and random_pool_size is None
+        self._drawn = np.full(n, drawn) if fixed is None else np.array([c is None for c in fixed])
+        self.per_row_contours = fixed is not None or drawn
         self.cid = np.arange(n, dtype=np.int64) if self.per_row_contours else np.zeros(n, dtype=np.int64)
         pool_seed = RANDOM_POOL_SEED if seed is None else seed
         self._row_contours: list[Contour] = []
-        self.pool = kernels.ContourPool.of(self._contours(task, contour, random_pool_size, pool_seed), START_OFFSET_M)
+        if fixed is None:
+            self.pool = kernels.ContourPool.of(
+                self._contours(task, contour, random_pool_size, pool_seed), START_OFFSET_M
+            )
+        else:
+            self.pool = self._row_pool(fixed)
         self._contours_of_envs = self.pool.pooled(self.cid)  # the kernels' view of the pool and cid
         self.state = np.zeros(n, dtype=lay.STATE)  # per env: the state record of step_kernel
         self.params = _params_of(self.configs)  # per env: the episode's constants
@@ -124,6 +138,25 @@ class BatchedEdgeModel:
         self._noisy = any(c.noisy for c in self.configs)
         self._blocks = np.zeros((n, NOISE_BLOCK if self._noisy else 0))  # per env: its block of noise draws
         self._at = np.full(n, NOISE_BLOCK, dtype=np.int64)  # the next draw in the block (NOISE_BLOCK: none left)
+
+    def _row_pool(self, fixed: list[Contour | None]) -> Any:
+        """The pool of ``row_contours`` (slot i is row i's; a drawn row holds a placeholder until its reset)."""
+        unique: dict[int, Contour] = {}
+        travel: dict[int, float] = {}
+        for c, config in zip(fixed, self.configs, strict=True):
+            if c is not None:
+                unique.setdefault(id(c), c)
+                travel[id(c)] = max(travel.get(id(c), 0.0), config.max_speed * config.period)
+        checked = {key: user_contour(c, self.config.tool_radius, travel[key]) for key, c in unique.items()}
+        placeholder = make_contour("straight", None, {})
+        self._row_contours = [placeholder if c is None else checked[id(c)] for c in fixed]
+        distinct = list(dict.fromkeys([*map(id, self._row_contours)]))
+        by_id = {id(c): c for c in self._row_contours}
+        pool = self._kernels.ContourPool.of([by_id[key] for key in distinct], START_OFFSET_M)
+        slot = {key: k for k, key in enumerate(distinct)}
+        at = np.array([slot[id(c)] for c in self._row_contours], dtype=np.int64)
+        arrays = {name: getattr(pool, name)[at] for name in _POOL_ARRAYS}
+        return dataclasses.replace(pool, contours=tuple(self._row_contours), **arrays)
 
     def _contours(self, task: str, contour: Any, pool: int | None, pool_seed: int) -> list[Contour]:
         config = self.config
@@ -160,8 +193,8 @@ class BatchedEdgeModel:
             draws.append(draw)
             if new is not None:
                 contours.append(new)
-        if self.per_row_contours:
-            self._place_contours(index, contours)
+        if contours:
+            self._place_contours(index[self._drawn[index]], contours)
         self._at[index] = NOISE_BLOCK  # the first reading draws a new block, as the single env's
         self._start(index, EpisodeDraw(*(np.array(values) for values in zip(*draws, strict=True))))
 
@@ -170,9 +203,9 @@ class BatchedEdgeModel:
         config, rng = self.configs[i], self.rngs[i]
         assert rng is not None  # set by reset
         contour = None
-        if self.per_row_contours:
+        if self._drawn[i]:
             contour = _random_contour(rng, seed, config.contour_options)
-        elif len(self.pool.contours) > 1:
+        elif not self.per_row_contours and len(self.pool.contours) > 1:  # random_pool_size
             self.cid[i] = rng.integers(len(self.pool.contours))
         return config.draw(rng), contour
 
@@ -189,6 +222,7 @@ class BatchedEdgeModel:
             getattr(pool, name)[slots, : width + extra] = getattr(new, name)
         for name in ("count", "total", "start_hint", "start_point", "start_normal"):
             getattr(pool, name)[slots] = getattr(new, name)
+        self.pool = dataclasses.replace(pool, contours=tuple(self._row_contours))
 
     def _set_pool(self, pool: Any) -> None:
         """Use ``pool`` (a ``ContourPool``) and refresh the kernels' view of it."""
@@ -280,22 +314,30 @@ class BatchedEdgeModel:
     # ----------------------------------------------------------------- step
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Step every environment; returns obs, reward, terminated, truncated, info (before auto-reset)."""
+        out = self.advance(actions)
+        p = Period._make(out[name].copy() for name in Period._fields)
+        rewards = (p.reward_force, p.reward_effort)
+        info = episode.info(p.force, p.v_n, p.arc, np.stack((p.x, p.y), -1), p.code, self.draws, *rewards)
+        return self.obs.copy(), p.reward_force + p.reward_effort, p.code > 0, p.truncated, info
+
+    def advance(self, actions: np.ndarray) -> np.ndarray:
+        """Step every environment and return its period's results only: the :data:`~step_layout.PERIOD` records.
+
+        What :meth:`step` computes, without the copies and the ``info`` dict (the batched evaluation's
+        step; :attr:`obs` holds the new observations). The records are overwritten by the next step.
+        """
         a = np.asarray(actions, dtype=np.float64)
         if a.size != self.n:
             raise ValueError(f"actions: expected shape ({self.n}, 1), got {np.shape(actions)}")
         a = a.reshape(self.n)
         if not np.isfinite(a).all():
             raise ValueError("actions: expected finite numbers, found NaN or infinity")
-        out = self._out
         work = Work(self.buffers, self._draws(self._all), self._scratch)
         self._numba.set_num_threads(self.num_threads)
         self._step.batched_step(
-            self._contours_of_envs, self.state, self.params, work, a, self.obs, out
+            self._contours_of_envs, self.state, self.params, work, a, self.obs, self._out
         )  # the whole period of every env (step_kernel.model_step)
-        p = Period._make(out[name].copy() for name in Period._fields)
-        rewards = (p.reward_force, p.reward_effort)
-        info = episode.info(p.force, p.v_n, p.arc, np.stack((p.x, p.y), -1), p.code, self.draws, *rewards)
-        return self.obs.copy(), p.reward_force + p.reward_effort, p.code > 0, p.truncated, info
+        return self._out
 
     # ---------------------------------------------------------- observation
     def observe(self, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -325,6 +367,31 @@ class BatchedEdgeModel:
     def contour_length(self) -> np.ndarray:
         """Every env's contour length (m)."""
         return self.pool.total[self.cid].copy()
+
+
+#: The :class:`~edgefollow.envs.kernels.ContourPool` arrays with a leading contour axis.
+_POOL_ARRAYS = ("count", "total", "pieces", "vertices", "ends", "starts", "start_hint", "start_point", "start_normal")
+
+
+def _fixed_contours(
+    n: int, row_contours: Sequence[Contour | str] | None, contour: Any, pool: int | None
+) -> list[Contour | None] | None:
+    """``row_contours`` checked: per row its fixed contour or None (drawn); None if not given."""
+    if row_contours is None:
+        return None
+    if contour is not None or pool is not None:
+        raise ValueError("row_contours: give either row_contours or contour / random_pool_size, not both")
+    if isinstance(row_contours, str | Contour) or len(row_contours) != n:
+        raise ValueError(f"row_contours: expected a sequence of {n} contours (one per env), got {row_contours!r}")
+    out: list[Contour | None] = []
+    for r, c in enumerate(row_contours):
+        if isinstance(c, str) and c == "random":
+            out.append(None)
+        elif isinstance(c, Contour):
+            out.append(c)
+        else:
+            raise ValueError(f"row_contours[{r}]: expected a Contour or 'random', got {c!r}")
+    return out
 
 
 def _row_configs(n: int, config: EnvConfig, row_configs: Sequence[EnvConfig] | None) -> list[EnvConfig]:

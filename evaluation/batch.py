@@ -18,8 +18,9 @@ matrix product sums in another order than one row's, so an agent's or a preview 
 differ from the single-env path's in the last bits; the tests compare the evaluation's results.
 
 :func:`run_batch` is the executor's unit: the :class:`~edgefollow.evaluation.runner.EpisodeJob` of one
-controller and task (any speeds, seeds and env options) in batches; jobs the batched backend cannot run
-(PyBullet, a sensor delay, an unbatched controller) run on single envs (:func:`~runner.run_job`).
+controller (any tasks, test-split contours, speeds, seeds and env options: each row has its own contour
+and config) in batches; jobs the batched backend cannot run (PyBullet, an unbatched controller) run on
+single envs (:func:`~runner.run_job`).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from typing import Any
 import numpy as np
 from edgefollow.envs.config import EnvConfig
 from edgefollow.envs.episode import END_MARGIN_M, START_OFFSET_M
+from edgefollow.envs.step_layout import REASONS
 from edgefollow.evaluation.controllers import Policy, load_controller, training_budget
 from edgefollow.evaluation.metrics import EpisodeMetrics, episode_metrics
 from edgefollow.evaluation.runner import (
@@ -55,6 +57,10 @@ PolicyFactory = Callable[[Hashable, Any], Policy]
 #: Controllers of the jobs' settings kept for later batches in this process (a preview design costs ~50 ms).
 POLICY_CACHE_SIZE = 256
 _JOB_POLICIES: dict[tuple[Hashable, tuple], tuple[Policy, bytes | None]] = {}
+#: ``info["termination_reason"]`` by termination code, indexable by an array of codes.
+REASON_NAMES = np.array(REASONS, dtype=object)
+#: The fixed contours of the tasks (catalogue tasks and test-split contours), by (task, options).
+_TASK_CONTOURS: dict[tuple[str, str], Any] = {}
 
 
 @dataclass(frozen=True)
@@ -92,10 +98,10 @@ def run_batch(jobs: Sequence[EpisodeJob]) -> list[JobResult]:
     """Run ``jobs`` (results in their order): batched where the backend allows, else on single envs."""
     _share_models()
     results: dict[EpisodeJob, JobResult] = {}
-    groups: dict[tuple[str, str], list[EpisodeJob]] = {}
+    groups: dict[str, list[EpisodeJob]] = {}
     for job in dict.fromkeys(jobs):
         if batchable(job.setting.task, job_kwargs(job.setting, job.tangential_speed)):
-            groups.setdefault((job.setting.controller, job.setting.task), []).append(job)
+            groups.setdefault(job.setting.controller, []).append(job)
         else:
             results[job] = run_job(job)
     for group in groups.values():
@@ -162,14 +168,14 @@ def run_rows(
     policy_of = {key: shared.setdefault(policies[key][1], policies[key][0]) for key in used}
     batches: dict[tuple, list[int]] = {}
     configs = [_config(row) for row in rows]
-    for r, (row, config) in enumerate(zip(rows, configs, strict=True)):
-        batches.setdefault((row.task, _shared_fields(config)), []).append(r)
+    for r, config in enumerate(configs):  # rows of every task and contour share a batch
+        batches.setdefault(_shared_fields(config), []).append(r)
     out: list[EpisodeMetrics | None] = [None] * len(rows)
     for members in batches.values():
         for start in range(0, len(members), MAX_BATCH_EPISODES):
             part = members[start : start + MAX_BATCH_EPISODES]
             groups = _policy_groups([policy_of[(key_of(rows[r].policy), _without_speed(rows[r]))] for r in part])
-            episodes = _run(rows[part[0]].task, [rows[r] for r in part], [configs[r] for r in part], groups)
+            episodes = _run([rows[r] for r in part], [configs[r] for r in part], groups)
             for r, episode in zip(part, episodes, strict=True):
                 out[r] = episode
     return out
@@ -186,14 +192,16 @@ def _policy_groups(policies: list[Policy]) -> list[tuple[Policy, np.ndarray]]:
 
 
 def _run(
-    task: str, rows: list[EpisodeRow], configs: list[EnvConfig], groups: list[tuple[Policy, np.ndarray]]
+    rows: list[EpisodeRow], configs: list[EnvConfig], groups: list[tuple[Policy, np.ndarray]]
 ) -> list[EpisodeMetrics]:
-    """Step the rows in one :class:`BatchedEdgeModel` until every episode ended; their metrics."""
+    """Step the rows (any tasks) in one :class:`BatchedEdgeModel` until every episode ended; their metrics."""
     from edgefollow.envs.batched import BatchedEdgeModel
 
-    kind, contour = _batched_task(task)
     n = len(rows)
-    model = BatchedEdgeModel(n, kind, configs[0], contour, num_threads=_threads(), row_configs=configs)
+    contours = [_row_contour(row.task, config) for row, config in zip(rows, configs, strict=True)]
+    model = BatchedEdgeModel(
+        n, "straight", configs[0], num_threads=_threads(), row_configs=configs, row_contours=contours
+    )
     model.reset(slice(None), seed=[row.seed for row in rows])
     obs = model.observe()[0]  # obs[e]: episode e's latest observation (finished ones keep their last)
     length = model.contour_length
@@ -204,19 +212,26 @@ def _run(
     trace: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     actions = np.zeros((n, 1), dtype=np.float32)
     start = True
+    stateless = [_stateless(policy) for policy, _ in groups]
+    alive = np.ones(n, dtype=bool)  # per episode: still running
     while True:
         flags = np.full(n, start)
-        for policy, members in groups:  # each policy sees its whole group (its per-env state stays aligned)
+        for (policy, members), pure in zip(groups, stateless, strict=True):
+            if pure:  # a function of the observation alone: only the running episodes
+                members = members[alive[members]]  # noqa: PLW2901
+            # else each policy sees its whole group (its per-env state stays aligned)
             actions[members], _ = policy.predict(obs[members], episode_start=flags[members], deterministic=True)
         start = False
-        new, _, terminated, truncated, info = model.step(actions[ids])
+        out = model.advance(actions[ids])  # the period's records (model.step without its info dict)
         running = ids[live]
-        trace.append((running, info["force_error"][live], info["normal_velocity_command"][live]))
-        obs[running] = new[live]
-        ended = live & (terminated | truncated)
+        bias = model.params["bias"][live]  # f_d: info["force_error"] is the sensed |F| - f_d
+        trace.append((running, out["force"][live] - bias, out["v_n"][live]))
+        obs[running] = model.obs[live]
+        ended = live & ((out["code"] > 0) | out["truncated"])
         if ended.any():
-            reason[ids[ended]], arc[ids[ended]] = info["termination_reason"][ended], info["arc_length"][ended]
+            reason[ids[ended]], arc[ids[ended]] = REASON_NAMES[out["code"][ended]], out["arc"][ended]
             live &= ~ended
+            alive[ids[ended]] = False
             if not live.any():
                 break
             if (~live).sum() >= COMPACT_FRACTION * len(live):
@@ -270,6 +285,22 @@ def fingerprint(policy: Any) -> bytes | None:
     return None
 
 
+def _stateless(policy: Any) -> bool:
+    """Whether ``policy``'s action is a function of each row's observation alone.
+
+    A zoo agent's NumPy actor without a base controller is: :mod:`edgefollow.agents.inference` multiplies
+    row by row, so a row's action does not depend on the rows beside it.
+    """
+    inner = getattr(policy, "policy", None)
+    if type(policy).__name__ == "ScaledPolicy" and inner is not None:
+        return _stateless(inner)
+    try:
+        from edgefollow.agents.policies import LearnedController
+    except ImportError:
+        return False
+    return isinstance(policy, LearnedController) and policy._forward is not None and policy.base is None
+
+
 def _threads() -> int | None:
     """The kernels' threads: one in a worker process (the workers share the cores), else all."""
     import multiprocessing
@@ -277,14 +308,18 @@ def _threads() -> int | None:
     return None if multiprocessing.parent_process() is None else 1
 
 
-def _batched_task(task: str) -> tuple[str, Any]:
-    """(batched task, fixed contour) of an evaluation task ("test:<name>": that contour of the split)."""
+def _row_contour(task: str, config: EnvConfig) -> Any:
+    """A row's contour for ``row_contours``: "random" (drawn per episode) or the task's fixed contour."""
+    if task == "random":
+        return "random"
     kind, _, name = task.partition(":")
-    if not name:
-        return kind, None
-    from edgefollow.envs.tasks import make_contour
+    options = {"name": name} if name else config.contour_options
+    key = (kind, repr(sorted(options.items())))
+    if key not in _TASK_CONTOURS:  # built once per process
+        from edgefollow.envs.tasks import make_contour
 
-    return "straight", make_contour(kind, None, {"name": name})
+        _TASK_CONTOURS[key] = make_contour(kind, None, options)
+    return _TASK_CONTOURS[key]
 
 
 def _config(row: EpisodeRow) -> EnvConfig:

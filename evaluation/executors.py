@@ -9,9 +9,9 @@ so that an interrupted ``edgefollow evaluate`` continues where it stopped. A job
 SHA-256 of the job, the configuration hash (experiment and resolved env) and the code (git commit and
 package versions), so that a changed configuration or code never reuses a stale result.
 
-Batches. With ``batch=True`` the model backend's jobs of one controller and task run together in the
-batched vector env (:func:`edgefollow.evaluation.batch.run_batch`, a batch per worker task, at most
-``MAX_BATCH_EPISODES`` episodes); other jobs (PyBullet, a sensor delay) run one per task as before. The
+Batches. With ``batch=True`` the model backend's jobs of one controller (every task and contour, every
+env option) run together in the batched vector env (:func:`edgefollow.evaluation.batch.run_batch`, a
+batch per worker task, at most ``MAX_BATCH_EPISODES`` episodes); PyBullet jobs run one per task as before. The
 results are the single envs' (``tests/test_evaluation_batch.py``).
 
 Progress. The evaluation calls ``map`` once per stage: the sweeps and traces first, then one round of
@@ -304,17 +304,17 @@ class RayExecutor(_BaseExecutor):
 
 
 def batch_units(jobs: Sequence[EpisodeJob], workers: int = 1) -> list[tuple[EpisodeJob, ...]]:
-    """Worker tasks for ``jobs``: the model backend's jobs of one controller and task together.
+    """Worker tasks for ``jobs``: the model backend's jobs of one controller together (any task).
 
     A batch holds at most ``MAX_BATCH_EPISODES`` episodes; the largest are halved until every worker has
     one (a batch's wall time is about its longest episode's, so fewer, larger batches waste workers).
-    Jobs the batched backend does not run (PyBullet, a sensor delay) are one task each.
+    Jobs the batched backend does not run (PyBullet) are one task each.
     """
-    groups: dict[tuple[str, str], list[EpisodeJob]] = {}
+    groups: dict[str, list[EpisodeJob]] = {}
     units: list[list[EpisodeJob]] = []
     for job in jobs:
         if batchable(job.setting.task, job_kwargs(job.setting, job.tangential_speed)):
-            groups.setdefault((job.setting.controller, job.setting.task), []).append(job)
+            groups.setdefault(job.setting.controller, []).append(job)
         else:
             units.append([job])
     for group in groups.values():

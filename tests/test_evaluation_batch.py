@@ -75,6 +75,20 @@ def test_batch_units_group_a_controller_s_model_jobs_and_keep_others_apart():
     assert len(batch_units(jobs, workers=6)) >= 6  # split until every worker has a batch
 
 
+def test_one_controller_s_tasks_and_contours_step_in_one_batch(monkeypatch):
+    """The paper's tasks, test-split contours and Random in one batched model (each row its own contour)."""
+    from edgefollow.evaluation import batch
+
+    tasks = ("straight", "step", "random", "test:wave", "test:castellated")
+    jobs = _jobs(("fdp",), tasks, seeds=(0, 1, 2), options=((), (("friction", 0.14),)))
+    assert len(batch_units(jobs, workers=1)) == 1
+    runs = []
+    run = batch._run
+    monkeypatch.setattr(batch, "_run", lambda rows, *args: runs.append({r.task for r in rows}) or run(rows, *args))
+    assert run_batch(jobs) == [run_job(job) for job in jobs]
+    assert runs == [set(tasks)]
+
+
 def _rows(config, batch):
     with LocalExecutor(workers=1, progress=False, batch=batch) as executor:
         results = rb.run_suite(config, executor)

@@ -168,3 +168,59 @@ def test_rows_of_their_own_sensor_delays_are_the_single_envs_of_those_delays():
             assert (reward[i], terminated[i], truncated[i]) == (r, term, trunc)
             assert all(info[key][i] == inf[key] for key in INFO_KEYS), (i, info, inf)
     assert list(model.params["delay"][[0, 1, 3]]) == [0, 2, 3]
+
+
+def test_rows_on_their_own_contours_are_the_single_envs_of_their_tasks():
+    """``row_contours``: the paper's tasks, a test-split contour and Random rows (each drawing its own
+    contour at every reset) in one batch, each the single env of its id, through an auto-reset."""
+    from edgefollow.envs.batched import BatchedEdgeModel
+    from edgefollow.envs.config import EnvConfig
+    from edgefollow.envs.tasks import make_contour
+
+    kwargs = {**DRAWS, "max_episode_steps": 25}
+    ids = ["EdgeFollow/Straight-v0", "EdgeFollow/Step-v0", TEST_ENV_ID, "EdgeFollow/Random-v0",
+           "EdgeFollow/Curved-v0", "EdgeFollow/Random-v0"]  # fmt: skip
+    test = {"contour_options": {"name": "zigzag"}}
+    contours = [make_contour("straight", None, {}), make_contour("step", None, {}),
+                make_contour("test", None, {"name": "zigzag"}), "random", make_contour("curved", None, {}),
+                "random"]  # fmt: skip
+    config = EnvConfig.from_kwargs({"backend": "model", **kwargs})
+    model = BatchedEdgeModel(len(ids), "straight", config, row_contours=contours)
+    model.reset(slice(None), seed=[3, 4, 5, 6, 7, 8])
+    singles = [gym.make(i, backend="model", disable_env_checker=True, **kwargs, **(test if i == TEST_ENV_ID else {}))
+               for i in ids]  # fmt: skip
+    np.testing.assert_array_equal(model.observe()[0], np.array([e.reset(seed=3 + i)[0] for i, e in enumerate(singles)]))
+    controllers = LeadCompensator(n=len(ids))
+    obs, ended = model.observe()[0], 0
+    for _ in range(60):
+        action = controllers(obs)
+        obs, reward, terminated, truncated, info = model.step(action)
+        for i, env in enumerate(singles):
+            o, r, term, trunc, inf = env.step(action[i])
+            np.testing.assert_array_equal(obs[i], o)
+            assert (reward[i], terminated[i], truncated[i]) == (r, term, trunc)
+            assert all(info[key][i] == inf[key] for key in INFO_KEYS), (i, info, inf)
+        done = np.flatnonzero(terminated | truncated)
+        if len(done):  # the auto-reset: each row's next episode from its own stream, Random a new contour
+            ended += len(done)
+            model.reset(done)
+            obs = model.observe()[0]
+            np.testing.assert_array_equal(obs[done], np.array([singles[i].reset()[0] for i in done]))
+    assert ended >= len(ids)
+    np.testing.assert_array_equal(model.contour_length, [e.unwrapped.contour.length for e in singles])
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"row_contours": ["random"]}, r"row_contours: expected a sequence of 2 contours \(one per env\)"),
+        ({"row_contours": ["random", "circle"]}, r"row_contours\[1\]: expected a Contour or 'random', got 'circle'"),
+        ({"row_contours": ["random", "random"], "random_pool_size": 4}, r"row_contours: give either"),
+    ],
+)
+def test_bad_row_contours_are_refused_naming_the_row(changes, match):
+    from edgefollow.envs.batched import BatchedEdgeModel
+    from edgefollow.envs.config import EnvConfig
+
+    with pytest.raises(ValueError, match=match):
+        BatchedEdgeModel(2, "straight", EnvConfig(backend="model"), **changes)
