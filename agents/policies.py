@@ -15,9 +15,11 @@ action exactly as the training wrapper (:class:`~edgefollow.agents.wrappers.Resi
 
 from __future__ import annotations
 
+import copy
 import pathlib
 import pickle
 import re
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -98,6 +100,28 @@ def load_normalizer(path: pathlib.Path) -> Any:
     return normalizer
 
 
+def frozen_normalization(normalizer: Any) -> Callable[[np.ndarray], np.ndarray]:
+    """``normalizer.normalize_obs`` (SB3's ``VecNormalize``, frozen) for an array of observations, bit for bit.
+
+    SB3's own copies the observation (``deepcopy``) and recomputes the scale at every call, half the cost
+    of a batched agent's action; here ``sqrt(var + epsilon)`` is computed once (the same operation, so the
+    same bits) and the observation is not modified, so needs no copy.
+    """
+    if normalizer is None:
+        return lambda obs: obs
+    if not normalizer.norm_obs:
+        return lambda obs: copy.deepcopy(obs)
+    rms = normalizer.obs_rms
+    if isinstance(rms, dict):  # dict observations: SB3's own
+        return normalizer.normalize_obs
+    mean, scale, bound = rms.mean, np.sqrt(rms.var + normalizer.epsilon), normalizer.clip_obs
+
+    def normalize(obs: np.ndarray) -> np.ndarray:
+        return np.clip((obs - mean) / scale, -bound, bound).astype(np.float32)
+
+    return normalize
+
+
 #: Networks loaded in this process, by their files (path, size, modification time), when sharing is on.
 _SHARED: dict[tuple, tuple[Any, Any]] = {}
 _SHARING = False
@@ -115,6 +139,19 @@ def share_loaded_models(enabled: bool = True) -> None:
     _SHARING = enabled
     if not enabled:
         _SHARED.clear()
+
+
+#: Parsed run configs by their file (path, size, modification time): a TrainConfig is frozen, and an
+#: evaluation builds thousands of controllers of the same few agents (the YAML parse cost ~16 ms each).
+_CONFIGS: dict[tuple, TrainConfig] = {}
+
+
+def _train_config(path: pathlib.Path) -> TrainConfig:
+    """The run's ``config.yaml`` as a :class:`TrainConfig` (parsed once per file version)."""
+    key = _files_key(path)
+    if key not in _CONFIGS:
+        _CONFIGS[key] = TrainConfig.from_dict(yaml.safe_load(path.read_text()), CONFIG_FILE)
+    return _CONFIGS[key]
 
 
 def _files_key(*paths: pathlib.Path) -> tuple:
@@ -160,7 +197,7 @@ class LearnedController:
         for path in (directory / CONFIG_FILE, model_path):
             if not path.is_file():
                 raise FileNotFoundError(f"model_dir: expected {path} (a run folder written by edgefollow train)")
-        self.config = TrainConfig.from_dict(yaml.safe_load((directory / CONFIG_FILE).read_text()), CONFIG_FILE)
+        self.config = _train_config(directory / CONFIG_FILE)
         algo = getattr(stable_baselines3, self.config.algo_class_name)
         stats = normalizer_file(model_path)
         if self.config.normalize and not stats.is_file():
@@ -176,6 +213,7 @@ class LearnedController:
             self.normalizer = load_normalizer(stats) if self.config.normalize else None
             if _SHARING:
                 _SHARED[key] = (self.model, self.normalizer)
+        self._normalize = frozen_normalization(self.normalizer)
         self.preview_steps, self.history = observation_layout(self.config)
         self.preview_model: str = inference_env_config(self.config).preview_model  # the window it was trained on
         self.size = 2 + self.preview_steps + 2 * self.history
@@ -211,7 +249,7 @@ class LearnedController:
                 f"observation: expected shape ({self.size},) or (n_envs, {self.size}) (the agent was trained "
                 f"with preview_steps={self.preview_steps}, history={self.history}), got {obs.shape}"
             )
-        normalized = self.normalizer.normalize_obs(batch) if self.normalizer is not None else batch
+        normalized = self._normalize(batch)
         if deterministic and self._forward is not None:  # the actor in NumPy (agents/inference.py)
             actions = self._forward(normalized)
         else:

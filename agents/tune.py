@@ -16,8 +16,8 @@ benchmark's 2 and 5 mm/s checks; the higher ones stand in for the tolerable-spee
 (docs/design.md §3), which a speed grid samples at fixed points so that every trial costs the same.
 Every condition has as many episodes as the nominal one, so the value is also the mean of the
 per-condition fractions (kept per trial as ``fraction_<k>``). Episodes run batched
-(:func:`edgefollow.evaluation.batch.run_rows`); those the batched backend refuses
-(:func:`~edgefollow.evaluation.batch.batchable`, e.g. a sensor delay) run on single envs.
+(:func:`edgefollow.evaluation.batch.run_rows`: the model backend's, sensor delays included); others
+(:func:`~edgefollow.evaluation.batch.batchable`: another backend) run on single envs.
 """
 
 from __future__ import annotations

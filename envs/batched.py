@@ -23,8 +23,9 @@ given reset seed is cached). ``random_pool_size=N`` instead draws contours from 
 
 Per-row episode options: ``row_configs`` gives every row its own :class:`EnvConfig` (tangential speed,
 physics, sensor noise, sensor delay, ...; the delay rings are sized for the longest) on the shared
-observation layout and contour (the batched evaluation runs many settings of one controller in one
-batch); :meth:`BatchedEdgeModel.keep` drops finished rows.
+observation layout, and ``row_contours`` its own contour (a fixed one, or Random's drawn per reset): the
+batched evaluation runs one controller's settings of every task in one batch. :meth:`BatchedEdgeModel.keep`
+drops finished rows; :meth:`BatchedEdgeModel.advance` steps without building ``info``.
 """
 
 from __future__ import annotations

@@ -26,6 +26,7 @@ single envs (:func:`~runner.run_job`).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import pickle
 from collections.abc import Callable, Hashable, Iterator, Sequence
 from dataclasses import dataclass
@@ -35,7 +36,7 @@ import numpy as np
 from edgefollow.envs.config import EnvConfig
 from edgefollow.envs.episode import END_MARGIN_M, START_OFFSET_M
 from edgefollow.envs.step_layout import REASONS
-from edgefollow.evaluation.controllers import Policy, load_controller, training_budget
+from edgefollow.evaluation.controllers import Policy, is_model_path, load_controller, training_budget
 from edgefollow.evaluation.metrics import EpisodeMetrics, episode_metrics
 from edgefollow.evaluation.runner import (
     EpisodeJob,
@@ -54,8 +55,9 @@ MIN_BATCH_EPISODES = 16
 COMPACT_FRACTION = 0.25
 
 PolicyFactory = Callable[[Hashable, Any], Policy]
-#: Controllers of the jobs' settings kept for later batches in this process (a preview design costs ~50 ms).
-POLICY_CACHE_SIZE = 256
+#: Controllers of the jobs' settings kept for later batches in this process (a preview design or a zoo agent
+#: costs ~2-50 ms; the robustness suite has ~1,300 controller x configuration pairs, each used every round).
+POLICY_CACHE_SIZE = 4096
 _JOB_POLICIES: dict[tuple[Hashable, tuple], tuple[Policy, bytes | None]] = {}
 #: ``info["termination_reason"]`` by termination code, indexable by an array of codes.
 REASON_NAMES = np.array(REASONS, dtype=object)
@@ -111,19 +113,25 @@ def run_batch(jobs: Sequence[EpisodeJob]) -> list[JobResult]:
 
 
 def _run_jobs(jobs: list[EpisodeJob]) -> dict[EpisodeJob, JobResult]:
-    """One controller's jobs on one task as batched rows (single envs if its controller is not batched)."""
+    """One controller's jobs (any tasks) as batched rows (single envs if its controller is not batched)."""
     rows = [
         EpisodeRow(job.setting.task, _items(job_kwargs(job.setting, job.tangential_speed)), seed, job, job.keep_trace)
         for job in jobs
         for seed in job.seeds
     ]
+    static = reads_config_only(jobs[0].setting.controller)
 
     def factory(job: Hashable, env: Any) -> Policy:
         assert isinstance(job, EpisodeJob)
         return load_controller(job.setting.controller, env)
 
+    def key_of(job: Hashable) -> Hashable:  # a controller of the static config serves every task
+        assert isinstance(job, EpisodeJob)
+        return dataclasses.replace(job.setting, task="") if static else job.setting
+
     with _shared_models():
-        metrics = run_rows(rows, factory, key_of=lambda job: job.setting, cache=_JOB_POLICIES)  # type: ignore[attr-defined]
+        metrics = run_rows(rows, factory, key_of, _JOB_POLICIES, static)
+    budget = training_budget(_JOB_POLICIES[(key_of(jobs[0]), _without_speed(rows[0]))][0])
     while len(_JOB_POLICIES) > POLICY_CACHE_SIZE:
         _JOB_POLICIES.pop(next(iter(_JOB_POLICIES)))
     if metrics is None:
@@ -131,8 +139,18 @@ def _run_jobs(jobs: list[EpisodeJob]) -> dict[EpisodeJob, JobResult]:
     out: dict[EpisodeJob, list[EpisodeMetrics]] = {}
     for row, episode in zip(rows, metrics, strict=True):
         out.setdefault(row.policy, []).append(episode)
-    budget = training_budget(_JOB_POLICIES[(jobs[0].setting, _without_speed(rows[0]))][0])
     return {job: JobResult(job, tuple(out[job]), budget) for job in jobs}
+
+
+def reads_config_only(spec: str) -> bool:
+    """Whether the controller ``spec`` is built from the env's static :class:`EnvConfig` alone.
+
+    Registry names (the classical controllers and the zoo's agents: ``make_controller`` takes an
+    ``EnvConfig``), run folders and saved SB3 models are; a ``module:factory`` gets a real env, which it
+    may read as it likes. Such a controller is built once per env configuration and serves every task and
+    contour (the benchmark's controllers never see the contour but through the observation).
+    """
+    return is_model_path(spec) or ":" not in spec
 
 
 # ------------------------------------------------------------------ batched rows
@@ -141,6 +159,7 @@ def run_rows(
     factory: PolicyFactory,
     key_of: Callable[[Hashable], Hashable] = lambda key: key,
     cache: dict[tuple[Hashable, tuple], tuple[Policy, bytes | None]] | None = None,
+    static: bool = False,
 ) -> list[EpisodeMetrics] | None:
     """The metrics of every row (in order), or None if a controller has no batched ``predict``.
 
@@ -150,16 +169,21 @@ def run_rows(
         key_of: Rows whose ``key_of(row.policy)`` and env kwargs (the speed aside) are equal get one controller.
         cache: (controller, its :func:`fingerprint` when built) by that key, reused and filled (a batch
             starts every env's episode, which resets a reused controller's state for it).
+        static: ``factory`` gets the row's :class:`EnvConfig` instead of a single env (controllers that
+            read only the static configuration, :func:`reads_config_only`: no env is built for them).
     """
     policies = {} if cache is None else cache
     for row in rows:
         key = (key_of(row.policy), _without_speed(row))
         if key not in policies:
-            env = _single_env(row)
-            try:
-                policy = factory(row.policy, env)
-            finally:
-                env.close()
+            if static:
+                policy = factory(row.policy, _config(row))
+            else:
+                env = _single_env(row)
+                try:
+                    policy = factory(row.policy, env)
+                finally:
+                    env.close()
             policies[key] = (policy, fingerprint(policy))
     used = {(key_of(row.policy), _without_speed(row)) for row in rows}
     if any(policies[key][1] is None for key in used):

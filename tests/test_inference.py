@@ -19,6 +19,19 @@ def test_numpy_actor_equals_sb3_predict(name):
     assert single.shape == (1,) and -1.0 <= single[0] <= 1.0
 
 
+@pytest.mark.parametrize("name", zoo_agents())
+def test_the_frozen_normalization_is_vecnormalize_s_bit_for_bit(name):
+    agent = load_agent(name)
+    obs = np.random.default_rng(1).normal(scale=40.0, size=(512, agent.size)).astype(np.float32)  # clipped too
+    before = obs.copy()
+    normalized = agent._normalize(obs)
+    expected = obs if agent.normalizer is None else agent.normalizer.normalize_obs(obs)
+    assert normalized.dtype == expected.dtype and np.array_equal(normalized, expected)
+    assert np.array_equal(obs, before)  # the observation is not modified
+    if agent.normalizer is not None:
+        assert (np.abs(normalized) == agent.normalizer.clip_obs).any()
+
+
 def test_an_unknown_architecture_keeps_sb3_predict():
     import torch
 
