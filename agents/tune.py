@@ -206,6 +206,7 @@ def tune(config: TrainConfig, space: Space, trials: int, timesteps: int, out_dir
     if importlib.util.find_spec("optuna") is None:  # after the input's checks, which need no Optuna
         raise UsageError('needs Optuna, which is not installed; install it with pip install -e ".[optuna]"')
     import optuna
+
     out_dir.mkdir(parents=True, exist_ok=True)
     identity = {"config": config.to_yaml(), "space": space.to_yaml(), "timesteps": timesteps, "seed": seed}
     optuna.logging.set_verbosity(optuna.logging.WARNING)
