@@ -49,8 +49,6 @@ from edgefollow.evaluation.runner import (
 
 #: Episodes per batch at most (the traces of a batch are kept until it ends; ~24 bytes per episode step).
 MAX_BATCH_EPISODES = 1024
-#: Fewer episodes than this run on single envs (a batched step's fixed cost, ~0.1-0.3 ms, exceeds theirs).
-MIN_BATCH_EPISODES = 16
 #: A batch drops its finished envs once this fraction of them has finished.
 COMPACT_FRACTION = 0.25
 
@@ -106,9 +104,8 @@ def run_batch(jobs: Sequence[EpisodeJob]) -> list[JobResult]:
             groups.setdefault(job.setting.controller, []).append(job)
         else:
             results[job] = run_job(job)
-    for group in groups.values():
-        small = sum(len(job.seeds) for job in group) < MIN_BATCH_EPISODES
-        results.update({job: run_job(job) for job in group} if small else _run_jobs(group))
+    for group in groups.values():  # even a few episodes: a speed search of 5 seeds costs 1/4 of single envs
+        results.update(_run_jobs(group))
     return [results[job] for job in jobs]
 
 
