@@ -79,7 +79,7 @@ def test_one_controller_s_tasks_and_contours_step_in_one_batch(monkeypatch):
     """The paper's tasks, test-split contours and Random in one batched model (each row its own contour)."""
     from edgefollow.evaluation import batch
 
-    tasks = ("straight", "step", "random", "test:wave", "test:castellated")
+    tasks = ("straight", "step", "random", "test:wave", "test:mixed")
     jobs = _jobs(("fdp",), tasks, seeds=(0, 1, 2), options=((), (("friction", 0.14),)))
     assert len(batch_units(jobs, workers=1)) == 1
     runs = []
