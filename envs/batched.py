@@ -52,6 +52,8 @@ from gymnasium.utils import seeding
 RANDOM_POOL_SEED = 20260101
 #: The config fields every row shares (the observation layout, the contour, the loop's period).
 SHARED_FIELDS = ("backend", "preview_steps", "history", "period", "tool_radius", "contour_options")
+#: Batches of fewer envs (or on one thread) step in turn, not in a parallel loop (its launch costs ~0.1 ms).
+SERIAL_BELOW = 128
 #: Random contours of seeded resets kept (seed and options -> contour and the generator after it).
 CONTOUR_CACHE_SIZE = 256
 _CONTOURS: OrderedDict[tuple[int, str], tuple[Contour, Any]] = OrderedDict()
@@ -334,10 +336,12 @@ class BatchedEdgeModel:
         if not np.isfinite(a).all():
             raise ValueError("actions: expected finite numbers, found NaN or infinity")
         work = Work(self.buffers, self._draws(self._all), self._scratch)
-        self._numba.set_num_threads(self.num_threads)
-        self._step.batched_step(
-            self._contours_of_envs, self.state, self.params, work, a, self.obs, self._out
-        )  # the whole period of every env (step_kernel.model_step)
+        args = (self._contours_of_envs, self.state, self.params, work, a, self.obs, self._out)
+        if self.num_threads == 1 or self.n < SERIAL_BELOW:  # the whole period of every env (step_kernel.model_step)
+            self._step.batched_step_serial(*args)
+        else:
+            self._numba.set_num_threads(self.num_threads)
+            self._step.batched_step(*args)
         return self._out
 
     # ---------------------------------------------------------- observation

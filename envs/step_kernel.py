@@ -417,6 +417,34 @@ def env_work(work: Work, i: int, draws: int) -> Work:
     return Work(work.buffers[i], work.noise[draws], work.scratch[i])
 
 
+@njit
+def step_env(
+    contours: PooledContours,
+    state: np.ndarray,
+    params: np.ndarray,
+    work: Work,
+    actions: np.ndarray,
+    obs: np.ndarray,
+    out: np.ndarray,
+    i: int,
+) -> None:
+    """:func:`model_step` of env i of the batch; ``out[i]``: its :class:`Period` (a ``PERIOD`` record).
+
+    Env i runs on its contour of the pool (:func:`~edgefollow.envs.kernels.pooled_contour`) with its rows of
+    the (n,) record arrays and of ``work`` (``work.noise[i]`` its two draws) and ``actions[i]`` its action
+    (clipped to [-1, 1] as the single env clips it).
+    """
+    a = actions[i]
+    a = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
+    env = state[i]
+    env.noise_at = 0
+    period = model_step(k.pooled_contour(contours, i), env, params[i], env_work(work, i, i), a, obs[i])
+    result = out[i]
+    result.reward_force, result.reward_effort, result.code = period.reward_force, period.reward_effort, period.code
+    result.truncated, result.force, result.v_n = period.truncated, period.force, period.v_n
+    result.arc, result.x, result.y = period.arc, period.x, period.y
+
+
 @njit_parallel
 def batched_step(
     contours: PooledContours,
@@ -427,22 +455,28 @@ def batched_step(
     obs: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """:func:`model_step` of every env in parallel; ``out[i]``: env i's :class:`Period` (a ``PERIOD`` record).
-
-    Env i runs on its contour of the pool (:func:`~edgefollow.envs.kernels.pooled_contour`) with its rows of
-    the (n,) record arrays and of ``work`` (``work.noise[i]`` its two draws) and ``actions[i]`` its action
-    (clipped to [-1, 1] as the single env clips it).
-    """
+    """:func:`step_env` of every env in parallel (``numba.prange`` on numba's threads)."""
     for i in numba.prange(state.shape[0]):
-        a = actions[i]
-        a = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
-        env = state[i]
-        env.noise_at = 0
-        period = model_step(k.pooled_contour(contours, i), env, params[i], env_work(work, i, i), a, obs[i])
-        result = out[i]
-        result.reward_force, result.reward_effort, result.code = period.reward_force, period.reward_effort, period.code
-        result.truncated, result.force, result.v_n = period.truncated, period.force, period.v_n
-        result.arc, result.x, result.y = period.arc, period.x, period.y
+        step_env(contours, state, params, work, actions, obs, out, i)
+
+
+@njit
+def batched_step_serial(
+    contours: PooledContours,
+    state: np.ndarray,
+    params: np.ndarray,
+    work: Work,
+    actions: np.ndarray,
+    obs: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """:func:`step_env` of every env in turn: a small batch's step without the parallel loop's launch.
+
+    Launching :func:`batched_step`'s parallel region costs ~0.1 ms a call, whatever the thread count,
+    ~30 periods of one env; the same envs' numbers either way (the same :func:`step_env`).
+    """
+    for i in range(state.shape[0]):
+        step_env(contours, state, params, work, actions, obs, out, i)
 
 
 @njit_parallel

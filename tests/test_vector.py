@@ -184,6 +184,26 @@ def test_results_do_not_depend_on_the_thread_count():
         EdgeFollowVectorEnv(num_envs=2, num_threads=0)
 
 
+@pytest.mark.parametrize("num_envs", [3, 200])
+def test_the_serial_and_the_parallel_step_are_the_same(num_envs, monkeypatch):
+    """Small batches (or one thread) step in turn (``SERIAL_BELOW``), others in the parallel loop: the same bits."""
+    import numba
+    from edgefollow.envs import batched
+
+    runs = []
+    for below in (0, 10**6):  # every step parallel, then every step serial
+        monkeypatch.setattr(batched, "SERIAL_BELOW", below)
+        env = EdgeFollowVectorEnv(num_envs=num_envs, task="curved", num_threads=numba.config.NUMBA_NUM_THREADS,
+                                  tangential_speed_range=(0.01, 0.2), force_noise_std=0.1, max_episode_steps=60)  # fmt: skip
+        obs, _ = env.reset(seed=4)
+        lead, record = LeadCompensator(n=num_envs), [obs]
+        for _ in range(130):
+            obs, reward, terminated, truncated, _ = env.step(lead(obs))
+            record += [obs, reward, terminated, truncated]
+        runs.append(np.concatenate([np.ravel(r).astype(np.float64) for r in record]))
+    assert np.array_equal(runs[0], runs[1])
+
+
 def test_observing_some_rows_equals_observing_all():
     env = EdgeFollowVectorEnv(num_envs=64, task="random")
     obs, _ = env.reset(seed=1)
