@@ -193,8 +193,9 @@ def test_the_serial_and_the_parallel_step_are_the_same(num_envs, monkeypatch):
     runs = []
     for below in (0, 10**6):  # every step parallel, then every step serial
         monkeypatch.setattr(batched, "SERIAL_BELOW", below)
-        env = EdgeFollowVectorEnv(num_envs=num_envs, task="curved", num_threads=numba.config.NUMBA_NUM_THREADS,
-                                  tangential_speed_range=(0.01, 0.2), force_noise_std=0.1, max_episode_steps=60)  # fmt: skip
+        kwargs = {"tangential_speed_range": (0.01, 0.2), "force_noise_std": 0.1, "max_episode_steps": 60}
+        threads = numba.config.NUMBA_NUM_THREADS
+        env = EdgeFollowVectorEnv(num_envs=num_envs, task="curved", num_threads=threads, **kwargs)
         obs, _ = env.reset(seed=4)
         lead, record = LeadCompensator(n=num_envs), [obs]
         for _ in range(130):
