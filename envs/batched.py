@@ -54,6 +54,8 @@ RANDOM_POOL_SEED = 20260101
 SHARED_FIELDS = ("backend", "preview_steps", "history", "period", "tool_radius", "contour_options")
 #: Batches of fewer envs (or on one thread) step in turn, not in a parallel loop (its launch costs ~0.1 ms).
 SERIAL_BELOW = 128
+#: The two draws of one sensor reading, as offsets in a row's noise block.
+_PAIR = np.arange(2)
 #: Random contours of seeded resets kept (seed and options -> contour and the generator after it).
 CONTOUR_CACHE_SIZE = 256
 _CONTOURS: OrderedDict[tuple[int, str], tuple[Contour, Any]] = OrderedDict()
@@ -300,7 +302,8 @@ class BatchedEdgeModel:
                 self._blocks[i] = rng.standard_normal(NOISE_BLOCK)
             at[r] = 0
         self._at[rows] = at + 2
-        return np.stack((self._blocks[rows, at], self._blocks[rows, at + 1]), axis=1)
+        first = rows * NOISE_BLOCK + at  # in the flat blocks (each row's block is contiguous)
+        return self._blocks.reshape(-1)[first[:, None] + _PAIR]
 
     def keep(self, rows: np.ndarray) -> None:
         """Keep only the envs ``rows`` (in that order): the batch shrinks to ``len(rows)`` envs."""

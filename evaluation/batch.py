@@ -235,8 +235,9 @@ def _run(
     start = True
     stateless = [_stateless(policy) for policy, _ in groups]
     alive = np.ones(n, dtype=bool)  # per episode: still running
+    starts, running_on = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)  # episode_start flags
     while True:
-        flags = np.full(n, start)
+        flags = starts if start else running_on
         for (policy, members), pure in zip(groups, stateless, strict=True):
             if pure:  # a function of the observation alone: only the running episodes
                 members = members[alive[members]]  # noqa: PLW2901
