@@ -167,7 +167,7 @@ def add_execution_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-batch",
         action="store_true",
-        help="model backend: one env per episode instead of batched vector envs (the same results, ~10x the CPU)",
+        help="model backend: one env per episode instead of batched vector envs (the same results, 3-7x the CPU)",
     )
 
 
