@@ -69,6 +69,20 @@ def _lockstep(env_id: str, kwargs: dict, seed, singles_seeds, steps: int, action
     return lengths
 
 
+def _step_rows(model, singles, action):
+    """Step a ``BatchedEdgeModel`` and its rows' single envs; assert every row's numbers equal its env's.
+
+    Returns the model's observations, terminated and truncated flags.
+    """
+    obs, reward, terminated, truncated, info = model.step(action)
+    for i, (env, a) in enumerate(zip(singles, np.reshape(action, (len(singles), -1)), strict=True)):
+        o, r, term, trunc, inf = env.step(a)
+        np.testing.assert_array_equal(obs[i], o)
+        assert (reward[i], terminated[i], truncated[i]) == (r, term, trunc)
+        assert all(info[key][i] == inf[key] for key in INFO_KEYS), (i, info, inf)
+    return obs, terminated, truncated
+
+
 @pytest.mark.parametrize("draws", [DRAWS, ALL_DRAWS], ids=["speed-stiffness", "all-draws"])
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_env_i_is_the_single_env_of_seed_s_plus_i(env_id, draws):
@@ -132,12 +146,7 @@ def test_rows_of_their_own_configs_are_the_single_envs_of_those_configs():
     rng = np.random.default_rng(3)
     for _ in range(20):
         action = rng.uniform(-0.3, 0.3, len(rows))
-        obs, reward, terminated, truncated, info = model.step(action)
-        for i, env in enumerate(singles):
-            o, r, term, trunc, inf = env.step(action[i : i + 1])
-            np.testing.assert_array_equal(obs[i], o)
-            assert (reward[i], terminated[i], truncated[i]) == (r, term, trunc)
-            assert all(info[key][i] == inf[key] for key in INFO_KEYS), (i, info, inf)
+        obs, terminated, truncated = _step_rows(model, singles, action)
     assert len({float(p) for p in model.params["bias"]}) == 3 and len(set(model.params["max_steps"])) >= 3
 
 
@@ -161,12 +170,7 @@ def test_rows_of_their_own_sensor_delays_are_the_single_envs_of_those_delays():
     obs = model.observe()[0]
     for _ in range(25):
         action = controllers(obs)
-        obs, reward, terminated, truncated, info = model.step(action)
-        for i, env in enumerate(singles):
-            o, r, term, trunc, inf = env.step(action[i])
-            np.testing.assert_array_equal(obs[i], o)
-            assert (reward[i], terminated[i], truncated[i]) == (r, term, trunc)
-            assert all(info[key][i] == inf[key] for key in INFO_KEYS), (i, info, inf)
+        obs, terminated, truncated = _step_rows(model, singles, action)
     assert list(model.params["delay"][[0, 1, 3]]) == [0, 2, 3]
 
 
@@ -194,12 +198,7 @@ def test_rows_on_their_own_contours_are_the_single_envs_of_their_tasks():
     obs, ended = model.observe()[0], 0
     for _ in range(60):
         action = controllers(obs)
-        obs, reward, terminated, truncated, info = model.step(action)
-        for i, env in enumerate(singles):
-            o, r, term, trunc, inf = env.step(action[i])
-            np.testing.assert_array_equal(obs[i], o)
-            assert (reward[i], terminated[i], truncated[i]) == (r, term, trunc)
-            assert all(info[key][i] == inf[key] for key in INFO_KEYS), (i, info, inf)
+        obs, terminated, truncated = _step_rows(model, singles, action)
         done = np.flatnonzero(terminated | truncated)
         if len(done):  # the auto-reset: each row's next episode from its own stream, Random a new contour
             ended += len(done)
