@@ -22,6 +22,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 CONFIG_DIR = pathlib.Path(__file__).resolve().parents[1] / "configs" / "agents"
 ZOO_SPEED_M_S = 0.015
+#: The zoo's agents (configs/agents/ and agents/zoo/): the tests that list them read this one set.
+ZOO_AGENTS = {"ppo", "ppo_robust", "ppo_np10", "ppo_nopreview", "ppo_residual", "sac", "ppo_stiffness", "ppo_path"}
 
 TINY = {
     "env_id": "EdgeFollow/Random-v0",
@@ -349,16 +351,7 @@ def test_register_learned_controllers() -> None:
     from edgefollow.baselines.registry import controller_names, make_controller
 
     registered = register_learned_controllers()
-    names = set(zoo_agents()) & {
-        "ppo",
-        "ppo_robust",
-        "ppo_np10",
-        "ppo_nopreview",
-        "ppo_residual",
-        "sac",
-        "ppo_stiffness",
-        "ppo_path",
-    }
+    names = set(zoo_agents()) & ZOO_AGENTS
     seeded = {f"{name}@{seed}" for name in names for seed in zoo_seeds(name)}
     assert set(registered) == names | seeded
     assert set(registered) <= set(controller_names())

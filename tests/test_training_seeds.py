@@ -16,6 +16,7 @@ from edgefollow.agents.train import TrainResult, train
 
 from edgefollow.cli import main
 from tests.test_agents import TINY as AGENTS_TINY
+from tests.test_agents import ZOO_AGENTS
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 #: A tiny, fast run (2,048 env steps, an [8] network) of each algorithm, on the batched model backend:
@@ -185,16 +186,7 @@ def test_single_seed_train_records_its_command(tmp_path: pathlib.Path, monkeypat
 
 # ------------------------------------------------------------------ the zoo over seeds
 def test_every_zoo_config_has_seed_0_and_names_resolve() -> None:
-    assert set(zoo.zoo_agents()) == {
-        "ppo",
-        "ppo_robust",
-        "ppo_np10",
-        "ppo_nopreview",
-        "ppo_residual",
-        "sac",
-        "ppo_stiffness",
-        "ppo_path",
-    }
+    assert set(zoo.zoo_agents()) == ZOO_AGENTS
     for name in zoo.zoo_agents():
         seed0 = zoo.ZOO_DIR / name / "seed0"
         assert zoo.zoo_seeds(name)[0] == 0
