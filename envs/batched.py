@@ -155,9 +155,8 @@ class BatchedEdgeModel:
         checked = {key: user_contour(c, self.config.tool_radius, travel[key]) for key, c in unique.items()}
         placeholder = make_contour("straight", None, {})
         self._row_contours = [placeholder if c is None else checked[id(c)] for c in fixed]
-        distinct = list(dict.fromkeys([*map(id, self._row_contours)]))
-        by_id = {id(c): c for c in self._row_contours}
-        pool = self._kernels.ContourPool.of([by_id[key] for key in distinct], START_OFFSET_M)
+        distinct = {id(c): c for c in self._row_contours}  # each contour once, in row order
+        pool = self._kernels.ContourPool.of(list(distinct.values()), START_OFFSET_M)
         slot = {key: k for k, key in enumerate(distinct)}
         at = np.array([slot[id(c)] for c in self._row_contours], dtype=np.int64)
         arrays = {name: getattr(pool, name)[at] for name in _POOL_ARRAYS}
