@@ -24,7 +24,8 @@ START_OFFSET_M = 0.005
 END_MARGIN_M = 0.005
 #: Extra time (s) beyond twice the nominal traversal time before truncation.
 EXTRA_TIME_S = 2.0
-_REASONS = np.array(REASONS, dtype=object)
+#: ``info["termination_reason"]`` by termination code, indexable by an array of codes (a batch's).
+REASON_NAMES = np.array(REASONS, dtype=object)
 _SUCCESS = int(Termination.success)
 
 
@@ -142,7 +143,7 @@ def info(
         "measurement_delay": delay,
         "tool_position": tool,
         "is_success": code == _SUCCESS,
-        "termination_reason": REASONS[code] if type(code) is int else _REASONS[code],
+        "termination_reason": REASONS[code] if type(code) is int else REASON_NAMES[code],
         "reward_force": reward_force,
         "reward_effort": reward_effort,
     }

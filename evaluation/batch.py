@@ -34,8 +34,7 @@ from typing import Any
 
 import numpy as np
 from edgefollow.envs.config import EnvConfig
-from edgefollow.envs.episode import END_MARGIN_M, START_OFFSET_M
-from edgefollow.envs.step_layout import REASONS
+from edgefollow.envs.episode import END_MARGIN_M, REASON_NAMES, START_OFFSET_M
 from edgefollow.evaluation.controllers import Policy, is_model_path, load_controller, training_budget
 from edgefollow.evaluation.metrics import EpisodeMetrics, episode_metrics
 from edgefollow.evaluation.runner import (
@@ -57,8 +56,6 @@ PolicyFactory = Callable[[Hashable, Any], Policy]
 #: costs ~2-50 ms; the robustness suite has ~1,300 controller x configuration pairs, each used every round).
 POLICY_CACHE_SIZE = 4096
 _JOB_POLICIES: dict[tuple[Hashable, tuple], tuple[Policy, bytes | None]] = {}
-#: ``info["termination_reason"]`` by termination code, indexable by an array of codes.
-REASON_NAMES = np.array(REASONS, dtype=object)
 #: The fixed contours of the tasks (catalogue tasks and test-split contours), by (task, options).
 _TASK_CONTOURS: dict[tuple[str, str], Any] = {}
 
