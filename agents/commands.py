@@ -1,4 +1,4 @@
-"""The ``edgefollow train`` and ``edgefollow tune`` subcommands.
+"""The ``edgefollow train`` subcommand.
 
 Usage::
 
@@ -17,12 +17,6 @@ checkpoint (periodic, Ctrl-C or the final model.zip, whichever has trained the m
 local processes (default: one per CPU) or as Ray tasks (``--executor ray``: a local Ray, or the cluster at
 ``--ray-address``; ``pip install -e ".[ray]"``). A seed that fails is reported and the others go on (exit
 code 1 if any failed). The same config and seed give the same agent whatever the executor.
-
-``edgefollow tune`` searches a config's hyperparameters with Optuna (``pip install -e ".[optuna]"``)::
-
-    edgefollow tune --config configs/agents/ppo.yaml --trials N --timesteps T --out DIR [--seed S] [--space FILE]
-
-(see :mod:`edgefollow.agents.tune`; the same command continues an interrupted study in DIR).
 """
 
 from __future__ import annotations
@@ -36,14 +30,8 @@ import sys
 import time
 from typing import Any
 
-from edgefollow.cli import int_at_least, output_dir
+from edgefollow.arguments import INTERRUPTED, RUN_FAILED, USAGE_ERROR, int_at_least, output_dir
 
-#: Exit code after Ctrl-C (128 + SIGINT), as shells report it.
-EXIT_INTERRUPTED = 130
-#: Exit code for an invalid config or override.
-EXIT_CONFIG_ERROR = 2
-#: Exit code when some seeds of ``--seeds`` failed (the others are saved).
-EXIT_SEED_FAILED = 1
 #: Default parent of run directories: runs/<config name>_seed<seed>.
 RUNS_DIR = pathlib.Path("runs")
 #: Options that only apply with ``--seeds``.
@@ -76,64 +64,6 @@ def register(subparsers: Any) -> None:
         "--out-root", type=output_dir, help="run folders OUT_ROOT/<config>/seed<k> (default: runs/<config>_seed<k>)"
     )
     parser.set_defaults(func=run)
-    register_tune(subparsers)
-
-
-TUNE_DESCRIPTION = """Tune a training config's hyperparameters with Optuna (TPE, seeded by --seed).
-
-Each trial trains the config with one draw of the space (--space, default configs/tuning/ppo_space.yaml)
-for --timesteps env steps on the batched model backend and scores the agent: the fraction of episodes it
-completes over the space's objective grid (tasks x speeds x seeds, nominal and perturbed envs). The study
-lives in OUT/study.db: the same command continues it until it has --trials finished trials. After every
-trial OUT/trials.csv (the trial table) and OUT/best.yaml (the best parameters as config keys) are written;
-each trial's agent is kept in OUT/trials/<number>/. Needs Optuna: pip install -e ".[optuna]".
-"""
-
-
-def register_tune(subparsers: Any) -> None:
-    """Add the ``tune`` subcommand."""
-    parser = subparsers.add_parser(
-        "tune",
-        help="tune a training config's hyperparameters with Optuna",
-        description=TUNE_DESCRIPTION,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    parser.add_argument("--config", required=True, type=pathlib.Path, help="YAML config (configs/agents/*.yaml)")
-    parser.add_argument("--trials", required=True, type=int_at_least(1, "trial count"), help="finished trials wanted")
-    parser.add_argument(
-        "--timesteps", required=True, type=int_at_least(1, "env step count"), help="env steps trained per trial"
-    )
-    parser.add_argument("--out", required=True, type=output_dir, help="study folder (study.db, trials.csv, best.yaml)")
-    parser.add_argument("--seed", type=int_at_least(0, "seed"), default=0, help="the sampler's seed (default 0)")
-    parser.add_argument("--space", type=pathlib.Path, help="search space YAML (default configs/tuning/ppo_space.yaml)")
-    parser.set_defaults(func=run_tune)
-
-
-def run_tune(args: argparse.Namespace) -> int:
-    """Check the input, run (or continue) the study, print the best parameters; returns the exit code."""
-    from edgefollow.agents.config import load_config
-    from edgefollow.agents.tune import BEST_FILE, TRIALS_FILE, UsageError, best_yaml, tune
-    from edgefollow.agents.tune_space import DEFAULT_SPACE, load_space
-
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    try:
-        config = load_config(args.config)
-        space = load_space(args.space or DEFAULT_SPACE, config)
-        study = tune(config, space, args.trials, args.timesteps, args.out, args.seed, str(args.config))
-    except FileNotFoundError as exc:
-        print(f"edgefollow tune: --config: {exc}", file=sys.stderr)
-        return EXIT_CONFIG_ERROR
-    except (ValueError, UsageError) as exc:
-        print(f"edgefollow tune: {exc}", file=sys.stderr)
-        return EXIT_CONFIG_ERROR
-    except KeyboardInterrupt:
-        print(f"interrupted; finished trials are in {args.out / TRIALS_FILE} (the same command continues the study)",
-              file=sys.stderr)  # fmt: skip
-        return EXIT_INTERRUPTED
-    best = best_yaml(study, space)
-    print(best if best is not None else "no trial finished")
-    print(f"trials in {args.out / TRIALS_FILE}, best in {args.out / BEST_FILE}")
-    return 0
 
 
 def _seeds(text: str) -> tuple[int, ...]:
@@ -154,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
         _check_options(args)
     except ValueError as exc:
         print(f"edgefollow train: {exc}", file=sys.stderr)
-        return EXIT_CONFIG_ERROR
+        return USAGE_ERROR
     if args.seeds is not None:
         return run_seeds(args)
     try:
@@ -163,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
             _check_resume(args.resume, config)
     except (ValueError, FileNotFoundError) as exc:
         print(f"edgefollow train: {exc}", file=sys.stderr)
-        return EXIT_CONFIG_ERROR
+        return USAGE_ERROR
     from edgefollow.agents.train import train
 
     out = args.out or _run_dir(args.resume) or _default_out(args.config, config.seed, args.out_root)
@@ -174,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
             f"(continue with --resume {out})",
             file=sys.stderr,
         )
-        return EXIT_INTERRUPTED
+        return INTERRUPTED
     print(json.dumps(result.summary, indent=2))
     print(f"saved agent to {out}")
     return 0
@@ -189,7 +119,7 @@ def run_seeds(args: argparse.Namespace) -> int:
         seeds.check_executor(args.executor or "local")
     except (ValueError, FileNotFoundError, ImportError) as exc:
         print(f"edgefollow train: {exc}", file=sys.stderr)
-        return EXIT_CONFIG_ERROR
+        return USAGE_ERROR
     where = f"Ray ({args.ray_address or 'local'})" if args.executor == "ray" else "local processes"
     print(f"training seeds {list(args.seeds)} of {args.config} on {where}; logs in each run's {seeds.LOG_FILE}")
     start = time.perf_counter()
@@ -197,11 +127,11 @@ def run_seeds(args: argparse.Namespace) -> int:
         outcomes = seeds.train_seeds(jobs, args.executor or "local", args.workers, args.ray_address)
     except KeyboardInterrupt:
         print("interrupted; finished seeds are saved, the others have their periodic checkpoints", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return INTERRUPTED
     except Exception as exc:  # noqa: BLE001 - a worker died (killed, out of memory) or Ray failed
         print(f"edgefollow train: the executor failed ({type(exc).__name__}: {exc}); seeds that finished are "
               f"saved in their folders, retrain the others", file=sys.stderr)  # fmt: skip
-        return EXIT_SEED_FAILED
+        return RUN_FAILED
     for outcome in outcomes:
         status = "ok" if outcome.ok else "FAILED"
         print(f"seed {outcome.job.seed}: {status}, {outcome.timesteps} steps, {outcome.wall_time_s:.0f} s, "
@@ -212,7 +142,7 @@ def run_seeds(args: argparse.Namespace) -> int:
     print(f"{len(outcomes) - len(failed)} of {len(outcomes)} seeds trained in {time.perf_counter() - start:.0f} s")
     if failed:
         print(f"edgefollow train: seeds {failed} failed (see above and their {seeds.LOG_FILE})", file=sys.stderr)
-        return EXIT_SEED_FAILED
+        return RUN_FAILED
     return 0
 
 

@@ -1,8 +1,8 @@
 """Train one config over several training seeds, in parallel on local processes or Ray tasks.
 
 ``edgefollow train --config C --seeds 0-4`` builds one :class:`SeedJob` per seed (the config with its
-``seed`` overridden) and runs :func:`train_seed` on each through the evaluation's executors
-(:mod:`edgefollow.evaluation.executors`: a ``ProcessPoolExecutor``, or Ray tasks with ``ray.init()``
+``seed`` overridden) and runs :func:`train_seed` on each through the shared process pools
+(:mod:`edgefollow.pools`: a ``ProcessPoolExecutor``, or Ray tasks with ``ray.init()``
 locally or ``ray.init(address=...)`` on a cluster). Each run writes what a single-seed run writes into
 its own folder, ``runs/<config>_seed<k>/`` (or ``<out-root>/<config>/seed<k>/``), plus its console output
 in ``train.log`` there. A seed that raises is reported with its error and the others go on; training is
@@ -21,9 +21,11 @@ import shlex
 import time
 import traceback
 from collections.abc import Callable, Sequence
-from typing import Any, cast
+from typing import Any
 
-#: Where the seeds run (the evaluation's executors).
+from edgefollow import pools
+
+#: Where the seeds run (:func:`edgefollow.pools.map_jobs`).
 EXECUTORS = ("local", "ray")
 #: Each seed's console output (SB3 log, progress bar, warnings), in its run folder.
 LOG_FILE = "train.log"
@@ -177,15 +179,6 @@ def train_seeds(
     Returns:
         One outcome per job, in job order (failed seeds included, with their error).
     """
-    from edgefollow.evaluation import executors
-
     check_executor(executor)
-    function = cast(Any, train_seed)  # the executors' jobs are duck-typed: hashable, with ``seeds``
-    pool: Any
-    if executor == "ray":
-        pool = executors.RayExecutor(address, progress=False, function=function)
-    else:
-        count = min(workers or os.cpu_count() or 1, len(jobs))
-        pool = executors.LocalExecutor(max(count, 1), progress=False, function=function)
-    with pool:
-        return cast(list[SeedOutcome], pool.map(list(jobs)))
+    count = max(min(workers or os.cpu_count() or 1, len(jobs)), 1)
+    return pools.map_jobs(train_seed, list(jobs), executor, count, address)

@@ -225,8 +225,9 @@ def register_learned_controllers(names: tuple[str, ...] | None = None) -> tuple[
     ``"<name>@<k>"`` for every seed k present and, if seed 0 is present, as ``name`` (seed 0). Agents
     whose folder is missing are skipped.
     """
-    from edgefollow.baselines.registry import register_controller
+    from edgefollow.baselines.registry import register_controller, register_name_check
 
+    register_name_check(check_agent_seed)
     registered: list[str] = []
     for name in zoo_agents() if names is None else names:
         seeds = folder_seeds(ZOO_DIR / name)

@@ -13,8 +13,8 @@ import argparse
 import pathlib
 from typing import Any
 
+from edgefollow.arguments import int_at_least, output_dir
 from edgefollow.atomic import atomic_path
-from edgefollow.cli import int_at_least, output_dir
 
 DESIGN_CONTROLLERS: tuple[str, ...] = ("standard", "fep", "fdp")
 """Controllers ``design`` reports on (the ones of :data:`edgefollow.baselines.report.CONTROLLERS`)."""

@@ -169,25 +169,33 @@ def unknown_controller(name: str, alternatives: str = "") -> str:
     return f"controller: expected one of {', '.join(listed)}{seeds}{other}; got {name!r}.{suggest(name, names)}"
 
 
+#: The entry-point group through which installed packages add controllers: each entry point names a
+#: function that registers them (the zoo's: ``edgefollow.agents.zoo:register_learned_controllers``).
+PLUGIN_GROUP = "edgefollow.controllers"
+#: Checks that raise a more precise error than "unknown controller" for a name (see :func:`register_name_check`).
+NAME_CHECKS: list[Callable[[str], None]] = []
+
+
 def discover_learned_controllers() -> None:
-    """Register the saved learned agents (``edgefollow.agents``, which builds on this module) on demand.
+    """Let every installed plugin (entry points of :data:`PLUGIN_GROUP`) register its controllers.
 
-    The dependency stays one-way at import time: the agents package is only imported when a name is not
-    a classical controller.
+    Learned agents live in a layer above this one (:mod:`edgefollow.agents`), so the catalogue never
+    imports them: the agents package declares its registration as an entry point, called here only
+    when a name is not yet known.
     """
-    import importlib.util
+    from importlib.metadata import entry_points
 
-    if importlib.util.find_spec("edgefollow.agents.zoo") is not None:
-        from edgefollow.agents.zoo import register_learned_controllers
+    for point in entry_points(group=PLUGIN_GROUP):
+        point.load()()
 
-        register_learned_controllers()
+
+def register_name_check(check: Callable[[str], None]) -> None:
+    """Add ``check(name)``, run on a name no controller has, to raise a plugin's own error (e.g. a missing seed)."""
+    if check not in NAME_CHECKS:
+        NAME_CHECKS.append(check)
 
 
 def check_learned_seed(name: str) -> None:
-    """For ``"<agent>@<seed>"`` of a saved agent, raise the zoo's error naming the seeds it has."""
-    import importlib.util
-
-    if "@" in name and importlib.util.find_spec("edgefollow.agents.zoo") is not None:
-        from edgefollow.agents.zoo import check_agent_seed
-
-        check_agent_seed(name)
+    """Run the plugins' checks on an unknown ``name`` (the zoo's names the seeds it has for ``"<agent>@<k>"``)."""
+    for check in NAME_CHECKS:
+        check(name)

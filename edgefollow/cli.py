@@ -5,9 +5,7 @@ that adds its parser and sets ``func`` (the function run with the parsed argumen
 exit code). :data:`COMMANDS` lists every subcommand with its one-line help, so that ``edgefollow --help``
 imports none of them, and a run imports only the module of the command it names: ``--help`` and usage
 errors stay fast (torch, stable-baselines3, PyBullet and matplotlib are imported by the commands that use them).
-The argument types shared by the subcommands (:func:`int_at_least`, :func:`output_dir`,
-:func:`output_file`) reject bad values while parsing, with argparse's usage error (exit code 2), so that
-no command starts a run it cannot finish or save.
+The argument types the subcommands share are in :mod:`edgefollow.arguments`.
 """
 
 from __future__ import annotations
@@ -15,10 +13,8 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
-import os
 import sys
-from collections.abc import Callable, Iterable, Sequence
-from pathlib import Path
+from collections.abc import Iterable, Sequence
 
 #: Subcommand -> (module whose ``register`` adds it, the one-line help shown by ``edgefollow --help``), in
 #: the order of ``--help``. The help must equal the module's own (a test checks it).
@@ -40,75 +36,14 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "render": ("edgefollow.evaluation.render", "render an episode of a controller to a GIF"),
     "train": ("edgefollow.agents.commands", "train a PPO/SAC agent from a YAML config"),
-    "tune": ("edgefollow.agents.commands", "tune a training config's hyperparameters with Optuna"),
+    "tune": ("edgefollow.evaluation.studies.commands", "tune a training config's hyperparameters with Optuna"),
     "ablation": (
-        "edgefollow.agents.ablation",
+        "edgefollow.evaluation.studies.ablation",
         "train a recipe's variants over seeds and tabulate what each ingredient buys",
     ),
 }
 #: Subcommand modules, in the order shown by ``--help``.
 COMMAND_MODULES = tuple(dict.fromkeys(module for module, _ in COMMANDS.values()))
-
-
-def int_at_least(minimum: int, what: str) -> Callable[[str], int]:
-    """An argparse type: an integer ``>= minimum``; ``what`` names it in the error (e.g. "seed")."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer {what} >= {minimum}, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"expected an integer {what} >= {minimum}, got {value}")
-        return value
-
-    return parse
-
-
-def _unwritable(path: Path, folder: bool) -> str | None:
-    """Why ``path`` cannot be written as a folder (``folder``) or a file, or None if it can."""
-    if path.exists() and path.is_dir() != folder:
-        return "it is a file" if folder else "it is a folder"
-    ancestor = path if folder else path.parent
-    while not ancestor.exists() and ancestor != ancestor.parent:
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        return f"{str(ancestor)!r} is not a folder"
-    if not os.access(ancestor, os.W_OK | os.X_OK):
-        return f"{str(ancestor)!r} is not writable"
-    import tempfile  # only when an output path is checked
-
-    try:  # os.access is not enough: /proc, read-only mounts and full disks pass it (for root, always)
-        fd, probe = tempfile.mkstemp(prefix=".edgefollow-write-check-", dir=ancestor)
-    except OSError as exc:
-        return f"cannot create a file in {str(ancestor)!r}: {exc.strerror or exc}"
-    os.close(fd)
-    os.unlink(probe)
-    return None
-
-
-def output_dir(text: str) -> Path:
-    """An argparse type: a folder that exists or can be created, and can be written."""
-    path = Path(text)
-    problem = _unwritable(path, folder=True)
-    if problem:
-        raise argparse.ArgumentTypeError(f"expected a folder that can be written, got {text!r} ({problem})")
-    return path
-
-
-def output_file(*suffixes: str) -> Callable[[str], Path]:
-    """An argparse type: a file path ending in one of ``suffixes`` whose folder can be written."""
-
-    def parse(text: str) -> Path:
-        path = Path(text)
-        if path.suffix.lower() not in suffixes:
-            raise argparse.ArgumentTypeError(f"expected a {' or '.join(suffixes)} file, got {text!r}")
-        problem = _unwritable(path, folder=False)
-        if problem:
-            raise argparse.ArgumentTypeError(f"expected a file that can be written, got {text!r} ({problem})")
-        return path
-
-    return parse
 
 
 def build_parser(commands: Iterable[str] | None = None) -> argparse.ArgumentParser:

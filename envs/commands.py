@@ -11,7 +11,7 @@ from edgefollow.envs.config import BACKENDS
 from edgefollow.envs.loop import PERIOD_S
 from edgefollow.envs.sysid import MIN_SAMPLES, bode_figure, eq15, identify
 
-from edgefollow.cli import int_at_least, output_dir, output_file
+from edgefollow.arguments import int_at_least, output_dir, output_file
 
 #: Tool radius (m) used for the identification scene (no contact occurs).
 SYSID_TOOL_RADIUS_M = 0.005

@@ -39,7 +39,7 @@ from edgefollow.evaluation.config import (
     with_controllers,
 )
 
-from edgefollow.cli import int_at_least, output_dir
+from edgefollow.arguments import INTERRUPTED, USAGE_ERROR, int_at_least, output_dir
 
 DEFAULT_OUT = pathlib.Path("results")
 QUICK_OUT = DEFAULT_OUT / "quick"
@@ -47,10 +47,6 @@ QUICK_OUT = DEFAULT_OUT / "quick"
 RUNS_DIR = "runs"
 #: Hex digits of the config hash that name such a run's folder.
 RUN_HASH_CHARS = 12
-#: Exit code for invalid arguments (argparse's convention).
-USAGE_ERROR = 2
-#: Exit code after Ctrl-C (128 + SIGINT, the shell's convention).
-INTERRUPTED = 130
 #: Episodes per speed point (controller runs x tasks x seeds) above which a run asks for ``--yes``: the default
 #: grid has 260, and each speed point of 5,000 PyBullet episodes takes hours on a few cores.
 MAX_EPISODES_WITHOUT_YES = 5000

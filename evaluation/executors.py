@@ -24,11 +24,8 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import multiprocessing
 import os
 import pathlib
-import signal
-import sys
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from types import TracebackType
@@ -41,7 +38,7 @@ from edgefollow.evaluation.provenance import git_commit, package_versions
 from edgefollow.evaluation.runner import EpisodeJob, JobResult, run_job
 from tqdm import tqdm
 
-from edgefollow import atomic
+from edgefollow import atomic, pools
 from edgefollow.validation import suggest
 
 JobFunction = Callable[[EpisodeJob], JobResult]
@@ -177,25 +174,6 @@ class _BaseExecutor:
         return [results[job] for job in jobs]
 
 
-def _ignore_interrupts() -> None:
-    """Worker initializer: Ctrl-C is the parent's to handle (no traceback from every worker)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _start_context() -> Any:
-    """Fork (fast), unless torch is loaded: a fork after torch's OpenMP pool ran deadlocks the child.
-
-    The parent runs torch when it loads a saved agent (the check before the jobs, an in-process run);
-    workers then come from a fresh fork server that has imported only the job runner.
-    """
-    methods = multiprocessing.get_all_start_methods()
-    if "torch" in sys.modules and "forkserver" in methods:
-        context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload([run_job.__module__])
-        return context
-    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-
-
 class LocalExecutor(_BaseExecutor):
     """Jobs on ``workers`` local processes (``ProcessPoolExecutor``); ``workers=1`` runs in-process."""
 
@@ -214,7 +192,7 @@ class LocalExecutor(_BaseExecutor):
 
     def __enter__(self) -> LocalExecutor:
         if self.workers > 1:
-            self.pool = ProcessPoolExecutor(self.workers, mp_context=_start_context(), initializer=_ignore_interrupts)
+            self.pool = pools.local_pool(self.workers, (run_job.__module__,))
         return self
 
     def __exit__(
@@ -222,10 +200,7 @@ class LocalExecutor(_BaseExecutor):
     ) -> None:
         if self.pool is None:
             return
-        if kind is not None:  # interrupted or failed: do not wait for the running jobs
-            for process in list((getattr(self.pool, "_processes", None) or {}).values()):
-                process.terminate()
-        self.pool.shutdown(wait=True, cancel_futures=True)
+        pools.stop_pool(self.pool, interrupted=kind is not None)  # interrupted or failed: do not wait
 
     def _stream(self, jobs: list[EpisodeJob]) -> Iterator[JobResult]:
         if not self.batch:
@@ -243,14 +218,7 @@ class LocalExecutor(_BaseExecutor):
                 yield from future.result()
 
     def _stream_jobs(self, jobs: list[EpisodeJob]) -> Iterator[JobResult]:
-        if self.pool is None:
-            yield from map(self.function, jobs)
-            return
-        pending: set[Future[JobResult]] = {self.pool.submit(self.function, job) for job in jobs}
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in finished:
-                yield future.result()
+        yield from pools.stream_local(self.pool, self.function, jobs)
 
 
 class RayExecutor(_BaseExecutor):
@@ -297,10 +265,7 @@ class RayExecutor(_BaseExecutor):
                 ready, pending = self.ray.wait(pending, num_returns=1)
                 yield from self.ray.get(ready[0])
             return
-        pending = [self.remote.remote(job) for job in jobs]
-        while pending:
-            ready, pending = self.ray.wait(pending, num_returns=1)
-            yield self.ray.get(ready[0])
+        yield from pools.stream_ray(self.ray, self.remote, jobs)
 
 
 def batch_units(jobs: Sequence[EpisodeJob], workers: int = 1) -> list[tuple[EpisodeJob, ...]]:

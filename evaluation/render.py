@@ -15,8 +15,8 @@ from edgefollow.envs.tasks import TASK_NAMES
 from edgefollow.evaluation.commands import USAGE_ERROR, check_saved_model
 from edgefollow.evaluation.controllers import check_controller_spec, load_controller
 
+from edgefollow.arguments import int_at_least, output_file
 from edgefollow.atomic import atomic_path
-from edgefollow.cli import int_at_least, output_file
 
 #: One frame every this many control periods (35 Hz / 5 = 7 frames per second of robot time).
 FRAME_EVERY = 5

@@ -31,7 +31,7 @@ from edgefollow.evaluation.commands import (
     add_output_options,
 )
 
-from edgefollow.cli import output_dir
+from edgefollow.arguments import output_dir
 
 if TYPE_CHECKING:
     from edgefollow.evaluation.robustness import RobustnessConfig

@@ -34,7 +34,7 @@ from edgefollow.evaluation.stiffness import (
     predict,
 )
 
-from edgefollow.cli import output_dir
+from edgefollow.arguments import output_dir
 
 STUDY_COLUMNS = (
     "controller",

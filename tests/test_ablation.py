@@ -8,8 +8,9 @@ import pathlib
 
 import pytest
 import yaml
-from edgefollow.agents import ablation, ablation_report, seeds
+from edgefollow.agents import seeds
 from edgefollow.evaluation.config import SearchGrid
+from edgefollow.evaluation.studies import ablation, ablation_report
 
 from edgefollow.cli import build_parser
 from tests.test_training_seeds import TINY, TINY_RUNS

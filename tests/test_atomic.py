@@ -117,7 +117,7 @@ def test_every_writer_call_site_goes_through_the_atomic_helper():
 def test_output_dir_rejects_a_folder_where_no_file_can_be_created(text):
     import argparse
 
-    from edgefollow.cli import output_dir, output_file
+    from edgefollow.arguments import output_dir, output_file
 
     with pytest.raises(argparse.ArgumentTypeError, match="cannot create a file in '/proc'"):
         output_dir(text)
@@ -126,7 +126,7 @@ def test_output_dir_rejects_a_folder_where_no_file_can_be_created(text):
 
 
 def test_output_dir_leaves_nothing_behind(tmp_path):
-    from edgefollow.cli import output_dir
+    from edgefollow.arguments import output_dir
 
     assert output_dir(str(tmp_path / "new" / "folder")) == tmp_path / "new" / "folder"
     assert list(tmp_path.iterdir()) == []

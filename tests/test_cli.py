@@ -12,7 +12,8 @@ import pathlib
 
 import pytest
 
-from edgefollow.cli import int_at_least, main, output_dir, output_file
+from edgefollow.arguments import int_at_least, output_dir, output_file
+from edgefollow.cli import main
 
 CONFIG = str(pathlib.Path(__file__).resolve().parent.parent / "configs" / "agents" / "ppo.yaml")
 

@@ -10,9 +10,9 @@ import pathlib
 import numpy as np
 import pytest
 import yaml
-from edgefollow.agents import tune
 from edgefollow.agents.config import TrainConfig, load_config
-from edgefollow.agents.tune_space import DEFAULT_SPACE, ObjectiveGrid, load_space, parse_space
+from edgefollow.evaluation.studies import tune
+from edgefollow.evaluation.studies.tune_space import DEFAULT_SPACE, ObjectiveGrid, load_space, parse_space
 
 from edgefollow.cli import main
 from tests.test_agents import CONFIG_DIR, TINY, TINY_HYPERPARAMS

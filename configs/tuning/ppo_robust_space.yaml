@@ -1,4 +1,4 @@
-# Search space of `edgefollow tune` for the robust PPO recipe (configs/agents/ppo_robust.yaml), as ppo_space.yaml (agents/tune_space.py documents the format; docs/usage.md#tuning).
+# Search space of `edgefollow tune` for the robust PPO recipe (configs/agents/ppo_robust.yaml), as ppo_space.yaml (evaluation/studies/tune_space.py documents the format; docs/usage.md#tuning).
 # A name is a key of the tuned config: an argument of its algorithm (hyperparams.<name>), of its policy
 # (policy_kwargs.<name>), action_rate_penalty, or net_arch_width (every layer of net_arch at that width).
 # The names are PPO's (configs/agents/ppo*.yaml); a SAC config needs its own space.

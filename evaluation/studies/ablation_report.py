@@ -1,4 +1,4 @@
-"""The ablation's evaluation and tables (``edgefollow ablation``, :mod:`edgefollow.agents.ablation`).
+"""The ablation's evaluation and tables (``edgefollow ablation``, :mod:`edgefollow.evaluation.studies.ablation`).
 
 :func:`evaluate_runs` measures every run folder as a controller on the batched model backend with the
 leaderboard's speed search (:func:`edgefollow.evaluation.sweep.run_studies`) and the robustness suite's
@@ -19,8 +19,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from edgefollow.agents.ablation import Run, Spec
     from edgefollow.evaluation.config import SearchGrid
+    from edgefollow.evaluation.studies.ablation import Run, Spec
 
 CSV_FILE, MARKDOWN_FILE = "ablation.csv", "ablation.md"
 Row = dict[str, str]

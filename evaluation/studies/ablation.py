@@ -42,9 +42,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from edgefollow.agents.ablation_report import CSV_FILE, MARKDOWN_FILE, EvaluationPlan
+from edgefollow.evaluation.studies.ablation_report import CSV_FILE, MARKDOWN_FILE, EvaluationPlan
 
-from edgefollow.cli import int_at_least, output_dir
+from edgefollow.arguments import INTERRUPTED, RUN_FAILED, USAGE_ERROR, int_at_least, output_dir
 from edgefollow.validation import suggest
 
 #: Keys of a spec file.
@@ -59,8 +59,6 @@ FINISHED_FILES = ("model.zip", "summary.json")
 DEFAULT_WORKERS = 2
 #: Finished evaluation jobs of an interrupted ablation (keyed by the runs' model hashes: never stale).
 JOBS_FILE = ".ablation_jobs.jsonl"
-#: Exit codes: a bad spec or option; some runs failed to train or none could be evaluated; Ctrl-C.
-USAGE_ERROR, RUN_FAILED, INTERRUPTED = 2, 1, 130
 _NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 
 
@@ -341,9 +339,9 @@ def run(args: argparse.Namespace, plan: EvaluationPlan | None = None) -> int:
 
 
 def _evaluate(args: argparse.Namespace, spec: Spec, ready: list[Run], missing: list[Run], plan: EvaluationPlan) -> int:
-    from edgefollow.agents.ablation_report import config_sha256, evaluate_runs, markdown, write_tables
     from edgefollow.evaluation import executors
     from edgefollow.evaluation.provenance import provenance
+    from edgefollow.evaluation.studies.ablation_report import config_sha256, evaluate_runs, markdown, write_tables
 
     digest = config_sha256(spec, ready, plan)
     store = executors.JobStore(args.out / JOBS_FILE, digest)

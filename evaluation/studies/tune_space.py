@@ -40,7 +40,7 @@ DEFAULT_DEPTH = 2
 SPACE_KEYS = ("params", "objective", "objective_conditions")
 PARAM_KEYS = ("low", "high", "log", "choices")
 #: The space file shipped with the configs.
-DEFAULT_SPACE = pathlib.Path(__file__).resolve().parents[1] / "configs" / "tuning" / "ppo_space.yaml"
+DEFAULT_SPACE = pathlib.Path(__file__).resolve().parents[2] / "configs" / "tuning" / "ppo_space.yaml"
 
 
 @dataclass(frozen=True)
@@ -226,8 +226,8 @@ def _grid(data: dict[str, Any]) -> ObjectiveGrid:
 
 def _check_conditions(grid: ObjectiveGrid, config: TrainConfig) -> None:
     """Every speed and condition makes an env the config's agent can run (EnvConfig's own checks)."""
-    from edgefollow.agents.tune import evaluation_env_kwargs
     from edgefollow.envs.config import EnvConfig
+    from edgefollow.evaluation.studies.tune import evaluation_env_kwargs
 
     base = evaluation_env_kwargs(config)
     for k, condition in enumerate(({}, *grid.conditions)):

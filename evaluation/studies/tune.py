@@ -32,7 +32,7 @@ from typing import Any
 
 import yaml
 from edgefollow.agents.config import TrainConfig
-from edgefollow.agents.tune_space import Space, merged
+from edgefollow.evaluation.studies.tune_space import Space, merged
 
 from edgefollow.atomic import write_text
 
