@@ -260,6 +260,21 @@ class LearnedController:
             actions = residual_action(np.reshape(base, actions.shape), actions, self.config.residual_scale)
         return (actions[0] if single else actions), state
 
+    @property
+    def acts_on_batches(self) -> bool:
+        """Batched evaluation needs the NumPy actor (and a base controller, if any, that acts on batches)."""
+        return self._forward is not None and (self.base is None or bool(getattr(self.base, "acts_on_batches", False)))
+
+    @property
+    def stateless(self) -> bool:
+        """Without a base controller the action is the network's of each row's observation alone."""
+        return self.base is None
+
+    def batch_identity(self) -> bytes:
+        """Equal for controllers of the same saved agent (and equal base controllers)."""
+        base = b"" if self.base is None else self.base.batch_identity()
+        return pickle.dumps(("learned", str(self.model_dir.resolve()), base))
+
     def reset(self) -> None:
         """Forget the base controller's state (residual agents); the next ``predict`` starts fresh."""
         if self.base is not None:

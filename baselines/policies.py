@@ -13,6 +13,7 @@ back into every filter state (anti-windup), so the estimators always see the com
 
 from __future__ import annotations
 
+import pickle
 from typing import Any, Literal, Protocol
 
 import numpy as np
@@ -47,6 +48,46 @@ class Policy(Protocol):
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         """Actions for one observation (obs_dim,) -> (1,) or a batch (n_envs, obs_dim) -> (n_envs, 1)."""
         ...
+
+
+class BatchPolicy(Policy, Protocol):
+    """A policy that acts on a batch of episodes at once: the batched model backend runs it in one loop.
+
+    The evaluation asks a controller only these three attributes (a controller without them runs on
+    single envs, as before):
+
+    - ``acts_on_batches`` (bool): ``predict`` takes observations (n_envs, obs_dim) with ``episode_start``
+      (n_envs,) bools, keeps any state per row (a True row starts that row's episode afresh) and
+      returns actions (n_envs, 1); the rows are independent episodes.
+    - ``batch_identity()`` (optional): bytes equal for controllers that act alike, so that one
+      object drives the episodes of every such controller. Without it, each controller object drives
+      only its own episodes.
+    - ``stateless`` (optional, default False): the action is a function of each row's observation
+      alone, so only the running episodes need to be passed.
+    """
+
+    acts_on_batches: bool
+
+
+def batch_identity(policy: Any) -> bytes | None:
+    """The bytes that group ``policy`` with controllers acting alike, or None if it does not act on batches."""
+    if not getattr(policy, "acts_on_batches", False):
+        return None
+    identity = getattr(policy, "batch_identity", None)
+    if identity is None:
+        return pickle.dumps(("object", id(policy)))
+    value = identity()
+    if not isinstance(value, bytes):
+        raise TypeError(
+            f"{type(policy).__name__}.batch_identity(): expected bytes (equal for controllers that act alike), "
+            f"got {type(value).__name__}"
+        )
+    return value
+
+
+def is_stateless(policy: Any) -> bool:
+    """Whether a batch policy's action depends on each row's observation alone (its ``stateless`` flag)."""
+    return bool(getattr(policy, "stateless", False))
 
 
 def env_config(env: Any) -> EnvConfig:
@@ -105,6 +146,14 @@ class BatchedController:
     returns the unclipped v_n (m/s) and ``_apply(parts, v_n)`` which commits the states with the clipped
     (applied) v_n.
     """
+
+    acts_on_batches = True
+    stateless = False
+
+    def batch_identity(self) -> bytes:
+        """Equal for controllers of one class with equal state and parameters (the config is read once)."""
+        state = {k: v for k, v in vars(self).items() if k != "config"}
+        return pickle.dumps((type(self).__module__, type(self).__qualname__, state))
 
     def __init__(self, env: Any) -> None:
         self.config = config = env_config(env)

@@ -27,12 +27,12 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import pickle
 from collections.abc import Callable, Hashable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from edgefollow.baselines.policies import batch_identity, is_stateless
 from edgefollow.envs.config import EnvConfig
 from edgefollow.envs.episode import END_MARGIN_M, REASON_NAMES, START_OFFSET_M
 from edgefollow.evaluation.controllers import Policy, is_model_path, load_controller, training_budget
@@ -230,7 +230,7 @@ def _run(
     trace: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     actions = np.zeros((n, 1), dtype=np.float32)
     start = True
-    stateless = [_stateless(policy) for policy, _ in groups]
+    stateless = [is_stateless(policy) for policy, _ in groups]
     alive = np.ones(n, dtype=bool)  # per episode: still running
     starts, running_on = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)  # episode_start flags
     while True:
@@ -284,40 +284,12 @@ def _metrics(
 
 # ------------------------------------------------------------------ helpers
 def fingerprint(policy: Any) -> bytes | None:
-    """Bytes equal for controllers that act alike (their state and parameters); None if not batched."""
-    from edgefollow.baselines.policies import BatchedController
+    """Bytes equal for controllers that act alike; None if the controller does not act on batches.
 
-    if isinstance(policy, BatchedController):
-        state = {k: v for k, v in vars(policy).items() if k != "config"}  # read at construction only
-        return pickle.dumps((type(policy).__module__, type(policy).__qualname__, state))
-    inner = getattr(policy, "policy", None)
-    if type(policy).__name__ == "ScaledPolicy" and inner is not None:
-        base = fingerprint(inner)
-        return None if base is None else pickle.dumps(("scaled", policy.scale, base))
-    try:
-        from edgefollow.agents.policies import LearnedController
-    except ImportError:
-        return None
-    if isinstance(policy, LearnedController) and policy._forward is not None:
-        base = b"" if policy.base is None else fingerprint(policy.base)
-        return None if base is None else pickle.dumps(("learned", str(policy.model_dir.resolve()), base))
-    return None
-
-
-def _stateless(policy: Any) -> bool:
-    """Whether ``policy``'s action is a function of each row's observation alone.
-
-    A zoo agent's NumPy actor without a base controller is: :mod:`edgefollow.agents.inference` multiplies
-    row by row, so a row's action does not depend on the rows beside it.
+    The controller says so itself (:class:`~edgefollow.baselines.policies.BatchPolicy`): the runner asks
+    nothing else of it.
     """
-    inner = getattr(policy, "policy", None)
-    if type(policy).__name__ == "ScaledPolicy" and inner is not None:
-        return _stateless(inner)
-    try:
-        from edgefollow.agents.policies import LearnedController
-    except ImportError:
-        return False
-    return isinstance(policy, LearnedController) and policy._forward is not None and policy.base is None
+    return batch_identity(policy)
 
 
 def _threads() -> int | None:

@@ -22,11 +22,13 @@ Learned controllers have no linear model: only their simulation is reported (``p
 
 from __future__ import annotations
 
+import pickle
 from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from edgefollow.baselines.policies import batch_identity, is_stateless
 from edgefollow.envs.loop import STIFFNESS_N_M
 
 #: Environment stiffnesses of the sweep (N/m), soft to rigid.
@@ -101,6 +103,20 @@ class ScaledPolicy:
         """The wrapped policy's action times ``scale``, clipped to the action space."""
         action, state = self.policy.predict(observation, state, episode_start, deterministic)
         return np.clip(np.asarray(action) * self.scale, -1.0, 1.0).astype(np.float32), state
+
+    @property
+    def acts_on_batches(self) -> bool:
+        """As the wrapped policy (the scaling is row by row)."""
+        return bool(getattr(self.policy, "acts_on_batches", False))
+
+    @property
+    def stateless(self) -> bool:
+        """As the wrapped policy."""
+        return is_stateless(self.policy)
+
+    def batch_identity(self) -> bytes:
+        """The wrapped policy's, with the scale."""
+        return pickle.dumps(("scaled", self.scale, batch_identity(self.policy)))
 
 
 def make_policy(controller: str, env: gym.Env, scale: float = 1.0) -> Any:

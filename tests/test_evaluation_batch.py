@@ -58,6 +58,45 @@ def test_a_controller_without_a_batched_predict_runs_on_single_envs():
     assert run_batch(jobs) == [run_job(job) for job in jobs]
 
 
+class UserBatched:
+    """A user's controller that opts in to batching: a proportional law on the force error, per row."""
+
+    acts_on_batches = True
+    stateless = True
+    batch_calls = 0
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.atleast_2d(observation)
+        UserBatched.batch_calls += obs.shape[0] > 1
+        actions = np.clip(-0.05 * obs[:, :1], -1.0, 1.0).astype(np.float32)
+        return (actions[0] if np.ndim(observation) == 1 else actions), state
+
+
+def user_batched(env):
+    return UserBatched()
+
+
+def test_a_user_controller_that_opts_in_runs_batched_with_the_single_env_results():
+    speeds = (0.05, 0.06)
+    rows = [EpisodeRow("straight", (("backend", "model"), ("tangential_speed", v)), s) for v in speeds for s in (0, 1)]
+    assert fingerprint(UserBatched()) is not None and fingerprint(Unbatched()) is None
+    UserBatched.batch_calls = 0
+    assert run_rows(rows, lambda key, env: UserBatched()) is not None
+    assert UserBatched.batch_calls > 0  # it was stepped on a batch, not one env at a time
+    spec = f"{__name__}:user_batched"
+    jobs = [EpisodeJob(Setting(spec, "straight", "model", 5), v, tuple(range(4))) for v in (0.05, 0.06)]
+    assert run_batch(jobs) == [run_job(job) for job in jobs]
+
+
+def test_a_batch_identity_that_is_not_bytes_is_named():
+    class Wrong(UserBatched):
+        def batch_identity(self):
+            return "fdp"
+
+    with pytest.raises(TypeError, match=r"Wrong.batch_identity\(\): expected bytes .* got str"):
+        fingerprint(Wrong())
+
+
 def test_equal_controllers_share_a_predict_and_others_do_not():
     from edgefollow.baselines import make_controller
     from edgefollow.envs.config import EnvConfig
