@@ -31,7 +31,13 @@ from typing import Any
 
 import control as ct
 import numpy as np
-from edgefollow.baselines.plants import ARM_DENOMINATOR, ARM_NUMERATOR, CONTROL_PERIOD_S, FloatArray
+from edgefollow.baselines.plants import (
+    ARM_DENOMINATOR,
+    ARM_NUMERATOR,
+    CONTROL_PERIOD_S,
+    TOTAL_STIFFNESS_N_PER_M,
+    FloatArray,
+)
 from edgefollow.baselines.policies import BatchedController, env_config
 from edgefollow.baselines.stability import closed_loop_poles, max_stable_gain, small_gain_bound
 
@@ -107,7 +113,7 @@ class ComplianceController(BatchedController):
                 f"r, Kazerooni eq. (13)), got a range {config.bias_force_range!r} drawn per episode; give the env "
                 "a fixed bias_force"
             )
-        self.stiffness = float(design_stiffness if design_stiffness is not None else 13850.0)
+        self.stiffness = float(design_stiffness if design_stiffness is not None else TOTAL_STIFFNESS_N_PER_M)
         self.bounds = compliance_bounds(self.stiffness, alpha)
         if not 0.0 < bound_fraction:
             raise ValueError(f"bound_fraction: expected a positive fraction of the bound, got {bound_fraction!r}")

@@ -19,6 +19,16 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, TypeAlias
 
 import numpy as np
+from edgefollow.envs.constants import (
+    ARM_FEEDBACK_COEFFICIENTS,
+    ARM_GAIN,
+    ARM_NUMERATOR_COEFFICIENTS,
+    CONTROL_PERIOD_S,
+    LEAD_GAIN_M_PER_S_PER_N,
+    LEAD_POLE,
+    LEAD_ZERO,
+    TOTAL_STIFFNESS_N_PER_M,
+)
 from numpy.typing import ArrayLike, NDArray
 
 if TYPE_CHECKING:  # python-control takes ~1 s to import: the functions that need it import it
@@ -26,34 +36,26 @@ if TYPE_CHECKING:  # python-control takes ~1 s to import: the functions that nee
 
 FloatArray = NDArray[np.float64]
 
-CONTROL_PERIOD_S: float = 0.028
-"""Control period T in s (Yong §2.2, 35 Hz)."""
-
-TOTAL_STIFFNESS_N_PER_M: float = 13850.0
-"""Total stiffness K_t of arm and workpiece in N/m (Yong §4.1, eq. 16)."""
-
-ARM_GAIN: float = 0.003343
-"""Gain of the arm model G(z), m/m (Yong eq. 15)."""
+__all__ = [  # the printed loop, defined in the envs layer and used by every design here
+    "ARM_GAIN",
+    "CONTROL_PERIOD_S",
+    "LEAD_GAIN_M_PER_S_PER_N",
+    "LEAD_POLE",
+    "LEAD_ZERO",
+    "TOTAL_STIFFNESS_N_PER_M",
+]
 
 ARM_GAIN_ROUNDING: float = 0.5e-6
 """Half a unit of the last printed digit of ``ARM_GAIN``: eq. (15) only fixes it to ±this."""
 
-ARM_NUMERATOR: FloatArray = ARM_GAIN * np.array([0.0, 1.0, 20.6890, 157.1410])
+ARM_NUMERATOR: FloatArray = ARM_GAIN * np.array([0.0, *ARM_NUMERATOR_COEFFICIENTS])
 """Numerator of G(z) in ascending powers of z^-1 (Yong eq. 15); position command -> position."""
 
-ARM_DENOMINATOR: FloatArray = np.array([1.0, -0.2810, -0.0349, -0.0863])
+ARM_DENOMINATOR: FloatArray = np.array([1.0, *(-a for a in ARM_FEEDBACK_COEFFICIENTS)])
 """Denominator of G(z) in ascending powers of z^-1 (Yong eq. 15)."""
 
-LEAD_GAIN_M_PER_S_PER_N: float = 2.058e-3
 LEAD_GAIN_ROUNDING: float = 0.5e-6
 """Half a unit in the last printed digit of the lead gain 2.058e-3 of eq. (17)."""
-"""Gain of the lead compensator H(z) in (m/s)/N (Yong eq. 17)."""
-
-LEAD_ZERO: float = 0.5890
-"""Zero of H(z) (Yong eq. 17); placed on a pole of G(z) to cancel it."""
-
-LEAD_POLE: float = -0.5650
-"""Pole of H(z) (Yong eq. 17)."""
 
 CANCELLATION_TOLERANCE: float = 1e-3
 """A pole and a zero closer than this in the z-plane are cancelled (dimensionless)."""

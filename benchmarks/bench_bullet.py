@@ -43,7 +43,7 @@ from edgefollow.envs.bullet import PyBulletBackend
 from edgefollow.envs.config import EnvConfig
 from edgefollow.envs.edge_env import EdgeFollowEnv
 
-STIFFNESS_N_M = 13_850.0  # Yong's total stiffness K_t, N/m
+TOTAL_STIFFNESS_N_PER_M = 13_850.0  # Yong's total stiffness K_t, N/m
 SPEED_M_S = 0.05  # tangential travel speed of the backend-only run (b), m/s
 TARGET_STEPS_PER_S = 1_500.0
 TARGET_RATIO = 1.15  # issue #18
@@ -59,7 +59,7 @@ WIDTHS = (11, 14, 10, 8, 8, 6)  # the table's columns after the task's
 
 def spring_contact(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
     """Workpiece occupying y > 0: penetration y pushes the tool back along -y (N)."""
-    return (0.0, -STIFFNESS_N_M * y) if y > 0.0 else (0.0, 0.0)
+    return (0.0, -TOTAL_STIFFNESS_N_PER_M * y) if y > 0.0 else (0.0, 0.0)
 
 
 class LeadRun:

@@ -43,6 +43,7 @@ from collections.abc import Callable
 
 import numpy as np
 from edgefollow.envs import puma560
+from edgefollow.envs.constants import CONTROL_PERIOD_S
 from edgefollow.envs.jit import machine_code, njit
 from edgefollow.envs.quiet import quiet_native_output
 from edgefollow.envs.render import display_connection, draw_force, force_rgb, project
@@ -54,7 +55,6 @@ with quiet_native_output():  # "pybullet build time: ..." on import
 Vec2 = tuple[float, float]
 ContactForce = Callable[[float, float, float, float], Vec2]  # (x, y, vx, vy) -> (fx, fy)
 
-PERIOD_S = 0.028  # Yong's control period T (35 Hz)
 SUBSTEP_S = 0.002  # largest physics substep
 GRAVITY_M_S2 = puma560.GRAVITY_M_S2
 PLANE_ORIGIN_WORLD_M = (0.20, -0.52)  # world (x, y) of the plane origin; contours start near it
@@ -247,7 +247,7 @@ class PyBulletBackend:
 
     def __init__(
         self,
-        period: float = PERIOD_S,
+        period: float = CONTROL_PERIOD_S,
         substep: float = SUBSTEP_S,
         tool_radius: float = puma560.TOOL_RADIUS_M,
         render: bool = False,

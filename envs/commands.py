@@ -8,7 +8,7 @@ from pathlib import Path
 
 from edgefollow.envs.backends import make_backend
 from edgefollow.envs.config import BACKENDS
-from edgefollow.envs.loop import PERIOD_S
+from edgefollow.envs.loop import CONTROL_PERIOD_S
 from edgefollow.envs.sysid import MIN_SAMPLES, bode_figure, eq15, identify
 
 from edgefollow.arguments import int_at_least, output_dir, output_file
@@ -52,7 +52,7 @@ def _bode_out(text: str) -> Path:
 
 def run_sysid(args: argparse.Namespace) -> int:
     """Run the experiment, print the coefficients beside eq. (15), save the Bode plot."""
-    backend = make_backend(args.backend, PERIOD_S, SYSID_TOOL_RADIUS_M)
+    backend = make_backend(args.backend, CONTROL_PERIOD_S, SYSID_TOOL_RADIUS_M)
     try:
         identified = identify(backend, samples=args.samples, seed=args.seed)
     finally:

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 import numpy as np
-from edgefollow.envs.loop import PERIOD_S, STIFFNESS_N_M
+from edgefollow.envs.constants import CONTROL_PERIOD_S, DEFAULT_FRICTION, TOTAL_STIFFNESS_N_PER_M
 
 from edgefollow.validation import is_number as _is_number
 from edgefollow.validation import suggest
@@ -121,10 +121,10 @@ class EnvConfig:
     preview_steps: int = 5  # N_p, Yong §3 (5 was best on the robot); 0 = no preview
     preview_model: str = "geometry"  # "geometry" (Yong eq. 2, the default) or "path" (see PREVIEW_MODELS)
     bias_force: float = 12.0  # N, f_d (Yong §5.1: 9.5-14 N)
-    stiffness: float = STIFFNESS_N_M  # N/m, K_t (Yong §4.1)
+    stiffness: float = TOTAL_STIFFNESS_N_PER_M  # N/m, K_t (Yong §4.1)
     stiffness_range: tuple[float, float] | None = None  # N/m, per-episode log-uniform draw of the true K_t
     preview_stiffness: float | None = None  # N/m, K_t that scales the preview (default: ``stiffness``)
-    friction: float = 0.07  # Coulomb mu, calibrated on the standard controller's straight-edge speed (README)
+    friction: float = DEFAULT_FRICTION  # Coulomb mu, calibrated on the standard controller's straight-edge speed
     force_noise_std: float = 0.1  # N, Gaussian wrist-sensor noise per axis
     measurement_delay: int = 0  # extra control periods between the force reading and what the controller sees
     # Per-episode uniform draws (each replaces its fixed argument above; drawn from the episode's seed after
@@ -146,7 +146,7 @@ class EnvConfig:
     saturation_steps: int = 3  # consecutive samples at the actuator limit that end the episode
     workspace_margin: float = 0.02  # m, leaving the edge by more than this ends the episode
     sensor_range: float = 200.0  # N, the force sensor saturates at this magnitude per axis
-    period: float = PERIOD_S  # s, control period T (Yong: 28 ms)
+    period: float = CONTROL_PERIOD_S  # s, control period T (Yong: 28 ms)
     max_episode_steps: int | None = None  # default: twice the nominal time to finish, plus 2 s
     contour_options: dict[str, Any] = field(default_factory=dict)
 

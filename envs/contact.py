@@ -23,6 +23,7 @@ import math
 from dataclasses import dataclass
 from types import ModuleType
 
+from edgefollow.envs.constants import DEFAULT_FRICTION, TOTAL_STIFFNESS_N_PER_M
 from edgefollow.envs.contours import SEARCH_WINDOW, Contour
 
 #: Sliding speed (m/s) below which Coulomb friction is smoothly regularized (tanh).
@@ -42,8 +43,8 @@ class ContactLaw:
         tool_radius: radius of the spherical tool tip (m).
     """
 
-    stiffness: float = 13850.0
-    friction: float = 0.1
+    stiffness: float = TOTAL_STIFFNESS_N_PER_M
+    friction: float = DEFAULT_FRICTION
     tool_radius: float = 0.005
 
     def contacts(

@@ -12,14 +12,22 @@ from __future__ import annotations
 
 import math
 
-#: Control period T (s), Yong §2.2: 28 ms (35 Hz, the VAL-II real-time path).
-PERIOD_S = 0.028
-#: Yong eq. (15): G(z) = GAIN (z^-1 + B2 z^-2 + B3 z^-3) / (1 - A1 z^-1 - A2 z^-2 - A3 z^-3).
-G_GAIN = 0.003343
-G_NUM = (1.0, 20.6890, 157.1410)  # coefficients of z^-1, z^-2, z^-3 (before G_GAIN)
-G_DEN = (0.2810, 0.0349, 0.0863)  # feedback coefficients A1, A2, A3 of z^-1, z^-2, z^-3
-#: Yong §4.1: total stiffness of arm and workpiece (N/m).
-STIFFNESS_N_M = 13850.0
+from edgefollow.envs.constants import (
+    ARM_FEEDBACK_COEFFICIENTS,
+    ARM_GAIN,
+    ARM_NUMERATOR_COEFFICIENTS,
+    CONTROL_PERIOD_S,
+    TOTAL_STIFFNESS_N_PER_M,
+)
+
+__all__ = [
+    "ARM_FEEDBACK_COEFFICIENTS",
+    "ARM_GAIN",
+    "ARM_NUMERATOR_COEFFICIENTS",
+    "CONTROL_PERIOD_S",
+    "TOTAL_STIFFNESS_N_PER_M",
+    "ArmChannel",
+]
 
 
 class ArmChannel:
@@ -31,7 +39,7 @@ class ArmChannel:
 
     __slots__ = ("pc0", "pc1", "pc2", "pa0", "pa1", "pa2", "v_prev", "half_period")
 
-    def __init__(self, period: float = PERIOD_S) -> None:
+    def __init__(self, period: float = CONTROL_PERIOD_S) -> None:
         self.half_period = 0.5 * period
         self.reset()
 
@@ -44,11 +52,10 @@ class ArmChannel:
     def step(self, v: float) -> float:
         """Apply velocity command v(k) (m/s); return the arm position p_a(k+1) (m)."""
         pc = self.pc0 + self.half_period * (v + self.v_prev)  # Tustin: p_c(k)
+        a, b = ARM_FEEDBACK_COEFFICIENTS, ARM_NUMERATOR_COEFFICIENTS  # A1..A3 and (1, B2, B3) of eq. (15)
         pa = (
-            G_DEN[0] * self.pa0
-            + G_DEN[1] * self.pa1
-            + G_DEN[2] * self.pa2
-            + G_GAIN * (G_NUM[0] * pc + G_NUM[1] * self.pc0 + G_NUM[2] * self.pc1)
+            a[0] * self.pa0 + a[1] * self.pa1 + a[2] * self.pa2
+            + ARM_GAIN * (b[0] * pc + b[1] * self.pc0 + b[2] * self.pc1)
         )  # Yong eq. (15), one-sample delay
         self.pc2, self.pc1, self.pc0 = self.pc1, self.pc0, pc
         self.pa2, self.pa1, self.pa0 = self.pa1, self.pa0, pa

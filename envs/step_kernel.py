@@ -44,7 +44,7 @@ import numpy as np
 from edgefollow.envs import kernels as k
 from edgefollow.envs.jit import machine_code, njit, njit_parallel
 from edgefollow.envs.kernels import ContourArrays, PooledContours
-from edgefollow.envs.loop import G_DEN, G_GAIN, G_NUM
+from edgefollow.envs.loop import ARM_FEEDBACK_COEFFICIENTS, ARM_GAIN, ARM_NUMERATOR_COEFFICIENTS
 from edgefollow.envs.observation import FORCE_BOUND_N
 from edgefollow.envs.step_layout import (
     PARAMS,
@@ -98,7 +98,8 @@ def arm(state: Any, axis: int, v: float, period: float) -> float:
     slots = state.arm[axis]
     pc0, pc1, pa0, pa1, pa2, v_prev = slots[0], slots[1], slots[3], slots[4], slots[5], slots[6]
     pc = pc0 + 0.5 * period * (v + v_prev)  # Tustin: p_c(k)
-    pa = G_DEN[0] * pa0 + G_DEN[1] * pa1 + G_DEN[2] * pa2 + G_GAIN * (G_NUM[0] * pc + G_NUM[1] * pc0 + G_NUM[2] * pc1)
+    a, b = ARM_FEEDBACK_COEFFICIENTS, ARM_NUMERATOR_COEFFICIENTS  # A1..A3 and (1, B2, B3) of eq. (15)
+    pa = a[0] * pa0 + a[1] * pa1 + a[2] * pa2 + ARM_GAIN * (b[0] * pc + b[1] * pc0 + b[2] * pc1)
     slots[2], slots[1], slots[0] = pc1, pc0, pc
     slots[5], slots[4], slots[3] = pa1, pa0, pa
     slots[6] = v

@@ -17,7 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 from edgefollow.envs.backends import Backend
 from edgefollow.envs.contours import straight_contour
-from edgefollow.envs.loop import G_DEN, G_GAIN, G_NUM, PERIOD_S, ArmChannel
+from edgefollow.envs.loop import (
+    ARM_FEEDBACK_COEFFICIENTS,
+    ARM_GAIN,
+    ARM_NUMERATOR_COEFFICIENTS,
+    CONTROL_PERIOD_S,
+    ArmChannel,
+)
 
 from edgefollow.atomic import atomic_path
 
@@ -61,7 +67,8 @@ class IdentifiedArm:
 
 def eq15() -> tuple[np.ndarray, np.ndarray]:
     """Yong eq. (15) as (num, den) in ascending powers of z^-1."""
-    return np.array([0.0, *(G_GAIN * c for c in G_NUM)]), np.array([1.0, *(-a for a in G_DEN)])
+    numerator = np.array([0.0, *(ARM_GAIN * c for c in ARM_NUMERATOR_COEFFICIENTS)])
+    return numerator, np.array([1.0, *(-a for a in ARM_FEEDBACK_COEFFICIENTS)])
 
 
 def prbs(rng: np.random.Generator, samples: int) -> np.ndarray:
@@ -82,7 +89,7 @@ def excite(backend: Backend, samples: int, rng: np.random.Generator) -> tuple[np
     nx, ny = contour.normal(contour.length / 2)
     origin = (px + FREE_SPACE_STANDOFF_M * nx, py + FREE_SPACE_STANDOFF_M * ny)
     backend.reset(contour, origin)
-    channels = (ArmChannel(PERIOD_S), ArmChannel(PERIOD_S))
+    channels = (ArmChannel(CONTROL_PERIOD_S), ArmChannel(CONTROL_PERIOD_S))
     commands = np.stack([prbs(rng, samples), prbs(rng, samples)], axis=1)
     positions = np.empty_like(commands)
     for k, command in enumerate(commands):
@@ -94,11 +101,10 @@ def excite(backend: Backend, samples: int, rng: np.random.Generator) -> tuple[np
 
 def _position_step(channel: ArmChannel, p_c: float) -> float:
     """Drive G(z) with a position command directly (bypassing the Tustin integrator)."""
+    a, b = ARM_FEEDBACK_COEFFICIENTS, ARM_NUMERATOR_COEFFICIENTS  # A1..A3 and (1, B2, B3) of eq. (15)
     pa = (
-        G_DEN[0] * channel.pa0
-        + G_DEN[1] * channel.pa1
-        + G_DEN[2] * channel.pa2
-        + G_GAIN * (G_NUM[0] * p_c + G_NUM[1] * channel.pc0 + G_NUM[2] * channel.pc1)
+        a[0] * channel.pa0 + a[1] * channel.pa1 + a[2] * channel.pa2
+        + ARM_GAIN * (b[0] * p_c + b[1] * channel.pc0 + b[2] * channel.pc1)
     )
     channel.pc1, channel.pc0 = channel.pc0, p_c
     channel.pa2, channel.pa1, channel.pa0 = channel.pa1, channel.pa0, pa
@@ -117,7 +123,7 @@ def fit_arx(u: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def frequency_response(num: np.ndarray, den: np.ndarray, freqs_hz: np.ndarray) -> np.ndarray:
     """G(e^{j w T}) of a transfer function in z^-1."""
-    zinv = np.exp(-2j * np.pi * freqs_hz * PERIOD_S)
+    zinv = np.exp(-2j * np.pi * freqs_hz * CONTROL_PERIOD_S)
     return np.polyval(num[::-1], zinv) / np.polyval(den[::-1], zinv)
 
 
@@ -147,7 +153,7 @@ def bode_figure(identified: IdentifiedArm, path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    freqs = np.linspace(0.05, 1.0 / (2 * PERIOD_S), 500)
+    freqs = np.linspace(0.05, 1.0 / (2 * CONTROL_PERIOD_S), 500)
     fig, (ax_mag, ax_ph) = plt.subplots(2, 1, sharex=True, figsize=(6.4, 5.2))
     for label, (num, den), style in (
         ("Yong eq. (15)", eq15(), "-"),

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from edgefollow.envs.config import EnvConfig
-from edgefollow.envs.loop import STIFFNESS_N_M
+from edgefollow.envs.loop import TOTAL_STIFFNESS_N_PER_M
 from edgefollow.evaluation.config import (
     CLASSICAL_CONTROLLERS,
     REFERENCE_CONTROLLER,
@@ -77,9 +77,9 @@ class Axis:
 AXES = (
     Axis(
         "stiffness",
-        tuple(k for k in STIFFNESS_GRID_N_M if k != STIFFNESS_N_M),
+        tuple(k for k in STIFFNESS_GRID_N_M if k != TOTAL_STIFFNESS_N_PER_M),
         "N/m",
-        (("preview_stiffness", STIFFNESS_N_M),),
+        (("preview_stiffness", TOTAL_STIFFNESS_N_PER_M),),
     ),
     Axis("friction", (0.0, 0.035, 0.14, 0.2), ""),
     Axis("force_noise_std", (0.2, 0.3), "N"),

@@ -29,7 +29,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from edgefollow.baselines.policies import batch_identity, is_stateless
-from edgefollow.envs.loop import STIFFNESS_N_M
+from edgefollow.envs.loop import TOTAL_STIFFNESS_N_PER_M
 
 #: Environment stiffnesses of the sweep (N/m), soft to rigid.
 STIFFNESS_GRID_N_M = (1000.0, 2000.0, 5000.0, 13850.0, 30000.0, 43000.0, 60000.0, 100000.0, 200000.0)
@@ -59,8 +59,8 @@ def predict(controller: str, stiffness: float) -> Prediction:
     if controller in LINEAR_CONTROLLERS:
         # The loop gain is proportional to E: GM(E) = GM(E0) E0 / E, with GM taken at the stable nominal
         # loop (python-control's margin of an unstable loop may report another crossover).
-        nominal = -feedback_controller(controller) * integrator_tf() * arm_tf() * STIFFNESS_N_M
-        return Prediction(float(control.margin(nominal)[0]) * STIFFNESS_N_M / stiffness, None)
+        nominal = -feedback_controller(controller) * integrator_tf() * arm_tf() * TOTAL_STIFFNESS_N_PER_M
+        return Prediction(float(control.margin(nominal)[0]) * TOTAL_STIFFNESS_N_PER_M / stiffness, None)
     if controller == "compliance":
         return _compliance_prediction(stiffness)
     return Prediction(None, None)
@@ -80,7 +80,7 @@ def _compliance_prediction(stiffness: float) -> Prediction:
     from edgefollow.baselines.stability import closed_loop_poles
     from scipy.optimize import brentq
 
-    h = BOUND_FRACTION * compliance_bounds(STIFFNESS_N_M)[0]
+    h = BOUND_FRACTION * compliance_bounds(TOTAL_STIFFNESS_N_PER_M)[0]
     plant, zero = positioning_system(), control.tf([0.0], [1.0], CONTROL_PERIOD_S)
 
     def margin(scale: float) -> float:
@@ -143,7 +143,7 @@ def completes(
         backend=STUDY_BACKEND,
         tangential_speed=speed,
         stiffness=stiffness,
-        preview_stiffness=STIFFNESS_N_M,
+        preview_stiffness=TOTAL_STIFFNESS_N_PER_M,
         disable_env_checker=True,
     )
     try:
@@ -201,5 +201,5 @@ def _study_kwargs(stiffness: float, speed: float) -> tuple[tuple[str, Any], ...]
         ("backend", STUDY_BACKEND),
         ("tangential_speed", speed),
         ("stiffness", stiffness),
-        ("preview_stiffness", STIFFNESS_N_M),
+        ("preview_stiffness", TOTAL_STIFFNESS_N_PER_M),
     )

@@ -17,7 +17,7 @@ import sys
 from typing import Any
 
 import numpy as np
-from edgefollow.envs.loop import PERIOD_S, STIFFNESS_N_M
+from edgefollow.envs.loop import CONTROL_PERIOD_S, TOTAL_STIFFNESS_N_PER_M
 from edgefollow.evaluation.commands import USAGE_ERROR
 from edgefollow.evaluation.controllers import check_registered_name
 from edgefollow.evaluation.leaderboard import Schema, fmt, upsert
@@ -140,7 +140,7 @@ def _seeds(seeds: tuple[int, ...]) -> str:
 def study_config(controllers: tuple[str, ...], grid: tuple[float, ...], seeds: tuple[int, ...], quick: bool) -> dict:
     """Everything that decides the study's numbers, resolved env arguments included (hashed into the rows)."""
     from edgefollow.envs.config import EnvConfig
-    from edgefollow.envs.loop import STIFFNESS_N_M as NOMINAL
+    from edgefollow.envs.loop import TOTAL_STIFFNESS_N_PER_M as NOMINAL
 
     env = dataclasses.asdict(EnvConfig.from_kwargs({"backend": STUDY_BACKEND, "preview_stiffness": NOMINAL}))
     for varied in ("tangential_speed", "stiffness"):  # set per run by the study
@@ -181,13 +181,14 @@ def figure_bounds(path: pathlib.Path) -> None:
     from edgefollow.baselines.compliance import BOUND_FRACTION, compliance_bounds, positioning_system
     from edgefollow.evaluation.figures import plt, save_figure
 
-    h = BOUND_FRACTION * compliance_bounds(STIFFNESS_N_M)[0]
-    omega = np.geomspace(0.1, 0.9 * np.pi / PERIOD_S, 400)  # G' has a zero at Nyquist (z = -1)
-    response = np.abs(positioning_system()(np.exp(1j * omega * PERIOD_S))) * h
+    h = BOUND_FRACTION * compliance_bounds(TOTAL_STIFFNESS_N_PER_M)[0]
+    omega = np.geomspace(0.1, 0.9 * np.pi / CONTROL_PERIOD_S, 400)  # G' has a zero at Nyquist (z = -1)
+    response = np.abs(positioning_system()(np.exp(1j * omega * CONTROL_PERIOD_S))) * h
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     ax.loglog(omega, response, color="black", label=f"|h G'| (compliance, h = {h:.2e} m/N)")
     for stiffness in STIFFNESS_GRID_N_M:
-        ax.axhline(1.0 / stiffness, linewidth=0.8, color="tab:blue" if stiffness <= STIFFNESS_N_M else "tab:red")
+        color = "tab:blue" if stiffness <= TOTAL_STIFFNESS_N_PER_M else "tab:red"
+        ax.axhline(1.0 / stiffness, linewidth=0.8, color=color)
         if stiffness in (1000.0, 13850.0, 30000.0, 200000.0):
             ax.text(omega[0], 1.08 / stiffness, f"1/E, E = {stiffness:,.0f} N/m", fontsize=6)
     ax.set_ylim(1.0e-6, 2.0e-3)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from edgefollow.envs.loop import PERIOD_S
+from edgefollow.envs.loop import CONTROL_PERIOD_S
 
 import edgefollow  # noqa: F401  (registers the ids)
 
@@ -49,4 +49,4 @@ def run_episode(env, controller=None, seed: int = 0, max_steps: int = 100_000):
 
 @pytest.fixture
 def period() -> float:
-    return PERIOD_S
+    return CONTROL_PERIOD_S

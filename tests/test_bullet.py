@@ -343,7 +343,7 @@ def newton_cases(rng: np.random.Generator, n: int) -> Iterator[tuple]:
         pos = (0.2 + rng.uniform(-0.1, 0.1), -0.52 + rng.uniform(-0.1, 0.1), 0.4 + rng.uniform(-1e-4, 1e-4))
         target = tuple((np.array(pos) + rng.standard_normal(3) * rng.choice([1e-5, 1e-3, 3e-2])).tolist())
         rows = tuple(map(tuple, jac.tolist()))
-        yield rows[:3], rows[3:], pos, tuple(quat.tolist()), target, float(rng.choice([1.0, bullet.PERIOD_S]))
+        yield rows[:3], rows[3:], pos, tuple(quat.tolist()), target, float(rng.choice([1.0, bullet.CONTROL_PERIOD_S]))
 
 
 def test_compiled_newton_step_is_the_python_one_bit_for_bit() -> None:

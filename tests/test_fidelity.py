@@ -9,7 +9,7 @@ import pytest
 from edgefollow.envs import ENV_IDS, PAPER_TASKS, TASK_IDS
 from edgefollow.envs.bullet import PyBulletBackend, connected_clients
 from edgefollow.envs.edge_env import EdgeFollowEnv
-from edgefollow.envs.loop import PERIOD_S, STIFFNESS_N_M
+from edgefollow.envs.loop import CONTROL_PERIOD_S, TOTAL_STIFFNESS_N_PER_M
 from edgefollow.envs.sysid import identify
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
@@ -47,12 +47,12 @@ def test_quasi_static_stiffness_within_3_percent():
         depths.append(law.tool_radius - ((tool[0] - p[0]) * n[0] + (tool[1] - p[1]) * n[1]))
         forces.append(info["contact_force"])
     stiffness = np.polyfit(depths, forces, 1)[0]
-    assert stiffness == pytest.approx(STIFFNESS_N_M, rel=0.03)
+    assert stiffness == pytest.approx(TOTAL_STIFFNESS_N_PER_M, rel=0.03)
     env.close()
 
 
 def test_system_identification_matches_eq15_to_10_hz():
-    backend = PyBulletBackend(period=PERIOD_S)
+    backend = PyBulletBackend(period=CONTROL_PERIOD_S)
     try:
         identified = identify(backend, samples=1500, seed=0)
     finally:

@@ -151,14 +151,14 @@ def test_a_finely_sampled_straight_edge_presses_like_one_segment():
 
 def test_the_step_kernels_arm_and_frame_are_the_loop_modules() -> None:
     """step_kernel.arm / update_frame against ArmChannel.step / constraint_frame (envs/loop.py), with ==."""
-    from edgefollow.envs.loop import PERIOD_S, ArmChannel, constraint_frame
+    from edgefollow.envs.loop import CONTROL_PERIOD_S, ArmChannel, constraint_frame
 
     rng = np.random.default_rng(18)
     state, params = np.zeros(1, dtype=lay.STATE)[0], lay.params_of(EnvConfig())[0]
-    channels = (ArmChannel(PERIOD_S), ArmChannel(PERIOD_S))
+    channels = (ArmChannel(CONTROL_PERIOD_S), ArmChannel(CONTROL_PERIOD_S))
     for v in (rng.standard_normal((500, 2)) * 0.05).tolist():
         for axis in (0, 1):
-            assert step_kernel.arm(state, axis, v[axis], PERIOD_S) == channels[axis].step(v[axis])
+            assert step_kernel.arm(state, axis, v[axis], CONTROL_PERIOD_S) == channels[axis].step(v[axis])
     frame = (0.0, 1.0)
     for fx, fy in (rng.standard_normal((500, 2)) * rng.choice([0.1, 1.0, 20.0], (500, 1))).tolist():
         state["frame"] = frame

@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 from edgefollow.envs.edge_env import EdgeFollowEnv
-from edgefollow.envs.loop import G_DEN, G_GAIN, G_NUM, PERIOD_S, STIFFNESS_N_M
+from edgefollow.envs.loop import (
+    ARM_FEEDBACK_COEFFICIENTS,
+    ARM_GAIN,
+    ARM_NUMERATOR_COEFFICIENTS,
+    CONTROL_PERIOD_S,
+    TOTAL_STIFFNESS_N_PER_M,
+)
 from scipy.signal import lfilter
 
 from .conftest import LeadCompensator, lead_dc_gain
@@ -15,8 +21,9 @@ def exact_env(**kwargs):
 
 def returned_force_transfer():
     """K_t * (T/2)(z+1)/(z-1) * z G(z), as a filter in z^-1 mapping v_n(k) to the force returned by step k."""
-    num = STIFFNESS_N_M * np.convolve([PERIOD_S / 2, PERIOD_S / 2], G_GAIN * np.asarray(G_NUM))
-    den = np.convolve([1.0, -1.0], [1.0, -G_DEN[0], -G_DEN[1], -G_DEN[2]])
+    half = CONTROL_PERIOD_S / 2
+    num = TOTAL_STIFFNESS_N_PER_M * np.convolve([half, half], ARM_GAIN * np.asarray(ARM_NUMERATOR_COEFFICIENTS))
+    den = np.convolve([1.0, -1.0], [1.0, *(-a for a in ARM_FEEDBACK_COEFFICIENTS)])
     return num, den
 
 
@@ -35,7 +42,7 @@ def test_pulse_response_equals_stiffness_tustin_zG(pulse_steps):
     expected = lfilter(num, den, actions * env.config.max_normal_speed)
     np.testing.assert_allclose(forces, expected, atol=1e-9)
     assert forces[0] != 0.0  # f(k+1) responds to v_n(k) in the same step: the delay is G's only
-    assert expected[0] == pytest.approx(STIFFNESS_N_M * PERIOD_S / 2 * G_GAIN * amplitude * 0.1)
+    assert expected[0] == pytest.approx(TOTAL_STIFFNESS_N_PER_M * CONTROL_PERIOD_S / 2 * ARM_GAIN * amplitude * 0.1)
 
 
 def test_lead_compensator_holds_the_bias_on_a_frictionless_straight_edge():
@@ -59,7 +66,7 @@ def test_friction_makes_a_ramp_disturbance_linear_in_speed(friction):
         controller = LeadCompensator()
         obs, _ = env.reset(seed=0)
         errors = []
-        for _ in range(int(0.12 / v / PERIOD_S)):
+        for _ in range(int(0.12 / v / CONTROL_PERIOD_S)):
             obs, _, term, _, info = env.step(controller(obs)[0])
             errors.append(info["force_error"])
             assert not term
@@ -69,8 +76,8 @@ def test_friction_makes_a_ramp_disturbance_linear_in_speed(friction):
     np.testing.assert_allclose(steady, predicted, rtol=0.01)
     slope = np.polyfit(speeds, steady, 1)[0]
     assert slope == pytest.approx(-friction / lead_dc_gain(), rel=0.01)
-    kv = STIFFNESS_N_M * lead_dc_gain()  # velocity-error constant of the loop (1/s per N/m ... N/(m/s))
-    assert slope == pytest.approx(-friction * STIFFNESS_N_M / kv, rel=0.01)
+    kv = TOTAL_STIFFNESS_N_PER_M * lead_dc_gain()  # velocity-error constant of the loop (1/s per N/m ... N/(m/s))
+    assert slope == pytest.approx(-friction * TOTAL_STIFFNESS_N_PER_M / kv, rel=0.01)
 
 
 def test_contact_law_is_a_linear_spring_along_the_normal():
@@ -82,7 +89,8 @@ def test_contact_law_is_a_linear_spring_along_the_normal():
         centre = (p[0] + n[0] * (law.tool_radius - depth), p[1] + n[1] * (law.tool_radius - depth))
         fx, fy, delta = law.force(contour, *centre, 0.0, 0.0, 0)
         assert delta == pytest.approx(depth)
-        assert (fx, fy) == pytest.approx((STIFFNESS_N_M * depth * n[0], STIFFNESS_N_M * depth * n[1]))
+        k_t = TOTAL_STIFFNESS_N_PER_M
+        assert (fx, fy) == pytest.approx((k_t * depth * n[0], k_t * depth * n[1]))
 
 
 def test_coulomb_friction_opposes_sliding():
@@ -93,8 +101,8 @@ def test_coulomb_friction_opposes_sliding():
     t = contour.tangent(0.05)
     centre = (p[0] + n[0] * (law.tool_radius - 0.001), p[1] + n[1] * (law.tool_radius - 0.001))
     fx, fy, _ = law.force(contour, *centre, 0.02 * t[0], 0.02 * t[1], 0)
-    assert fx * t[0] + fy * t[1] == pytest.approx(-0.2 * STIFFNESS_N_M * 0.001)
-    assert fx * n[0] + fy * n[1] == pytest.approx(STIFFNESS_N_M * 0.001)
+    assert fx * t[0] + fy * t[1] == pytest.approx(-0.2 * TOTAL_STIFFNESS_N_PER_M * 0.001)
+    assert fx * n[0] + fy * n[1] == pytest.approx(TOTAL_STIFFNESS_N_PER_M * 0.001)
 
 
 def test_concave_corner_pushes_from_both_faces():
@@ -109,5 +117,5 @@ def test_concave_corner_pushes_from_both_faces():
     half = np.arccos(np.dot(n0, bis))
     centre = np.array(corner) + bis * (law.tool_radius - 0.001) / np.cos(half)
     fx, fy, _ = law.force(contour, *centre, 0.0, 0.0, 1)
-    expected = STIFFNESS_N_M * 0.001 * (np.array(n0) + np.array(n1))
+    expected = TOTAL_STIFFNESS_N_PER_M * 0.001 * (np.array(n0) + np.array(n1))
     np.testing.assert_allclose([fx, fy], expected, rtol=1e-9)

@@ -101,12 +101,12 @@ def test_paper_constant_E_forms_agree():
 
 TAU_S = 0.5  # first-order time constant, s
 COMPLIANCE_M_N = 0.02  # constant robot sensitivity c, m/N
-STIFFNESS_N_M = 40.0  # environment stiffness k, N/m
+TOTAL_STIFFNESS_N_PER_M = 40.0  # environment stiffness k, N/m
 
 
 def test_first_order_small_gain_bound_by_hand():
     # |S + 1/E| / |G| = (c + 1/k) sqrt(1 + (ωτ)^2): minimum c + 1/k at ω = 0.
-    g, c, k = 1 / (TAU_S * s + 1), COMPLIANCE_M_N, STIFFNESS_N_M
+    g, c, k = 1 / (TAU_S * s + 1), COMPLIANCE_M_N, TOTAL_STIFFNESS_N_PER_M
     assert st.small_gain_bound(g, _static(c), k) == pytest.approx(c + 1 / k, rel=1e-12)
     assert st.rigid_bound(g, _static(c)) == pytest.approx(c, rel=1e-12)  # (32): min |S| / |G|
 
@@ -114,18 +114,18 @@ def test_first_order_small_gain_bound_by_hand():
 @pytest.mark.parametrize("h", [0.0, 0.1, 3.0])
 def test_first_order_closed_loop_pole_by_hand(h):
     # (1 + c k)(τ s + 1) + h k = 0.
-    g, c, k = 1 / (TAU_S * s + 1), COMPLIANCE_M_N, STIFFNESS_N_M
+    g, c, k = 1 / (TAU_S * s + 1), COMPLIANCE_M_N, TOTAL_STIFFNESS_N_PER_M
     expected = -(1 + c * k + h * k) / (TAU_S * (1 + c * k))
     np.testing.assert_allclose(st.closed_loop_poles(g, _static(c), k, h), [expected], rtol=1e-10)
 
 
 def test_first_order_never_destabilizes():
-    assert st.max_stable_gain(1 / (TAU_S * s + 1), _static(COMPLIANCE_M_N), STIFFNESS_N_M) == math.inf
+    assert st.max_stable_gain(1 / (TAU_S * s + 1), _static(COMPLIANCE_M_N), TOTAL_STIFFNESS_N_PER_M) == math.inf
 
 
 def test_third_order_root_locus_by_hand():
     # (τ s + 1)^3 + h k = 0 reaches the imaginary axis at h k = 8; (27) gives 1/k; S = 0 gives (32) = 0.
-    g, k = 1 / (TAU_S * s + 1) ** 3, STIFFNESS_N_M
+    g, k = 1 / (TAU_S * s + 1) ** 3, TOTAL_STIFFNESS_N_PER_M
     assert st.max_stable_gain(g, _static(0.0), k) == pytest.approx(8 / k, rel=1e-9)
     assert st.small_gain_bound(g, _static(0.0), k) == pytest.approx(1 / k, rel=1e-12)
     assert st.rigid_bound(g, _static(0.0)) == 0.0  # Kazerooni: "If S is zero, then no H can be obtained"
@@ -135,8 +135,8 @@ def test_resonant_small_gain_bound_interior_minimum():
     # S = 0: h* = 1 / (k max|G|) = 2 ζ sqrt(1 - ζ^2) / k at the resonance peak.
     zeta, wn = 0.2, 3.0
     g = wn**2 / (s**2 + 2 * zeta * wn * s + wn**2)
-    expected = 2 * zeta * math.sqrt(1 - zeta**2) / STIFFNESS_N_M
-    assert st.small_gain_bound(g, _static(0.0), STIFFNESS_N_M) == pytest.approx(expected, rel=1e-9)
+    expected = 2 * zeta * math.sqrt(1 - zeta**2) / TOTAL_STIFFNESS_N_PER_M
+    assert st.small_gain_bound(g, _static(0.0), TOTAL_STIFFNESS_N_PER_M) == pytest.approx(expected, rel=1e-9)
 
 
 @pytest.mark.parametrize("g0", [1.0, 0.8])
@@ -166,7 +166,7 @@ def _diag(a: ct.TransferFunction, b: ct.TransferFunction) -> ct.TransferFunction
     return ct.tf([[a.num[0][0], zero], [zero, b.num[0][0]]], [[a.den[0][0], [1.0]], [[1.0], b.den[0][0]]])
 
 
-CH2 = (1 / (TAU_S * s + 1) ** 3, 0.01 / (s + 2), STIFFNESS_N_M)  # second channel: G, S, k
+CH2 = (1 / (TAU_S * s + 1) ** 3, 0.01 / (s + 2), TOTAL_STIFFNESS_N_PER_M)  # second channel: G, S, k
 
 
 def test_mimo_diagonal_inequality_26_is_per_channel_minimum():
@@ -201,7 +201,7 @@ POLE_A = 0.6  # discrete pole of G(z) = (1 - a) / (z - a), unit DC gain
 
 
 def test_discrete_first_order_closed_forms():
-    g, c, k = ct.tf(1 - POLE_A, [1, -POLE_A], DT_S), COMPLIANCE_M_N, STIFFNESS_N_M
+    g, c, k = ct.tf(1 - POLE_A, [1, -POLE_A], DT_S), COMPLIANCE_M_N, TOTAL_STIFFNESS_N_PER_M
     sd = _static(c, DT_S)
     assert st.small_gain_bound(g, sd, k) == pytest.approx(c + 1 / k, rel=1e-12)  # |G| peaks at z = 1
     # (1 + c k)(z - a) + h k (1 - a) = 0; the pole leaves the unit circle at z = -1.

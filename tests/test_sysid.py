@@ -2,14 +2,14 @@ import numpy as np
 import pytest
 from edgefollow.baselines.design import design_fep
 from edgefollow.envs.backends import ModelBackend
-from edgefollow.envs.loop import PERIOD_S
+from edgefollow.envs.loop import CONTROL_PERIOD_S
 from edgefollow.envs.sysid import compare_with_eq15, eq15, fit_arx, identify
 
 from edgefollow.cli import main
 
 
 def test_identification_on_the_model_backend_recovers_eq15():
-    identified = identify(ModelBackend(PERIOD_S), samples=400, seed=1)
+    identified = identify(ModelBackend(CONTROL_PERIOD_S), samples=400, seed=1)
     num, den = eq15()
     np.testing.assert_allclose(identified.num, num, rtol=1e-8, atol=1e-12)
     np.testing.assert_allclose(identified.den, den, rtol=1e-8, atol=1e-12)
@@ -37,7 +37,7 @@ def test_a_detuned_model_shows_its_error():
 
 
 def test_design_from_the_identified_model():
-    identified = identify(ModelBackend(PERIOD_S), samples=400)
+    identified = identify(ModelBackend(CONTROL_PERIOD_S), samples=400)
     design = design_fep(plant=(identified.num, identified.den))
     reference = design_fep()
     np.testing.assert_allclose(design.K, reference.K, rtol=1e-6)
@@ -58,4 +58,4 @@ def test_sysid_cli_writes_a_png_path_as_the_plot(tmp_path, capsys):
 
 def test_bad_samples():
     with pytest.raises(ValueError, match="samples"):
-        identify(ModelBackend(PERIOD_S), samples=5)
+        identify(ModelBackend(CONTROL_PERIOD_S), samples=5)
