@@ -1,14 +1,14 @@
 """Export a trained run into the zoo (``agents/zoo/<name>/seed<k>/``) with a paper-task summary.
 
-Name resolution and registration of the zoo's agents live in :mod:`edgefollow.agents.zoo`; this module
-only writes into the zoo folder (:data:`edgefollow.agents.zoo.ZOO_DIR`, read at call time).
+Name resolution and registration of the zoo's agents live in :mod:`edgefollow.agents.catalogue`; this module
+only writes into the zoo folder (:data:`edgefollow.agents.catalogue.ZOO_DIR`, read at call time).
 """
 
 from __future__ import annotations
 
 import pathlib
 
-from edgefollow.agents import zoo
+from edgefollow.agents import catalogue as zoo
 from edgefollow.agents.config import TrainConfig, load_config
 from edgefollow.agents.policies import (
     CONFIG_FILE,
@@ -45,7 +45,7 @@ def export_to_zoo(
 
     Args:
         run_dir: A run directory of ``edgefollow train`` (with model.zip and config.yaml).
-        name: The zoo name (a folder under :data:`~edgefollow.agents.zoo.ZOO_DIR`).
+        name: The zoo name (a folder under :data:`~edgefollow.agents.catalogue.ZOO_DIR`).
         seed: The training seed k (default: the run's ``seed``); it must be the run's ``seed``.
         sweep: Evaluate the paper tasks at :data:`SUMMARY_SPEEDS_M_S` into summary.json.
         overwrite: Replace an agent already in the zoo under ``name`` and ``seed`` (the committed agents are

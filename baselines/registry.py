@@ -170,7 +170,7 @@ def unknown_controller(name: str, alternatives: str = "") -> str:
 
 
 #: The entry-point group through which installed packages add controllers: each entry point names a
-#: function that registers them (the zoo's: ``edgefollow.agents.zoo:register_learned_controllers``).
+#: function that registers them (the zoo's: ``edgefollow.agents.catalogue:register_learned_controllers``).
 PLUGIN_GROUP = "edgefollow.controllers"
 #: Checks that raise a more precise error than "unknown controller" for a name (see :func:`register_name_check`).
 NAME_CHECKS: list[Callable[[str], None]] = []

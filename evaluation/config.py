@@ -230,7 +230,7 @@ def seeded_agents(config: EvaluateConfig, specs: tuple[str, ...]) -> dict[str, t
     if not config.training_seeds:
         return {}
     try:
-        from edgefollow.agents.zoo import zoo_agents, zoo_seeds
+        from edgefollow.agents.catalogue import zoo_agents, zoo_seeds
     except ImportError:  # no agents package: nothing to expand
         return {}
     present = set(zoo_agents())

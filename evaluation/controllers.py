@@ -4,10 +4,10 @@ A spec is one of:
 
 * a registry name (``"standard"``, ``"fep"``, ``"fdp"``, ``"fep_nopreview"``, ``"fdp_nopreview"``,
   learned ones such as ``"ppo"``): ``edgefollow.baselines.make_controller(name, env)``; names the
-  registry does not know yet trigger ``edgefollow.agents.zoo.register_learned_controllers()`` first;
+  registry does not know yet trigger ``edgefollow.agents.catalogue.register_learned_controllers()`` first;
 * a directory written by ``edgefollow train`` (or its ``model.zip``, or a checkpoint
   ``checkpoints/<prefix>_<N>_steps.zip`` of it; the run folder holds ``config.yaml``): loaded by
-  :func:`edgefollow.agents.zoo.load_agent`, which checks the observation layout and normalizes with the
+  :func:`edgefollow.agents.catalogue.load_agent`, which checks the observation layout and normalizes with the
   model's own statistics (a checkpoint's ``<prefix>_vecnormalize_<N>_steps.pkl``), refusing a model whose
   statistics are missing;
 * any other saved stable-baselines3 model, ``path/to/model.zip``. The algorithm comes from a sidecar
@@ -82,7 +82,7 @@ def load_controller(spec: str, env: Any) -> Policy:
     if is_model_path(spec):
         path = pathlib.Path(spec)
         if _is_agent_dir(path):
-            from edgefollow.agents.zoo import load_agent  # the agents' own format (also residual agents)
+            from edgefollow.agents.catalogue import load_agent  # the agents' own format (also residual agents)
 
             return load_agent(path, env)
         return load_sb3(path)
@@ -155,7 +155,7 @@ def _not_an_agent(folder: pathlib.Path) -> str:
 def _is_agent_dir(path: pathlib.Path) -> bool:
     """A run folder of ``edgefollow train`` or a zoo name folder (``agents/zoo/ppo``: its seed 0)."""
     try:
-        from edgefollow.agents.zoo import is_agent_dir
+        from edgefollow.agents.catalogue import is_agent_dir
     except ImportError:  # no agents package: only run folders count
         return (path / AGENT_CONFIG_FILE).is_file()
     return is_agent_dir(path)

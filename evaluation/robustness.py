@@ -101,7 +101,7 @@ NOMINAL_LABEL = "nominal"
 
 def default_controllers() -> tuple[str, ...]:
     """:data:`CONTROLLERS` without the :data:`LEARNED` agents absent from the zoo (a warning names them)."""
-    from edgefollow.agents.zoo import ZOO_DIR, zoo_agents
+    from edgefollow.agents.catalogue import ZOO_DIR, zoo_agents
 
     present = set(zoo_agents())
     absent = [name for name in LEARNED if name not in present]
@@ -186,9 +186,9 @@ def agent_layout(spec: str, default_steps: int) -> tuple[int, str]:
     starts its worker processes leaves them a copy of torch's OpenMP pool that deadlocks.
     """
     import yaml
+    from edgefollow.agents.catalogue import ZOO_DIR, agent_dir
     from edgefollow.agents.config import TrainConfig
     from edgefollow.agents.policies import CONFIG_FILE, inference_env_config, observation_layout
-    from edgefollow.agents.zoo import ZOO_DIR, agent_dir
 
     base = spec.partition("@")[0]
     if not ((ZOO_DIR / base).is_dir() or pathlib.Path(spec).exists()):  # a zoo name, a run folder or a .zip

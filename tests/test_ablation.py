@@ -222,7 +222,7 @@ SMALL = ablation_report.EvaluationPlan(
 
 
 def test_a_zoo_run_is_evaluated_on_the_plan() -> None:
-    from edgefollow.agents.zoo import ZOO_DIR
+    from edgefollow.agents.catalogue import ZOO_DIR
     from edgefollow.evaluation.executors import LocalExecutor
 
     plan = dataclasses.replace(SMALL, tasks=("straight",), robustness_tasks=("straight",), rms_task="straight")

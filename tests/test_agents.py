@@ -12,12 +12,12 @@ import torch
 import yaml
 from edgefollow.agents import artifacts, envs
 from edgefollow.agents import train as train_module
+from edgefollow.agents.catalogue import load_agent, register_learned_controllers, zoo_agents, zoo_seeds
 from edgefollow.agents.config import TrainConfig, apply_overrides, load_config, parse_override
 from edgefollow.agents.policies import LearnedController, load_normalizer
 from edgefollow.agents.rollouts import evaluate
 from edgefollow.agents.train import build_model, resume_model, train
 from edgefollow.agents.wrappers import ActionRatePenalty
-from edgefollow.agents.zoo import load_agent, register_learned_controllers, zoo_agents, zoo_seeds
 from stable_baselines3.common.callbacks import BaseCallback
 
 CONFIG_DIR = pathlib.Path(__file__).resolve().parents[1] / "configs" / "agents"

@@ -99,7 +99,7 @@ def test_the_installed_package_wins_over_a_clone_folder_named_edgefollow(tmp_pat
     env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
     done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, env=env)
     assert done.returncode == 0, (
-        f"{done.stderr[-600:]}\n(an editable install made before pyproject's editable mode 'strict' loses to the "
+        f"{done.stderr[-600:]}\n(an editable install made before setup.cfg's editable mode 'strict' loses to the "
         "folder: reinstall with pip install -e .)"
     )
     assert done.stdout.splitlines()[-1] == str(REPO / "edgefollow" / "__init__.py")

@@ -86,7 +86,7 @@ def test_registry_controllers_complete_the_straight_edge_slowly(name):
 
 
 def test_agent_directories_go_through_the_agents_loader(tmp_path, monkeypatch, env):
-    import edgefollow.agents.zoo as zoo
+    import edgefollow.agents.catalogue as zoo
 
     (tmp_path / "model.zip").write_bytes(b"")
     (tmp_path / "config.yaml").write_text("{}")
@@ -98,7 +98,7 @@ def test_agent_directories_go_through_the_agents_loader(tmp_path, monkeypatch, e
 
 
 def test_unknown_names_ask_the_agents_to_register(monkeypatch, env):
-    import edgefollow.agents.zoo as zoo
+    import edgefollow.agents.catalogue as zoo
     from edgefollow.baselines import registry
 
     def register():

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 from edgefollow.agents import load_agent
+from edgefollow.agents.catalogue import zoo_agents
 from edgefollow.agents.inference import numpy_actor
-from edgefollow.agents.zoo import zoo_agents
 
 
 @pytest.mark.parametrize("name", zoo_agents())

@@ -11,7 +11,7 @@ import sys
 
 import gymnasium as gym
 import pytest
-from edgefollow.agents import zoo
+from edgefollow.agents import catalogue as zoo
 from edgefollow.evaluation import commands
 from edgefollow.evaluation.controllers import check_controller_spec, load_controller
 

@@ -4,7 +4,7 @@ import dataclasses
 import warnings
 
 import pytest
-from edgefollow.agents import zoo
+from edgefollow.agents import catalogue as zoo
 from edgefollow.agents.policies import CONFIG_FILE, MODEL_FILE
 from edgefollow.evaluation import robustness as rb
 from edgefollow.evaluation import robustness_report
@@ -230,7 +230,7 @@ def test_an_agent_s_layout_is_read_from_a_relative_run_folder(tmp_path, monkeypa
     """A run folder given relative to the working directory is read as the zoo's are (N_p and window)."""
     import shutil
 
-    from edgefollow.agents.zoo import ZOO_DIR
+    from edgefollow.agents.catalogue import ZOO_DIR
     from edgefollow.evaluation.robustness import agent_layout
 
     shutil.copytree(ZOO_DIR / "ppo_np10" / "seed0", tmp_path / "run")

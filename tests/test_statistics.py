@@ -145,7 +145,7 @@ def test_generalization_rows_put_random_beside_the_test_split():
 def test_a_zoo_name_folder_is_a_controller_spec(tmp_path):
     """``--controllers agents/zoo/ppo`` (the documented form) means the agent's seed 0."""
     import gymnasium as gym
-    from edgefollow.agents.zoo import ZOO_DIR
+    from edgefollow.agents.catalogue import ZOO_DIR
     from edgefollow.evaluation.controllers import check_controller_spec, load_controller
 
     check_controller_spec(str(ZOO_DIR / "ppo"))

@@ -171,7 +171,7 @@ def _variant(spec: Spec, name: str, value: Any) -> Variant:
 
 def _zoo_name(spec: Spec, name: str, where: str) -> str:
     """A zoo agent, or one not trained yet whose config is beside the base (its runs are then missing)."""
-    from edgefollow.agents.zoo import zoo_agents
+    from edgefollow.agents.catalogue import zoo_agents
 
     names = zoo_agents()
     if name in names:
@@ -189,8 +189,8 @@ NOT_RECIPE = ("seed", "progress_bar", "tensorboard", "verbose", "torch_threads",
 def _check_zoo_recipe(spec: Spec, name: str, where: str) -> None:
     """Warn if the zoo agent was trained with another config than ``base`` with the common overrides."""
     import yaml
+    from edgefollow.agents.catalogue import ZOO_DIR, folder_seeds, seed_dir
     from edgefollow.agents.config import TrainConfig, load_config
-    from edgefollow.agents.zoo import ZOO_DIR, folder_seeds, seed_dir
 
     saved = seed_dir(ZOO_DIR / name, folder_seeds(ZOO_DIR / name)[0]) / "config.yaml"
     zoo = _flat(TrainConfig.from_dict(yaml.safe_load(saved.read_text()), str(saved)).to_dict())
@@ -226,7 +226,7 @@ class Run:
 
 def plan_runs(spec: Spec, runs_dir: pathlib.Path) -> list[Run]:
     """Every (variant, seed) of ``spec``, in spec order, with its folder and whether it exists yet."""
-    from edgefollow.agents.zoo import ZOO_DIR, folder_seeds, seed_dir
+    from edgefollow.agents.catalogue import ZOO_DIR, folder_seeds, seed_dir
 
     out = []
     for variant in spec.variants:

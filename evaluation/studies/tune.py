@@ -145,7 +145,7 @@ def _completed(run_dir: pathlib.Path, rows: list[Any]) -> list[bool]:
 
 
 def _agent(run_dir: pathlib.Path, env: Any) -> Any:
-    from edgefollow.agents.zoo import load_agent
+    from edgefollow.agents.catalogue import load_agent
 
     return load_agent(run_dir, env)
 

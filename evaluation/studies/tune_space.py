@@ -21,6 +21,7 @@ every layer of ``policy_kwargs.net_arch`` gets that width (the config's depth is
 from __future__ import annotations
 
 import dataclasses
+import importlib.resources
 import inspect
 import json
 import pathlib
@@ -40,7 +41,7 @@ DEFAULT_DEPTH = 2
 SPACE_KEYS = ("params", "objective", "objective_conditions")
 PARAM_KEYS = ("low", "high", "log", "choices")
 #: The space file shipped with the configs.
-DEFAULT_SPACE = pathlib.Path(__file__).resolve().parents[2] / "configs" / "tuning" / "ppo_space.yaml"
+DEFAULT_SPACE = pathlib.Path(str(importlib.resources.files("edgefollow.configs") / "tuning" / "ppo_space.yaml"))
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ or pick the agent trained for that N_p, e.g. "ppo_np10" for N_p = 10).
 
 from __future__ import annotations
 
+import importlib.resources
 import pathlib
 import re
 from typing import Any
@@ -36,7 +37,7 @@ from edgefollow.agents.policies import (
 from edgefollow.validation import suggest
 
 #: Directory of the committed agents.
-ZOO_DIR = pathlib.Path(__file__).resolve().parent / "zoo"
+ZOO_DIR = pathlib.Path(str(importlib.resources.files("edgefollow.agents") / "zoo"))
 #: The training seed a bare name ("ppo") and a name folder (``agents/zoo/ppo``) stand for.
 DEFAULT_SEED = 0
 #: ``"<name>@<seed>"`` picks a training seed.
