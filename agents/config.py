@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import yaml
+from edgefollow.envs.config import BACKENDS
 
 from edgefollow.validation import suggest
 
@@ -238,6 +239,9 @@ def _check_values(config: TrainConfig) -> None:
     if config.vec_env not in VEC_ENV_KINDS:
         raise ValueError(f"vec_env: expected one of {VEC_ENV_KINDS}, got {config.vec_env!r}")
     backend = config.env_kwargs["backend"]
+    if backend not in BACKENDS:
+        hint = suggest(str(backend), BACKENDS)
+        raise ValueError(f"env_kwargs.backend: unknown backend {backend!r}; expected one of {BACKENDS}.{hint}")
     if config.vec_env == "auto" and backend != "model" and isinstance(config.n_envs, int) and config.n_envs > 1:
         raise ValueError(
             f"vec_env: expected 'subproc' or 'dummy' for backend={backend!r} with n_envs={config.n_envs}, got "

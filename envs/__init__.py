@@ -10,9 +10,9 @@ Each id fixes its task: ``gym.make("EdgeFollow/Straight-v0", task="curved")`` is
 the id for that task (``EdgeFollow/Curved-v0``) rather than silently running another contour.
 
 ``gym.make(id)`` defaults to ``backend="pybullet"`` (the PUMA 560, as :class:`~edgefollow.envs.config.EnvConfig`);
-``gym.make_vec(id, n)`` goes through the ids' ``vector_entry_point`` to the batched *model* backend (NumPy,
-thousands of envs per core), which cannot run PyBullet. Without an explicit ``backend`` it warns once
-(``UserWarning``) naming both; pass ``backend="model"`` to choose it, or
+``gym.make_vec(id, n)`` goes through the ids' ``vector_entry_point`` to the batched *model* backend
+(compiled with numba, thousands of envs per core), which cannot run PyBullet. Without an explicit ``backend`` it
+warns once (``UserWarning``) naming both; pass ``backend="model"`` to choose it, or
 ``gym.make_vec(id, n, vectorization_mode="async", backend="pybullet")`` for PyBullet envs.
 
 ``spec.max_episode_steps`` is None on purpose: the env truncates itself after twice the nominal traversal
@@ -107,7 +107,7 @@ class TaskEntryPoint:
             )
         if self.vector and "backend" not in kwargs:
             warnings.warn(
-                f"gym.make_vec({self.env_id!r}) runs the batched 'model' backend (the planar loop model, NumPy), "
+                f"gym.make_vec({self.env_id!r}) runs the batched 'model' backend (the planar loop model, compiled), "
                 "while gym.make defaults to backend='pybullet' (the PUMA 560); pass backend='model' to choose it "
                 "(and silence this warning), or vectorization_mode='async' with backend='pybullet' for PyBullet envs",
                 UserWarning,

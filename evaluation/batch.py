@@ -37,6 +37,7 @@ from edgefollow.envs.config import EnvConfig
 from edgefollow.envs.episode import END_MARGIN_M, REASON_NAMES, START_OFFSET_M
 from edgefollow.evaluation.controllers import Policy, is_model_path, load_controller, training_budget
 from edgefollow.evaluation.metrics import EpisodeMetrics, episode_metrics
+from edgefollow.evaluation.protocol import checked_actions
 from edgefollow.evaluation.runner import (
     EpisodeJob,
     JobResult,
@@ -231,15 +232,17 @@ def _run(
     actions = np.zeros((n, 1), dtype=np.float32)
     start = True
     stateless = [is_stateless(policy) for policy, _ in groups]
+    names = [_spec(rows[members[0]].policy) for _, members in groups]  # named if a controller breaks the protocol
     alive = np.ones(n, dtype=bool)  # per episode: still running
     starts, running_on = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)  # episode_start flags
     while True:
         flags = starts if start else running_on
-        for (policy, members), pure in zip(groups, stateless, strict=True):
+        for (policy, members), pure, name in zip(groups, stateless, names, strict=True):
             if pure:  # a function of the observation alone: only the running episodes
                 members = members[alive[members]]  # noqa: PLW2901
             # else each policy sees its whole group (its per-env state stays aligned)
-            actions[members], _ = policy.predict(obs[members], episode_start=flags[members], deterministic=True)
+            returned = policy.predict(obs[members], episode_start=flags[members], deterministic=True)
+            actions[members] = checked_actions(name, returned, len(members))
         start = False
         out = model.advance(actions[ids])  # the period's records (model.step without its info dict)
         running = ids[live]
@@ -290,6 +293,11 @@ def fingerprint(policy: Any) -> bytes | None:
     nothing else of it.
     """
     return batch_identity(policy)
+
+
+def _spec(key: Hashable) -> str:
+    """The controller spec of a row's policy key (a job's controller, or the key itself)."""
+    return key.setting.controller if isinstance(key, EpisodeJob) else str(key)
 
 
 def _threads() -> int | None:

@@ -38,8 +38,9 @@ from edgefollow.evaluation.config import (
     quick_config,
     with_controllers,
 )
+from edgefollow.evaluation.protocol import ControllerError
 
-from edgefollow.arguments import INTERRUPTED, USAGE_ERROR, int_at_least, output_dir
+from edgefollow.arguments import INTERRUPTED, RUN_FAILED, USAGE_ERROR, int_at_least, output_dir
 
 DEFAULT_OUT = pathlib.Path("results")
 QUICK_OUT = DEFAULT_OUT / "quick"
@@ -403,6 +404,9 @@ def _evaluate(config: EvaluateConfig, out: pathlib.Path, store: Any, execution: 
     except ImportError as exc:
         print(f"edgefollow evaluate: {exc}", file=sys.stderr)
         return USAGE_ERROR
+    except ControllerError as exc:  # finished jobs stay in the store: the same command resumes after the fix
+        print(f"edgefollow evaluate: {exc}", file=sys.stderr)
+        return RUN_FAILED
     elapsed = time.perf_counter() - start
     written = write_results(results, out, where, draw_figures=execution.figures)
     store.remove()

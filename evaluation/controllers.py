@@ -28,6 +28,7 @@ import os
 import pathlib
 import sys
 import warnings
+import zipfile
 from typing import Any
 
 import numpy as np
@@ -129,6 +130,13 @@ def check_controller_spec(spec: str) -> None:
             found = hasattr(import_module(module), attr)
         except ImportError as exc:
             raise ValueError(f"controller {spec!r}: cannot import module {module!r} ({exc})") from None
+        except SyntaxError as exc:
+            where = f"{exc.filename}:{exc.lineno}" if exc.filename else f"line {exc.lineno}"
+            raise ValueError(f"controller {spec!r}: module {module!r} does not compile: {exc.msg} at {where}") from None
+        except Exception as exc:  # noqa: BLE001 - the user's module raised while it was imported
+            raise ValueError(
+                f"controller {spec!r}: importing module {module!r} raised {type(exc).__name__}: {exc}"
+            ) from None
         if not found:
             raise ValueError(f"controller {spec!r}: module {module!r} has no attribute {attr!r}")
         return
@@ -166,9 +174,10 @@ def check_registered_name(name: str, alternatives: str = "") -> None:
 
     ``alternatives``: the other accepted forms, named in the message (e.g. "a saved model path").
     """
-    from edgefollow.baselines.registry import unknown_controller
+    from edgefollow.baselines.registry import check_learned_seed, unknown_controller
 
     if name not in _registered(name):
+        check_learned_seed(name)  # "<agent>@<k>" of a saved agent without seed k: the seeds it has
         raise ValueError(unknown_controller(name, alternatives))
 
 
@@ -188,10 +197,7 @@ def _registered(name: str) -> tuple[str, ...]:
     from edgefollow.baselines import controller_names, discover_learned_controllers
 
     if name not in controller_names():
-        try:  # learned controllers ("ppo", ...) join the registry when the agents package registers them
-            discover_learned_controllers()
-        except ImportError:
-            pass
+        discover_learned_controllers()  # learned controllers ("ppo", ...) join through their entry point
     return controller_names()
 
 
@@ -209,6 +215,8 @@ def load_sb3(path: pathlib.Path) -> SB3Policy:
     """
     if not path.is_file():
         raise FileNotFoundError(f"controller: no saved model at {path}; expected an SB3 .zip file")
+    if not zipfile.is_zipfile(path):
+        raise ValueError(f"controller {path}: not a zip archive; expected a stable-baselines3 model (.zip)")
     model = _load_algorithm(path, _algorithm_candidates(path))
     stats = normalizer_file(path)
     if not stats.is_file():  # an SB3 file does not say whether it was trained on normalized observations

@@ -17,6 +17,7 @@ from edgefollow.envs import ENV_ID_OF_TASK
 from edgefollow.envs.edge_env import END_MARGIN_M, START_OFFSET_M
 from edgefollow.evaluation.controllers import Policy, load_controller, training_budget
 from edgefollow.evaluation.metrics import EpisodeMetrics, episode_metrics
+from edgefollow.evaluation.protocol import checked_actions
 
 import edgefollow  # noqa: F401  (registers the env ids)
 
@@ -92,7 +93,8 @@ def run_job(job: EpisodeJob) -> JobResult:
     env = make_env(job.setting, job.tangential_speed)
     try:
         policy = load_controller(job.setting.controller, env)
-        episodes = tuple(run_episode(env, policy, seed, job.keep_trace) for seed in job.seeds)
+        name = job.setting.controller
+        episodes = tuple(run_episode(env, policy, seed, job.keep_trace, name) for seed in job.seeds)
         return JobResult(job, episodes, training_budget(policy))
     finally:
         env.close()
@@ -111,8 +113,13 @@ def _share_models() -> None:
     share_loaded_models(True)
 
 
-def run_episode(env: gym.Env, policy: Policy, seed: int, keep_trace: bool = False) -> EpisodeMetrics:
-    """Roll out one deterministic episode from ``reset(seed=seed)`` and measure it."""
+def run_episode(
+    env: gym.Env, policy: Policy, seed: int, keep_trace: bool = False, name: str = "controller"
+) -> EpisodeMetrics:
+    """Roll out one deterministic episode from ``reset(seed=seed)`` and measure it.
+
+    ``name`` (the controller's spec) is named if the controller breaks the protocol (:mod:`protocol`).
+    """
     observation, _ = env.reset(seed=seed)
     state: Any = None
     start = True
@@ -121,7 +128,8 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, keep_trace: bool = Fals
     info: dict[str, Any] = {}
     terminated = truncated = False
     while not (terminated or truncated):
-        action, state = policy.predict(observation, state=state, episode_start=np.array([start]), deterministic=True)
+        returned = policy.predict(observation, state=state, episode_start=np.array([start]), deterministic=True)
+        action, state = checked_actions(name, returned, None), returned[1]
         start = False
         observation, _, terminated, truncated, info = env.step(action)
         errors.append(float(info["force_error"]))
