@@ -282,11 +282,11 @@ def _check_env_ids(config: TrainConfig) -> None:
 
 def _check_env_kwargs(config: TrainConfig) -> None:
     """The env arguments (and the evaluation's overrides) as the env itself checks them."""
-    from edgefollow.agents.policies import env_config
+    from edgefollow.agents.policies import config_of_env_kwargs
 
     for name, kwargs in (("env_kwargs", config.env_kwargs), ("eval_env_kwargs", config.eval_env_kwargs)):
         try:
-            env_config({**config.env_kwargs, **kwargs})
+            config_of_env_kwargs({**config.env_kwargs, **kwargs})
         except (TypeError, ValueError) as exc:
             raise ValueError(f"{name}: {exc}") from None
 

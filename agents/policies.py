@@ -69,10 +69,10 @@ def observation_layout(config: TrainConfig) -> tuple[int, int]:
 
 def inference_env_config(config: TrainConfig) -> Any:
     """The training env's :class:`EnvConfig` (its static parameters; for the base controller)."""
-    return env_config(config.env_kwargs)
+    return config_of_env_kwargs(config.env_kwargs)
 
 
-def env_config(env_kwargs: dict[str, Any]) -> Any:
+def config_of_env_kwargs(env_kwargs: dict[str, Any]) -> Any:
     """:class:`EnvConfig` of a training config's env arguments (without the batched-only ones)."""
     from edgefollow.envs.config import EnvConfig
 

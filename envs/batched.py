@@ -44,7 +44,7 @@ from edgefollow.envs.contours import Contour
 from edgefollow.envs.edge_env import NOISE_BLOCK
 from edgefollow.envs.episode import START_OFFSET_M
 from edgefollow.envs.observation import ObservationLayout
-from edgefollow.envs.step_layout import Period, Work
+from edgefollow.envs.step_layout import StepResult, Work
 from edgefollow.envs.tasks import make_contour, user_contour
 from gymnasium.utils import seeding
 
@@ -79,7 +79,9 @@ class BatchedEdgeModel:
     """
 
     #: Attributes with a leading row axis (what :meth:`keep` subsets).
-    ROW_ARRAYS = ("cid", "_drawn", "state", "params", "buffers", "obs", "_out", "_quiet", "_scratch", "_blocks", "_at")
+    ROW_ARRAYS = (
+        "cid", "_redraws", "state", "params", "buffers", "obs", "_out", "_quiet", "_scratch", "_blocks", "_at"
+    )  # fmt: skip
     ROW_LISTS = ("rngs", "configs")
 
     def __init__(
@@ -117,9 +119,9 @@ class BatchedEdgeModel:
         self.rngs: list[np.random.Generator | None] = [None] * num_envs
         n = num_envs
         fixed = _fixed_contours(n, row_contours, contour, random_pool_size)
-        # per row: its contour is drawn at each reset from its generator (the Random task's)
+        # per row: whether it draws its contour at each reset from its generator (the Random task's)
         drawn = contour is None and task == "random" and random_pool_size is None
-        self._drawn = np.full(n, drawn) if fixed is None else np.array([c is None for c in fixed])
+        self._redraws = np.full(n, drawn) if fixed is None else np.array([c is None for c in fixed])
         self.per_row_contours = fixed is not None or drawn
         self.cid = np.arange(n, dtype=np.int64) if self.per_row_contours else np.zeros(n, dtype=np.int64)
         pool_seed = RANDOM_POOL_SEED if seed is None else seed
@@ -136,7 +138,7 @@ class BatchedEdgeModel:
         delay = max(c.max_delay for c in self.configs)  # every row's delay ring fits the longest
         self.buffers = np.zeros((n, lay.buffer_layout(config.preview_steps, config.history, delay)[-1]))
         self.obs = np.zeros((n, self.layout.size), dtype=np.float32)
-        self._out = np.zeros(n, dtype=lay.PERIOD)
+        self._out = np.zeros(n, dtype=lay.STEP_RESULT)
         self._quiet = np.zeros((n, 2))  # the noise draws when there is no sensor noise
         self._all = np.arange(n)
         self._scratch = np.empty((n, kernels.SCRATCH_ROWS, 3))  # per env: its contact queries' work rows
@@ -187,27 +189,27 @@ class BatchedEdgeModel:
         seeds = _seeds(seed, m)
         if m == 0:
             return
-        draws: list[EpisodeDraw] = []
+        episode_draws: list[EpisodeDraw] = []
         contours: list[Contour] = []
         for r, i in enumerate(index):
             row_seed = None if seeds is None else seeds[r]
             if row_seed is not None or self.rngs[i] is None:
                 self.rngs[i] = seeding.np_random(row_seed)[0]
             draw, new = self._draw_episode(i, row_seed)
-            draws.append(draw)
+            episode_draws.append(draw)
             if new is not None:
                 contours.append(new)
         if contours:
-            self._place_contours(index[self._drawn[index]], contours)
+            self._place_contours(index[self._redraws[index]], contours)
         self._at[index] = NOISE_BLOCK  # the first reading draws a new block, as the single env's
-        self._start(index, EpisodeDraw(*(np.array(values) for values in zip(*draws, strict=True))))
+        self._start(index, EpisodeDraw(*(np.array(values) for values in zip(*episode_draws, strict=True))))
 
     def _draw_episode(self, i: int, seed: int | None) -> tuple[EpisodeDraw, Contour | None]:
         """Row i's episode draws, in the single env's order: the new contour, then :meth:`EnvConfig.draw`."""
         config, rng = self.configs[i], self.rngs[i]
         assert rng is not None  # set by reset
         contour = None
-        if self._drawn[i]:
+        if self._redraws[i]:
             contour = _random_contour(rng, seed, config.contour_options)
         elif not self.per_row_contours and len(self.pool.contours) > 1:  # random_pool_size
             self.cid[i] = rng.integers(len(self.pool.contours))
@@ -271,7 +273,7 @@ class BatchedEdgeModel:
     def _rows(self, what: int, rows: np.ndarray, velocity: np.ndarray | None = None, noisy: bool = True) -> None:
         """:func:`step_kernel.batched_rows` for ``rows``, with their sensor-noise draws (if ``noisy``)."""
         m = len(rows)
-        noise = self._draws(rows) if noisy else self._quiet[:m]
+        noise = self._noise_draws(rows) if noisy else self._quiet[:m]
         self._numba.set_num_threads(self.num_threads)
         self._step.batched_rows(
             what,
@@ -284,7 +286,7 @@ class BatchedEdgeModel:
             self.obs,
         )
 
-    def _draws(self, rows: np.ndarray) -> np.ndarray:
+    def _noise_draws(self, rows: np.ndarray) -> np.ndarray:
         """(m, 2): the next two draws of every row's noise stream for one sensor reading (zeros if noiseless).
 
         Each row reads its block of ``NOISE_BLOCK`` standard normals drawn from its own generator and draws
@@ -320,13 +322,13 @@ class BatchedEdgeModel:
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Step every environment; returns obs, reward, terminated, truncated, info (before auto-reset)."""
         out = self.advance(actions)
-        p = Period._make(out[name].copy() for name in Period._fields)
+        p = StepResult._make(out[name].copy() for name in StepResult._fields)
         rewards = (p.reward_force, p.reward_effort)
         info = episode.info(p.force, p.v_n, p.arc, np.stack((p.x, p.y), -1), p.code, self.draws, *rewards)
         return self.obs.copy(), p.reward_force + p.reward_effort, p.code > 0, p.truncated, info
 
     def advance(self, actions: np.ndarray) -> np.ndarray:
-        """Step every environment and return its period's results only: the :data:`~step_layout.PERIOD` records.
+        """Step every environment and return its period's results only: the :data:`~step_layout.STEP_RESULT` records.
 
         What :meth:`step` computes, without the copies and the ``info`` dict (the batched evaluation's
         step; :attr:`obs` holds the new observations). The records are overwritten by the next step.
@@ -337,7 +339,7 @@ class BatchedEdgeModel:
         a = a.reshape(self.n)
         if not np.isfinite(a).all():
             raise ValueError("actions: expected finite numbers, found NaN or infinity")
-        work = Work(self.buffers, self._draws(self._all), self._scratch)
+        work = Work(self.buffers, self._noise_draws(self._all), self._scratch)
         args = (self._contours_of_envs, self.state, self.params, work, a, self.obs, self._out)
         if self.num_threads == 1 or self.n < SERIAL_BELOW:  # the whole period of every env (step_kernel.model_step)
             self._step.batched_step_serial(*args)
@@ -360,9 +362,9 @@ class BatchedEdgeModel:
             state["speed"].copy(),
             state["stiffness"].copy(),
             params["friction"].copy(),
-            params["noise_std"].copy(),
-            params["bias"].copy(),
-            params["delay"].copy(),
+            params["force_noise_std"].copy(),
+            params["bias_force"].copy(),
+            params["measurement_delay"].copy(),
         )
 
     @property

@@ -39,10 +39,10 @@ import itertools
 import math
 import time
 import warnings
-from collections.abc import Callable
 
 import numpy as np
 from edgefollow.envs import puma560
+from edgefollow.envs.backends import ContactCallback
 from edgefollow.envs.constants import CONTROL_PERIOD_S
 from edgefollow.envs.jit import machine_code, njit
 from edgefollow.envs.quiet import quiet_native_output
@@ -53,7 +53,6 @@ with quiet_native_output():  # "pybullet build time: ..." on import
     from pybullet_utils import bullet_client
 
 Vec2 = tuple[float, float]
-ContactForce = Callable[[float, float, float, float], Vec2]  # (x, y, vx, vy) -> (fx, fy)
 
 SUBSTEP_S = 0.002  # largest physics substep
 GRAVITY_M_S2 = puma560.GRAVITY_M_S2
@@ -331,7 +330,7 @@ class PyBulletBackend:
         if self.gui:
             self.show_in_gui(None, 0.0)
 
-    def step(self, target: Vec2, contact_force: ContactForce) -> tuple[Vec2, Vec2]:
+    def step(self, target: Vec2, contact_force: ContactCallback) -> tuple[Vec2, Vec2]:
         """Advance one control period with the tip tracking ``target`` and feeling ``contact_force``.
 
         Args:

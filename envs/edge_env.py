@@ -246,7 +246,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
             period = self._model_step(self._arrays, state_row, params_row, self._work, a, obs)
         else:
             period = self._backend_step(a, obs)
-        # Period's fields, unpacked: naming them (Period._make, then attribute reads) cost 10-12 % of this step
+        # Period's fields, unpacked: naming them (StepResult._make, then attribute reads) cost 10-12 % of this step
         # (median paired ratios of 40 alternated samples against the unpacked step, Curved and Step).
         reward_force, reward_effort, code, truncated, force, v_n, arc, x, y = period
         if self.render_mode is not None:
@@ -257,7 +257,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         return obs, reward_force + reward_effort, code != 0, truncated, info
 
     def _backend_step(self, a: float, obs: np.ndarray) -> tuple:
-        """The period of a simulating backend (PyBullet): a :class:`~edgefollow.envs.step_layout.Period` as a tuple."""
+        """The period of a simulating backend (PyBullet): a :class:`~edgefollow.envs.step_layout.StepResult`, flat."""
         params_row, state_row = self._rows
         target_x, target_y, v_n = self._command(state_row, params_row, a)
         moved = self.backend.step((target_x, target_y), self._contact_callback())

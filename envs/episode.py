@@ -77,9 +77,9 @@ def place(config: EnvConfig, state: np.ndarray, params: np.ndarray, start: Start
     state[:] = 0
     state["origin"], state["tool"], state["frame"], state["point"] = origin, origin, start.normal, start.point
     state["arc"], state["hint"], state["speed"], state["stiffness"] = START_OFFSET_M, start.hint, speed, stiffness
-    params["friction"], params["noise_std"] = draw.friction, draw.force_noise_std
-    params["delay"] = draw.measurement_delay
-    params["bias"], params["ceiling"] = bias, config.ceiling_of(bias)
+    params["friction"], params["force_noise_std"] = draw.friction, draw.force_noise_std
+    params["measurement_delay"] = draw.measurement_delay
+    params["bias_force"], params["force_ceiling"] = bias, config.ceiling_of(bias)
     params["success_arc"] = start.length - END_MARGIN_M
     params["max_steps"] = period_limit(config, start.length, speed)
     return origin
@@ -125,7 +125,7 @@ def info(
     ``tool``: the tool centre (m), an (x, y) pair or (n, 2); ``code``: the :class:`Termination` code;
     ``draw``: the episode's :class:`~edgefollow.envs.config.EpisodeDraw` (v_d m/s, K_t N/m, mu, noise std N,
     f_d N, delay periods; per env in a batch); the reward terms of a step (a reset has none). Explicit
-    values rather than a :class:`~edgefollow.envs.step_layout.Period`: naming the single env's period costs
+    values rather than a :class:`~edgefollow.envs.step_layout.StepResult`: naming the single env's period costs
     10 % of its step (see :meth:`EdgeFollowEnv.step`); one dict literal, as inserting the reward terms
     afterwards would resize it.
     """

@@ -14,7 +14,7 @@ functions; they are the loop of docs/design.md §1 written once:
 3. :func:`sense`: the closest contour point and the wrist sensor (noise, saturation); then :func:`finish`:
    the sensor delay, the constraint frame n = F/|F|, the histories, the preview window (Yong eq. 2), the
    observation, the termination checks and the reward terms, returned as a
-   :class:`~edgefollow.envs.step_layout.Period`.
+   :class:`~edgefollow.envs.step_layout.StepResult`.
 
 One env is ``state`` and ``params``, records of :mod:`edgefollow.envs.step_layout` (``STATE``, ``PARAMS``),
 its :class:`~edgefollow.envs.step_layout.Work` arrays and the read-only
@@ -22,7 +22,7 @@ its :class:`~edgefollow.envs.step_layout.Work` arrays and the read-only
 arrays and passes ``state[i]``. An env held in Python passes its records as one-row arrays to the per-step
 entries :func:`model_step_row`, :func:`command_row` and :func:`backend_finish_row`: numba unboxes a
 one-row array in 0.15 us where a record scalar (``numpy.void``) costs 1.1 us. These entries return the
-:class:`~edgefollow.envs.step_layout.Period` as a plain tuple in its field order (the one flat result):
+:class:`~edgefollow.envs.step_layout.StepResult` as a plain tuple in its field order (the one flat result):
 numba boxes a NamedTuple by calling its class, 1.2 us against 0.18 us for the tuple (medians of 30
 alternated samples, numba 0.68), and naming it in Python costs 10 % of the env's step (``EdgeFollowEnv.step``).
 
@@ -52,7 +52,7 @@ from edgefollow.envs.step_layout import (
     REWARD_FORCE_SCALE_N,
     REWARD_FORCE_WEIGHT,
     STATE,
-    Period,
+    StepResult,
     Termination,
     Work,
 )
@@ -71,7 +71,7 @@ _CONTACT_LOSS, _SATURATION, _WORKSPACE = (
 @njit
 def error(params: Any, force: float) -> float:
     """The observed force error e = f - f_d (N), saturated at +- FORCE_BOUND_N."""
-    return k.py_min(k.py_max(force - params.bias, -FORCE_BOUND_N), FORCE_BOUND_N)
+    return k.py_min(k.py_max(force - params.bias_force, -FORCE_BOUND_N), FORCE_BOUND_N)
 
 
 @njit
@@ -117,7 +117,7 @@ def model_contact(
     """
     period = params.period
     vx, vy = (x - state.tool[0]) / period, (y - state.tool[1]) / period
-    count = k.contact_features(contour.pieces, contour.vertices, x, y, state.hint, params.radius, scratch)
+    count = k.contact_features(contour.pieces, contour.vertices, x, y, state.hint, params.tool_radius, scratch)
     fx, fy, _ = k.feature_force(scratch, count, vx, vy, state.stiffness, params.friction)  # = kernels.contact_force
     return fx, fy, count
 
@@ -136,7 +136,7 @@ def sense(
 @njit
 def read_sensor(state: Any, params: Any, noise: np.ndarray, fx: float, fy: float) -> float:
     """The wrist sensor: noise (two draws from ``noise``), per-axis saturation; stores and returns the magnitude."""
-    std = params.noise_std
+    std = params.force_noise_std
     if std > 0.0:
         at = state.noise_at
         fx += std * noise[at]
@@ -161,10 +161,10 @@ def update_frame(state: Any, params: Any, fx: float, fy: float) -> None:
 @njit
 def delayed(state: Any, params: Any, buffers: np.ndarray) -> tuple[float, float, float]:
     """The reading the controller sees, ``measurement_delay`` periods old: ``(fx, fy, |F|)``."""
-    depth = params.delay + 1
+    depth = params.measurement_delay + 1
     if depth == 1:
         return state.measured[0], state.measured[1], state.force
-    ring = buffer_layout(params.preview, params.history, depth - 1)[3]
+    ring = buffer_layout(params.preview_steps, params.history, depth - 1)[3]
     head = state.ring_at
     at = ring + 3 * head
     buffers[at], buffers[at + 1], buffers[at + 2] = state.measured[0], state.measured[1], state.force
@@ -181,21 +181,21 @@ def preview_window(
     """``EdgeFollowEnv.preview``: ``out[i - 1] = K_t (p(c) - p(c + i v_d T t))``, i = 1..len(out) (Yong eq. 2).
 
     p is the static engagement (:func:`~edgefollow.envs.kernels.static_contact`), c the tool centre at
-    ``state.arc`` on piece ``state.hint``, t = rot90(n): n the force frame with ``params.path``, else the
+    ``state.arc`` on piece ``state.hint``, t = rot90(n): n the force frame with ``params.path_preview``, else the
     true edge normal (the static resultant's direction; out of contact the direction from the closest
     point to the tool if that is on the frame's side, else the contour normal). ``scratch``: a
     :func:`~edgefollow.envs.kernels.scratch` array; ``known`` >= 0: it already holds that many features,
     the contact features at the tool with this hint (the period's contact force found them), else -1.
     """
     pieces, vertices, ends, starts = contour.pieces, contour.vertices, contour.ends, contour.starts
-    x, y, hint, s, radius = state.tool[0], state.tool[1], state.hint, state.arc, params.radius
+    x, y, hint, s, radius = state.tool[0], state.tool[1], state.hint, state.arc, params.tool_radius
     step = state.speed * params.period
     if known >= 0:
         now, rx, ry = k.static_of_features(pieces, ends, x, y, hint, radius, scratch, known)
     else:
         now, rx, ry = k.static_contact(pieces, vertices, ends, x, y, hint, radius, scratch)
     frame_x, frame_y = state.frame[0], state.frame[1]
-    if params.path:
+    if params.path_preview:
         nx, ny = frame_x, frame_y
     elif rx != 0.0 or ry != 0.0:
         nx, ny = rx, ry
@@ -208,7 +208,7 @@ def preview_window(
             nx, ny = k.edge_normal_at(pieces, starts, s)
     last = len(starts) - 2  # indices_ahead, inlined: each probe searched around the piece i step further on
     walk, probe_hint = step >= 0.0 and 0 <= hint <= last and starts[hint] <= s, hint
-    gain = params.gain
+    gain = params.preview_gain
     for i in range(1, len(out) + 1):
         if walk:
             while probe_hint < last and starts[probe_hint + 1] <= s + i * step:
@@ -229,8 +229,8 @@ def observe(
 
     ``known``: see :func:`preview_window`.
     """
-    n_p, h, buffers = params.preview, params.history, work.buffers
-    errors, commands, at, _, _ = buffer_layout(n_p, h, params.delay)
+    n_p, h, buffers = params.preview_steps, params.history, work.buffers
+    errors, commands, at, _, _ = buffer_layout(n_p, h, params.measurement_delay)
     preview = buffers[at : at + n_p]
     preview_window(contour, state, params, preview, work.scratch, known)  # Yong eq. (2)
     obs[0] = error(params, seen)
@@ -245,8 +245,8 @@ def observe(
 @njit
 def finish(
     contour: ContourArrays, state: Any, params: Any, work: Work, a: float, v_n: float, obs: np.ndarray, known: int
-) -> Period:
-    """Step 3, after the backend and :func:`sense`: the period's :class:`Period`; fills ``obs``.
+) -> StepResult:
+    """Step 3, after the backend and :func:`sense`: the period's :class:`StepResult`; fills ``obs``.
 
     ``code``: a :class:`Termination` (0: not terminated); ``truncated``: not terminated and the episode's
     period limit reached. ``known``: the number of contact features ``work.scratch`` holds for the tool's
@@ -267,10 +267,10 @@ def finish(
     state.steps += 1
     observe(contour, state, params, work, seen, obs, known)
     code = termination(state, params, force, a)
-    reward_force = REWARD_FORCE_WEIGHT * math.exp(-k.py_square((force - params.bias) / REWARD_FORCE_SCALE_N))
+    reward_force = REWARD_FORCE_WEIGHT * math.exp(-k.py_square((force - params.bias_force) / REWARD_FORCE_SCALE_N))
     truncated = code == _NONE and state.steps >= params.max_steps
     reward_effort = REWARD_EFFORT_WEIGHT * (1.0 - a * a)
-    return Period(reward_force, reward_effort, code, truncated, force, v_n, state.arc, state.tool[0], state.tool[1])
+    return StepResult(reward_force, reward_effort, code, truncated, force, v_n, state.arc, state.tool[0], state.tool[1])
 
 
 @njit
@@ -280,13 +280,13 @@ def termination(state: Any, params: Any, force: float, a: float) -> int:
     state.saturated = state.saturated + 1 if abs(a) >= 1.0 else 0
     if state.arc >= params.success_arc:
         return _SUCCESS
-    if force > params.ceiling:
+    if force > params.force_ceiling:
         return _EXCESSIVE_FORCE
-    if state.low >= params.loss_steps:
+    if state.low >= params.contact_loss_steps:
         return _CONTACT_LOSS
     if state.saturated >= params.saturation_steps:
         return _SATURATION
-    if k.py_hypot(state.tool[0] - state.point[0], state.tool[1] - state.point[1]) > params.away:
+    if k.py_hypot(state.tool[0] - state.point[0], state.tool[1] - state.point[1]) > params.workspace_limit:
         return _WORKSPACE
     return _NONE
 
@@ -300,7 +300,7 @@ def model_advance(contour: ContourArrays, state: Any, params: Any, work: Work, v
 
 
 @njit
-def model_step(contour: ContourArrays, state: Any, params: Any, work: Work, a: float, obs: np.ndarray) -> Period:
+def model_step(contour: ContourArrays, state: Any, params: Any, work: Work, a: float, obs: np.ndarray) -> StepResult:
     """One period on the model backend: the command, the contact law at the target, the sensor, :func:`finish`.
 
     The preview reuses the period's contact features if the tool is still on the period's starting piece.
@@ -323,7 +323,7 @@ def backend_finish(
     v_n: float,
     moved: tuple[tuple[float, float], tuple[float, float]],
     obs: np.ndarray,
-) -> Period:
+) -> StepResult:
     """After a simulating backend's period: :func:`sense` of ``moved`` = ((x, y) m, (fx, fy) N), :func:`finish`.
 
     The substeps' contact features are not at the final position, so the preview queries the contact anew.
@@ -363,7 +363,7 @@ def substep_force(
 @njit
 def start(contour: ContourArrays, state: Any, params: Any, work: Work, obs: np.ndarray) -> None:
     """After the reset's reading: fill the delay ring and the histories with it; the first observation into ``obs``."""
-    n_p, h, delay, buffers = params.preview, params.history, params.delay, work.buffers
+    n_p, h, delay, buffers = params.preview_steps, params.history, params.measurement_delay, work.buffers
     errors, commands, _, ring, _ = buffer_layout(n_p, h, delay)
     for j in range(delay + 1):  # before the episode the reading was steady (docs/design.md §1)
         buffers[ring + 3 * j], buffers[ring + 3 * j + 1] = state.measured[0], state.measured[1]
@@ -429,7 +429,7 @@ def step_env(
     out: np.ndarray,
     i: int,
 ) -> None:
-    """:func:`model_step` of env i of the batch; ``out[i]``: its :class:`Period` (a ``PERIOD`` record).
+    """:func:`model_step` of env i of the batch; ``out[i]``: its :class:`StepResult` (a ``STEP_RESULT`` record).
 
     Env i runs on its contour of the pool (:func:`~edgefollow.envs.kernels.pooled_contour`) with its rows of
     the (n,) record arrays and of ``work`` (``work.noise[i]`` its two draws) and ``actions[i]`` its action
@@ -503,7 +503,7 @@ def batched_rows(
         env.noise_at = 0
         if what == ROWS_READ:
             x, y = env.tool[0], env.tool[1]
-            law = (p.radius, env.stiffness, p.friction)
+            law = (p.tool_radius, env.stiffness, p.friction)
             fx, fy, _ = k.contact_force(contour, x, y, 0.0, 0.0, env.hint, law, w.scratch)
             read_sensor(env, p, w.noise, fx, fy)
         elif what == ROWS_APPROACH:

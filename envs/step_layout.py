@@ -10,7 +10,7 @@ state is two NumPy records and one float64 array:
 
 numba reads a record field as a load at a constant offset, as it read the former arrays' constant indices;
 integers (the piece, the counters, N_p, h, the delay) are int64 fields, flags booleans. One period's
-results are a :class:`Period`; its termination code a :class:`Termination`. The reward constants live
+results are a :class:`StepResult`; its termination code a :class:`Termination`. The reward constants live
 here too: the kernels compile them in, and the envs name them in ``info``.
 """
 
@@ -73,26 +73,26 @@ class ParamsField(NamedTuple):
 PARAMS_FIELDS = (
     ParamsField(Field("period", np.float64, (), "the control period T (s)"), lambda c: c.period),
     ParamsField(Field("max_normal_speed", np.float64, (), "the actuator limit (m/s)"), lambda c: c.max_normal_speed),
-    ParamsField(Field("radius", np.float64, (), "the tool radius (m)"), lambda c: c.tool_radius),
+    ParamsField(Field("tool_radius", np.float64, (), "the tool radius (m)"), lambda c: c.tool_radius),
     ParamsField(Field("friction", np.float64, (), "the friction coefficient mu"), lambda c: c.friction),
-    ParamsField(Field("noise_std", np.float64, (), "the sensor noise std (N)"), lambda c: c.force_noise_std),
+    ParamsField(Field("force_noise_std", np.float64, (), "the sensor noise std (N)"), lambda c: c.force_noise_std),
     ParamsField(Field("sensor_range", np.float64, (), "the sensor's range (N)"), lambda c: c.sensor_range),
     ParamsField(Field("min_force", np.float64, (), "the frame and contact-loss threshold (N)"), lambda c: c.min_force),
-    ParamsField(Field("bias", np.float64, (), "the bias force f_d (N)"), lambda c: c.bias_force),
-    ParamsField(Field("gain", np.float64, (), "the preview gain K_t (N/m)"), lambda c: c.preview_gain),
-    ParamsField(Field("path", np.bool_, (), "the path preview window"), lambda c: c.preview_model == "path"),
-    ParamsField(Field("ceiling", np.float64, (), "the excessive-force threshold (N)"), lambda c: c.force_ceiling),
-    ParamsField(Field("loss_steps", np.int64, (), "the contact-loss count"), lambda c: c.contact_loss_steps),
+    ParamsField(Field("bias_force", np.float64, (), "the bias force f_d (N)"), lambda c: c.bias_force),
+    ParamsField(Field("preview_gain", np.float64, (), "the preview gain K_t (N/m)"), lambda c: c.preview_gain),
+    ParamsField(Field("path_preview", np.bool_, (), "the path preview window"), lambda c: c.preview_model == "path"),
+    ParamsField(Field("force_ceiling", np.float64, (), "the excessive-force threshold (N)"), lambda c: c.force_ceiling),
+    ParamsField(Field("contact_loss_steps", np.int64, (), "the contact-loss count"), lambda c: c.contact_loss_steps),
     ParamsField(Field("saturation_steps", np.int64, (), "the saturation count"), lambda c: c.saturation_steps),
     ParamsField(
-        Field("away", np.float64, (), "the workspace limit: tool radius + margin (m)"),
+        Field("workspace_limit", np.float64, (), "the workspace limit: tool radius + margin (m)"),
         lambda c: c.tool_radius + c.workspace_margin,
     ),
     ParamsField(Field("success_arc", np.float64, (), "the arc length of success (m)"), None),
     ParamsField(Field("max_steps", np.int64, (), "the truncation period"), None),
-    ParamsField(Field("preview", np.int64, (), "N_p, the preview steps"), lambda c: c.preview_steps),
+    ParamsField(Field("preview_steps", np.int64, (), "N_p, the preview steps"), lambda c: c.preview_steps),
     ParamsField(Field("history", np.int64, (), "h, the history length"), lambda c: c.history),
-    ParamsField(Field("delay", np.int64, (), "the sensor delay (periods)"), lambda c: c.measurement_delay),
+    ParamsField(Field("measurement_delay", np.int64, (), "the sensor delay (periods)"), lambda c: c.measurement_delay),
 )
 
 
@@ -125,7 +125,7 @@ class Termination(enum.IntEnum):
 REASONS = tuple("" if code is Termination.none else code.name for code in Termination)
 
 
-class Period(NamedTuple):
+class StepResult(NamedTuple):
     """One period's results (returned by the step kernels)."""
 
     reward_force: float
@@ -139,8 +139,8 @@ class Period(NamedTuple):
     y: float
 
 
-#: :class:`Period` as a record (the batched step's results, one per env).
-PERIOD = np.dtype([(name, np.dtype(kind)) for name, kind in typing.get_type_hints(Period).items()], align=True)
+#: :class:`StepResult` as a record (the batched step's results, one per env).
+STEP_RESULT = np.dtype([(name, np.dtype(kind)) for name, kind in typing.get_type_hints(StepResult).items()], align=True)
 
 
 def buffer_layout(preview_steps: int, history: int, delay: int) -> tuple[int, int, int, int, int]:

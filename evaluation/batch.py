@@ -246,7 +246,7 @@ def _run(
         start = False
         out = model.advance(actions[ids])  # the period's records (model.step without its info dict)
         running = ids[live]
-        bias = model.params["bias"][live]  # f_d: info["force_error"] is the sensed |F| - f_d
+        bias = model.params["bias_force"][live]  # f_d: info["force_error"] is the sensed |F| - f_d
         trace.append((running, out["force"][live] - bias, out["v_n"][live]))
         obs[running] = model.obs[live]
         ended = live & ((out["code"] > 0) | out["truncated"])
@@ -351,11 +351,8 @@ def _single_env(row: EpisodeRow) -> Any:
 @contextlib.contextmanager
 def _shared_models() -> Iterator[None]:
     """Load a zoo agent's network once for all the controllers of a batch (restored afterwards)."""
-    try:
-        from edgefollow.agents import policies
-    except ImportError:
-        yield
-        return
+    from edgefollow.agents import policies
+
     was = bool(getattr(policies, "_SHARING", False))
     policies.share_loaded_models(True)
     try:

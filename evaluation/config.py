@@ -229,10 +229,8 @@ def seeded_agents(config: EvaluateConfig, specs: tuple[str, ...]) -> dict[str, t
     """
     if not config.training_seeds:
         return {}
-    try:
-        from edgefollow.agents.catalogue import zoo_agents, zoo_seeds
-    except ImportError:  # no agents package: nothing to expand
-        return {}
+    from edgefollow.agents.catalogue import zoo_agents, zoo_seeds
+
     present = set(zoo_agents())
     out = {}
     for spec in dict.fromkeys(specs):

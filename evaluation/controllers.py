@@ -78,7 +78,6 @@ def load_controller(spec: str, env: Any) -> Policy:
     Raises:
         ValueError: unknown spec (the registry's error, with its suggestion).
         FileNotFoundError: a model path that does not exist.
-        ImportError: the baselines registry is not available.
     """
     if is_model_path(spec):
         path = pathlib.Path(spec)
@@ -149,10 +148,8 @@ def _not_an_agent(folder: pathlib.Path) -> str:
     if not (folder / AGENT_CONFIG_FILE).is_file():
         return f"a folder without {AGENT_CONFIG_FILE}; {expected}"
     found = f"a run folder with {AGENT_CONFIG_FILE} but no model.zip (training stopped before its end)"
-    try:
-        from edgefollow.agents.artifacts import latest_checkpoint
-    except ImportError:
-        return f"{found}; {expected}"
+    from edgefollow.agents.artifacts import latest_checkpoint
+
     newest = latest_checkpoint(folder).model
     resume = f"or finish the training with 'edgefollow train --config {folder / AGENT_CONFIG_FILE} --resume {folder}'"
     if newest.is_file():
@@ -162,10 +159,8 @@ def _not_an_agent(folder: pathlib.Path) -> str:
 
 def _is_agent_dir(path: pathlib.Path) -> bool:
     """A run folder of ``edgefollow train`` or a zoo name folder (``agents/zoo/ppo``: its seed 0)."""
-    try:
-        from edgefollow.agents.catalogue import is_agent_dir
-    except ImportError:  # no agents package: only run folders count
-        return (path / AGENT_CONFIG_FILE).is_file()
+    from edgefollow.agents.catalogue import is_agent_dir
+
     return is_agent_dir(path)
 
 
@@ -182,13 +177,8 @@ def check_registered_name(name: str, alternatives: str = "") -> None:
 
 
 def _registry_controller(name: str, env: Any) -> Policy:
-    try:
-        from edgefollow.baselines import make_controller
-    except ImportError as exc:
-        raise ImportError(
-            f"controller {name!r}: edgefollow.baselines.make_controller is not available ({exc}); "
-            "pass a saved model (.zip) or a 'module:factory' spec instead"
-        ) from exc
+    from edgefollow.baselines import make_controller
+
     return make_controller(name, env)  # it registers the saved learned agents when ``name`` needs them
 
 

@@ -106,10 +106,8 @@ def _share_models() -> None:
 
     if multiprocessing.parent_process() is None:  # in-process execution: leave the caller's state alone
         return
-    try:
-        from edgefollow.agents.policies import share_loaded_models
-    except ImportError:  # no agents package: nothing to share
-        return
+    from edgefollow.agents.policies import share_loaded_models
+
     share_loaded_models(True)
 
 

@@ -49,11 +49,11 @@ def test_committed_spec_loads() -> None:
 
 def test_null_overrides_remove_the_draws() -> None:
     from edgefollow.agents.config import load_config
-    from edgefollow.agents.policies import env_config
+    from edgefollow.agents.policies import config_of_env_kwargs
 
     spec = ablation.load_spec(SPEC)
     physics = next(v for v in spec.variants if v.name == "no_physics")
-    env = env_config(load_config(spec.base, [*spec.overrides, *physics.overrides]).env_kwargs)
+    env = config_of_env_kwargs(load_config(spec.base, [*spec.overrides, *physics.overrides]).env_kwargs)
     assert env.tangential_speed_range == [0.002, 0.5]
     for name in ("stiffness_range", "friction_range", "force_noise_std_range", "bias_force_range"):
         assert getattr(env, name) is None

@@ -18,21 +18,23 @@ def test_termination_member_names_are_the_termination_reasons() -> None:
 def test_records_type_integers_as_integers_and_the_arm_as_one_field() -> None:
     for name in ("hint", "steps", "low", "saturated", "noise_at", "ring_at"):
         assert lay.STATE[name] == np.int64, name
-    for name in ("loss_steps", "saturation_steps", "max_steps", "preview", "history", "delay"):
+    integers = ("contact_loss_steps", "saturation_steps", "max_steps", "preview_steps", "history", "measurement_delay")
+    for name in integers:
         assert lay.PARAMS[name] == np.int64, name
-    assert lay.PARAMS["path"] == np.bool_
+    assert lay.PARAMS["path_preview"] == np.bool_
     assert lay.STATE["arm"].shape == (2, lay.ARM_SIZE)
-    assert lay.STATE.isalignedstruct and lay.PARAMS.isalignedstruct and lay.PERIOD.isalignedstruct
-    assert lay.PERIOD.names == lay.Period._fields
+    assert lay.STATE.isalignedstruct and lay.PARAMS.isalignedstruct and lay.STEP_RESULT.isalignedstruct
+    assert lay.STEP_RESULT.names == lay.StepResult._fields
 
 
 def test_params_of_takes_every_config_field_of_the_field_list() -> None:
     config = EnvConfig(preview_steps=3, history=2, measurement_delay=1, preview_model="path", bias_force=7.0)
     params = lay.params_of(config, 2)
     assert params.shape == (2,)
-    assert params["preview"].tolist() == [3, 3] and params["history"].tolist() == [2, 2]
-    assert params["delay"].tolist() == [1, 1] and params["path"].all() and params["bias"].tolist() == [7.0, 7.0]
-    assert params["away"][0] == config.tool_radius + config.workspace_margin
+    assert params["preview_steps"].tolist() == [3, 3] and params["history"].tolist() == [2, 2]
+    assert params["measurement_delay"].tolist() == [1, 1] and params["path_preview"].all()
+    assert params["bias_force"].tolist() == [7.0, 7.0]
+    assert params["workspace_limit"][0] == config.tool_radius + config.workspace_margin
     assert params["success_arc"][0] == 0.0 and params["max_steps"][0] == 0  # set per episode
 
 

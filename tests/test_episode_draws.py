@@ -117,7 +117,7 @@ def test_the_drawn_physics_acts_in_the_episode():
         _, reset_info = env.reset(seed=seed)
         assert reset_info["contact_force"] == pytest.approx(info["bias_force"])
         assert reset_info["force_error"] == pytest.approx(0.0, abs=1e-9)
-        assert float(env.unwrapped._params["ceiling"]) == pytest.approx(2 * info["bias_force"] - 1.0)
+        assert float(env.unwrapped._params["force_ceiling"]) == pytest.approx(2 * info["bias_force"] - 1.0)
         d = info["measurement_delay"]
         first = int(np.flatnonzero(np.abs(true) > 0.5)[0])  # the pulse's first effect on the true force
         seen_at = int(np.flatnonzero(np.abs(seen[1:]) > 0.5)[0])

@@ -109,8 +109,8 @@ def test_preview_window_equals_the_python_preview(contour: Contour, path: bool) 
         frame = (math.cos(angle), math.sin(angle))
         state, params = np.zeros(1, dtype=lay.STATE)[0], lay.params_of(EnvConfig(preview_model="path"))[0]
         state["tool"], state["hint"], state["arc"], state["frame"], state["point"] = (x, y), hint, s, frame, (px, py)
-        state["speed"], params["period"], params["path"] = step, 1.0, path
-        params["gain"], params["radius"] = 13850.0, LAW.tool_radius
+        state["speed"], params["period"], params["path_preview"] = step, 1.0, path
+        params["preview_gain"], params["tool_radius"] = 13850.0, LAW.tool_radius
         step_kernel.preview_window(arrays, state, params, out, scratch)
         assert out.tolist() == reference_preview(contour, x, y, hint, s, step, frame, (px, py), path)
 

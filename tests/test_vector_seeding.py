@@ -147,7 +147,7 @@ def test_rows_of_their_own_configs_are_the_single_envs_of_those_configs():
     for _ in range(20):
         action = rng.uniform(-0.3, 0.3, len(rows))
         obs, terminated, truncated = _step_rows(model, singles, action)
-    assert len({float(p) for p in model.params["bias"]}) == 3 and len(set(model.params["max_steps"])) >= 3
+    assert len({float(p) for p in model.params["bias_force"]}) == 3 and len(set(model.params["max_steps"])) >= 3
 
 
 def test_rows_of_their_own_sensor_delays_are_the_single_envs_of_those_delays():
@@ -171,7 +171,7 @@ def test_rows_of_their_own_sensor_delays_are_the_single_envs_of_those_delays():
     for _ in range(25):
         action = controllers(obs)
         obs, terminated, truncated = _step_rows(model, singles, action)
-    assert list(model.params["delay"][[0, 1, 3]]) == [0, 2, 3]
+    assert list(model.params["measurement_delay"][[0, 1, 3]]) == [0, 2, 3]
 
 
 def test_rows_on_their_own_contours_are_the_single_envs_of_their_tasks():
