@@ -251,12 +251,3 @@ def check_agent_seed(name: str) -> None:
         zoo_agent_dir(name)
     except FileNotFoundError as exc:
         raise ValueError(str(exc)) from None
-
-
-def __getattr__(name: str) -> Any:
-    """``zoo.export_to_zoo``: moved to :mod:`edgefollow.agents.export` (also ``edgefollow.agents.export_to_zoo``)."""
-    if name == "export_to_zoo":
-        from edgefollow.agents.export import export_to_zoo
-
-        return export_to_zoo
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -115,18 +115,6 @@ def preview_shift_matrix(preview_steps: int) -> FloatArray:
     return phi_t
 
 
-def augmented_system(plant: PlantModel, preview_steps: int) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """A, B, C of the augmented system z = [x; x_p], e = C z (Yong eqs. 5-6)."""
-    import scipy.linalg
-
-    phi_t = preview_shift_matrix(preview_steps)
-    m = phi_t.shape[0]
-    a = scipy.linalg.block_diag(plant.Phi, phi_t)
-    b = np.vstack([plant.Gamma, np.zeros((m, 1))])
-    c = np.hstack([plant.H, -np.eye(1, m)])  # H̃ = [1 0 ... 0]
-    return a, b, c
-
-
 def preview_gains(
     plant: PlantModel, rho: float, preview_steps: int
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:

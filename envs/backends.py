@@ -23,8 +23,6 @@ class Backend(Protocol):
     """The interface every backend implements."""
 
     name: str
-    #: How many times one ``step`` evaluates the contact callback (physics substeps).
-    n_substeps: int
 
     def reset(self, contour: Contour, tool_position: tuple[float, float]) -> None:
         """Place the tool tip at ``tool_position`` (m), at rest, next to ``contour``."""
@@ -41,11 +39,13 @@ class Backend(Protocol):
 class ModelBackend:
     """The planar model (docs/design.md §1): the tool tip is exactly where G(z) puts it; quasi-static contact.
 
-    The sliding velocity for friction is the tool's mean velocity over the period.
+    The sliding velocity for friction is the tool's mean velocity over the period. The env runs the model
+    backend's whole period compiled (:func:`edgefollow.envs.step_kernel.model_step`) and uses this class
+    only to place the tool at reset; the system identification (:mod:`edgefollow.envs.sysid`) drives its
+    ``step`` as it drives PyBullet's.
     """
 
     name = "model"
-    n_substeps = 1
 
     def __init__(self, period: float) -> None:
         self.period = period

@@ -101,44 +101,6 @@ def load_puma560(client: bullet_client.BulletClient, tool_radius: float = puma56
     return int(client.loadURDF(str(path), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE))
 
 
-def puma560_link_dynamics(tool_radius: float = puma560.TOOL_RADIUS_M) -> dict[str, tuple[float, tuple]]:
-    """Load the URDF in a private client; return ``{link: (mass kg, local inertia diagonal kg m^2)}``."""
-    with quiet_native_output():
-        client = bullet_client.BulletClient(connection_mode=p.DIRECT)
-    try:
-        body = load_puma560(client, tool_radius)
-        out = {}
-        for j in range(client.getNumJoints(body)):
-            info = client.getDynamicsInfo(body, j)
-            out[client.getJointInfo(body, j)[12].decode()] = (info[0], tuple(info[2]))
-        return out
-    finally:
-        client.disconnect()
-
-
-def puma560_link_poses(q: np.ndarray, link: str = "tool") -> np.ndarray:
-    """World pose (4x4, m) of a URDF link frame for joint angles ``q`` (rad), from PyBullet's kinematics."""
-    with quiet_native_output():
-        client = bullet_client.BulletClient(connection_mode=p.DIRECT)
-    try:
-        body = load_puma560(client)
-        names = [client.getJointInfo(body, j)[12].decode() for j in range(client.getNumJoints(body))]
-        for j, qj in enumerate(q):
-            client.resetJointState(body, j, float(qj))
-        state = client.getLinkState(body, names.index(link), computeForwardKinematics=1)
-        pose = np.eye(4)
-        pose[:3, :3] = np.reshape(client.getMatrixFromQuaternion(state[5]), (3, 3))
-        pose[:3, 3] = state[4]
-        return pose
-    finally:
-        client.disconnect()
-
-
-def connected_clients() -> int:
-    """Number of PyBullet clients currently connected in this process."""
-    return sum(p.getConnectionInfo(physicsClientId=i)["isConnected"] for i in range(MAX_PHYSICS_CLIENTS))
-
-
 @njit
 def _pose_error(target: tuple, pos: tuple, orn: tuple) -> tuple[float, float, float, float, float, float]:
     """Tip pose error (world frame): ``target`` minus ``pos`` (m), then the rotation vector to the tool's orientation.

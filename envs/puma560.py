@@ -142,22 +142,6 @@ def dh_frames(q: np.ndarray) -> list[np.ndarray]:
     return frames
 
 
-def dh_forward_kinematics(q: np.ndarray | list[float], flange_offset: float = FLANGE_OFFSET_M) -> np.ndarray:
-    """Pose of the tool flange in the base frame (on the floor, z up) from the DH table.
-
-    Args:
-        q: Joint angles, rad, shape (6,).
-        flange_offset: Distance from the wrist centre (DH frame 6) to the flange along z6, m.
-
-    Returns:
-        4x4 homogeneous transform base -> flange (m).
-    """
-    q = np.asarray(q, dtype=float)
-    if q.shape != (N_JOINTS,):
-        raise ValueError(f"q: expected shape ({N_JOINTS},), got {q.shape}")
-    return dh_frames(q)[-1] @ _homogeneous(np.eye(3), np.array([0.0, 0.0, flange_offset]))
-
-
 # --------------------------------------------------------------------------- inertia
 def check_inertia(inertia: np.ndarray, name: str) -> None:
     """Raise ``ValueError`` unless an inertia tensor is physical.
@@ -393,26 +377,6 @@ def write_puma560_urdf(
 
 
 # --------------------------------------------------------------------------- differential kinematics
-def dh_jacobian(q: np.ndarray, tool_offset: float) -> np.ndarray:
-    """Geometric Jacobian of a tool point in the base frame.
-
-    Args:
-        q: Joint angles, rad, shape (6,).
-        tool_offset: Distance of the point beyond the wrist centre along z6, m.
-
-    Returns:
-        6x6 matrix; rows 0-2 linear velocity (m/rad), rows 3-5 angular velocity (rad/rad).
-    """
-    frames = dh_frames(q)
-    point = frames[-1][:3, 3] + frames[-1][:3, 2] * tool_offset
-    jac = np.empty((6, N_JOINTS))
-    for i in range(N_JOINTS):
-        z, o = frames[i][:3, 2], frames[i][:3, 3]
-        jac[:3, i] = np.cross(z, point - o)
-        jac[3:, i] = z
-    return jac
-
-
 def within_limits(q: np.ndarray) -> bool:
     """True if every joint angle (rad) lies within its table limits."""
     return all(link.qlim[0] <= qi <= link.qlim[1] for link, qi in zip(PUMA560_LINKS, q, strict=True))

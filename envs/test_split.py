@@ -188,11 +188,6 @@ def split_contour(name: str = TEST_SPLIT[0].name) -> Contour:
     return _ENTRIES[name].build()
 
 
-def split_contours() -> list[Contour]:
-    """Every contour of the split, in order."""
-    return [entry.build() for entry in TEST_SPLIT]
-
-
 def contour_geometry(contour: Contour) -> list[tuple]:
     """Every piece's parameters (m, rad), rounded to HASH_DECIMALS: what :func:`contour_sha256` hashes."""
 

@@ -12,6 +12,8 @@ from edgefollow.envs.edge_env import EdgeFollowEnv
 from edgefollow.envs.jit import machine_code
 from scipy.linalg import lapack
 
+from tests import helpers
+
 STRAIGHT = np.array([[0.0, 0.0], [0.3, 0.0]])
 START = (0.0, -0.002)
 TRACKING_TOLERANCE_M = 5e-5  # brief: 0.05 mm in steady state
@@ -264,13 +266,13 @@ def test_arm_collision_shapes_are_loaded_and_filtering_them_does_not_change_the_
 
 
 def test_make_reset_close_cycles_leave_no_clients() -> None:
-    before = bullet.connected_clients()
+    before = helpers.connected_clients()
     for _ in range(50):
         b = PyBulletBackend()
         b.reset(STRAIGHT, START)
         b.close()
         b.close()  # idempotent
-    assert bullet.connected_clients() == before
+    assert helpers.connected_clients() == before
     with pytest.raises(RuntimeError, match="closed"):
         b.step(START, NO_CONTACT)
 

@@ -10,6 +10,8 @@ import pytest
 from edgefollow.baselines import design, plants
 from edgefollow.baselines.report import APPENDIX_A, CONTROLLERS, ROOT_LOCUS_FILE, design_report
 
+from tests import helpers
+
 GAIN_TOL = 1e-3  # Appendix A prints K, K_p, L to three decimals
 # Known deviation: eq. (15) prints the gain of G to 4 digits; (A.3)'s Γ implies 0.0033427, i.e.
 # Γ (and K ∝ 1/Γ for FDP's cheap control) are off by ~9e-5 relative. See plants.py docstring.
@@ -98,7 +100,7 @@ def test_no_preview_equals_dlqr(name: str) -> None:
 @pytest.mark.parametrize("name", DESIGNS)
 def test_riccati_blocks_satisfy_eq10(name: str) -> None:
     d = DESIGNS[name]()
-    a, b, c = design.augmented_system(PLANTS[name](), d.preview_steps)
+    a, b, c = helpers.augmented_system(PLANTS[name](), d.preview_steps)
     n = d.Phi.shape[0]
     s = np.zeros_like(a)
     s[:n, :n], s[:n, n:] = d.S11, d.S12

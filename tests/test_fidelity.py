@@ -7,12 +7,14 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from edgefollow.envs import ENV_IDS, PAPER_TASKS, TASK_IDS
-from edgefollow.envs.bullet import PyBulletBackend, connected_clients
+from edgefollow.envs.bullet import PyBulletBackend
 from edgefollow.envs.edge_env import EdgeFollowEnv
 from edgefollow.envs.loop import CONTROL_PERIOD_S, TOTAL_STIFFNESS_N_PER_M
 from edgefollow.envs.sysid import identify
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+from tests.helpers import connected_clients
 
 from .conftest import LeadCompensator, run_episode
 

@@ -3,7 +3,9 @@ import sys
 
 import numpy as np
 import pytest
-from edgefollow.envs import bullet, puma560
+from edgefollow.envs import puma560
+
+from tests import helpers
 
 RNG_SEED = 560
 
@@ -42,7 +44,7 @@ def test_urdf_inertia_is_rotated_into_urdf_frames() -> None:
 
 
 def test_urdf_loads_with_nonzero_inertias() -> None:
-    dynamics = bullet.puma560_link_dynamics()
+    dynamics = helpers.puma560_link_dynamics()
     expected = [f"link{i + 1}" for i in range(puma560.N_JOINTS)] + ["tool", puma560.TIP_LINK]
     assert list(dynamics) == expected
     for name, (mass, inertia) in dynamics.items():
@@ -54,36 +56,36 @@ def test_urdf_loads_with_nonzero_inertias() -> None:
 
 @pytest.mark.parametrize("q", random_poses(6))
 def test_pybullet_flange_matches_dh_forward_kinematics(q: np.ndarray) -> None:
-    pose = bullet.puma560_link_poses(q, "tool")
-    expected = puma560.dh_forward_kinematics(q)
+    pose = helpers.puma560_link_poses(q, "tool")
+    expected = helpers.dh_forward_kinematics(q)
     assert np.linalg.norm(pose[:3, 3] - expected[:3, 3]) < 1e-6
     assert np.abs(pose[:3, :3] - expected[:3, :3]).max() < 1e-6
 
 
 def test_tip_is_tool_length_beyond_flange() -> None:
     q = random_poses(1)[0]
-    flange, tip = bullet.puma560_link_poses(q, "tool"), bullet.puma560_link_poses(q, puma560.TIP_LINK)
+    flange, tip = helpers.puma560_link_poses(q, "tool"), helpers.puma560_link_poses(q, puma560.TIP_LINK)
     assert np.allclose(tip[:3, 3], flange[:3, 3] + puma560.TOOL_LENGTH_M * flange[:3, 2], atol=1e-6)
 
 
 def test_dh_jacobian_matches_finite_differences() -> None:
     q, eps = random_poses(1)[0], 1e-7
     offset = puma560.FLANGE_OFFSET_M
-    jac = puma560.dh_jacobian(q, offset)
+    jac = helpers.dh_jacobian(q, offset)
     for i in range(puma560.N_JOINTS):
         dq = np.zeros(puma560.N_JOINTS)
         dq[i] = eps
-        diff = (puma560.dh_forward_kinematics(q + dq) - puma560.dh_forward_kinematics(q - dq))[:3, 3] / (2 * eps)
+        diff = (helpers.dh_forward_kinematics(q + dq) - helpers.dh_forward_kinematics(q - dq))[:3, 3] / (2 * eps)
         assert np.allclose(jac[:3, i], diff, atol=1e-6)
 
 
 def test_dh_forward_kinematics_zero_pose() -> None:
     # q = 0: upper arm along x, forearm up, wrist offset d3 along -y (Corke's 'qz' pose).
-    pose = puma560.dh_forward_kinematics(np.zeros(6))
+    pose = helpers.dh_forward_kinematics(np.zeros(6))
     expected = [0.4318 + 0.0203, -0.15005, 0.672 + 0.4318 + puma560.FLANGE_OFFSET_M]
     assert np.allclose(pose[:3, 3], expected)
     with pytest.raises(ValueError, match="expected shape"):
-        puma560.dh_forward_kinematics(np.zeros(5))
+        helpers.dh_forward_kinematics(np.zeros(5))
 
 
 def test_urdf_cache_is_content_addressed(tmp_path) -> None:

@@ -16,9 +16,10 @@ from edgefollow.envs.test_split import (
     contour_sha256,
     draw_test_split,
     split_contour,
-    split_contours,
 )
 from edgefollow.envs.vector import EdgeFollowSB3VecEnv
+
+from tests import helpers
 
 #: SHA-256 of every contour's name and geometry (contour_sha256): the split v0 is fixed. A change here is a
 #: new split version (TEST_SPLIT_VERSION), never an edit of v0.
@@ -75,7 +76,7 @@ def test_the_split_is_versioned_named_and_registered():
     assert TEST_SPLIT_VERSION == "v0"
     assert TEST_SPLIT_NAMES == tuple(SPLIT_V0_SHA256) == tuple(FAMILIES)
     assert TEST_ENV_ID == "EdgeFollow/Test-v0" and TEST_ENV_ID in ENV_IDS
-    assert [c.name for c in split_contours()] == list(TEST_SPLIT_NAMES)
+    assert [c.name for c in helpers.split_contours()] == list(TEST_SPLIT_NAMES)
     assert [e.seed for e in TEST_SPLIT if e.seed is not None] == [17]  # only mixed is drawn, from seed 17
 
 
