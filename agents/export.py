@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pathlib
 
-from edgefollow.agents import catalogue as zoo
+from edgefollow.agents import catalogue
 from edgefollow.agents.config import TrainConfig, load_config
 from edgefollow.agents.policies import (
     CONFIG_FILE,
@@ -72,11 +72,11 @@ def export_to_zoo(
             f"run_dir: expected a run directory of edgefollow train with {' and '.join(missing)}, got {str(source)!r}"
         )
     seed = _export_seed(source, name, seed)
-    target = zoo.seed_dir(zoo.ZOO_DIR / name, seed)
+    target = catalogue.seed_dir(catalogue.ZOO_DIR / name, seed)
     existing = [file for file in ZOO_FILES if (target / file).exists()]
     if existing and not overwrite:
         raise FileExistsError(
-            f"export_to_zoo(name={name!r}, seed={seed}): expected a seed not in the zoo, found the agent "
+            f"export_to_zoo(name={name!r}, seed={seed}): expected a seed not in the catalogue, found the agent "
             f"{str(target)!r} ({', '.join(existing)}); pass overwrite=True to replace it, or choose another name"
         )
     target.mkdir(parents=True, exist_ok=True)
@@ -95,7 +95,7 @@ def _check_name(name: str) -> None:
     """Raise ``ValueError`` unless ``name`` can be a zoo folder and a controller name of its own."""
     from edgefollow.baselines.registry import CONTROLLER_NAMES
 
-    if not isinstance(name, str) or not name or zoo.SEED_SEPARATOR in name or "/" in name:
+    if not isinstance(name, str) or not name or catalogue.SEED_SEPARATOR in name or "/" in name:
         raise ValueError(f"export_to_zoo: expected a folder name without '@' or '/' (e.g. 'ppo'), got {name!r}")
     if name in CONTROLLER_NAMES:
         raise ValueError(
@@ -129,7 +129,7 @@ def _complete_meta(target: pathlib.Path, name: str, seed: int, command: str | No
     meta.setdefault("torch_threads", _train_config(target).torch_threads)
     if command is not None:
         meta.setdefault("command", command)
-    relative = zoo.seed_dir(pathlib.Path("agents", "zoo", name), seed) / CONFIG_FILE
+    relative = catalogue.seed_dir(pathlib.Path("agents", "zoo", name), seed) / CONFIG_FILE
     meta["reproduce"] = f"edgefollow train --config {relative} --out DIR"
     atomic.write_text(path, json.dumps(meta, indent=2) + "\n")
 

@@ -11,7 +11,7 @@ import sys
 
 import gymnasium as gym
 import pytest
-from edgefollow.agents import catalogue as zoo
+from edgefollow.agents import catalogue
 from edgefollow.evaluation import commands
 from edgefollow.evaluation.controllers import check_controller_spec, load_controller
 
@@ -46,10 +46,10 @@ def test_a_module_factory_is_found_in_the_working_directory(
 def test_an_exported_agent_is_a_controller_name(tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from edgefollow.baselines import make_controller, registry
 
-    shutil.copytree(zoo.ZOO_DIR / "ppo" / "seed0", tmp_path / "mine" / "seed0")
-    monkeypatch.setattr(zoo, "ZOO_DIR", tmp_path)
+    shutil.copytree(catalogue.ZOO_DIR / "ppo" / "seed0", tmp_path / "mine" / "seed0")
+    monkeypatch.setattr(catalogue, "ZOO_DIR", tmp_path)
     monkeypatch.setattr(registry, "CONTROLLERS", dict(registry.CONTROLLERS))  # no name outlives the test
-    assert zoo.zoo_agents() == ("mine",)
+    assert catalogue.zoo_agents() == ("mine",)
     check_controller_spec("mine")
     check_controller_spec("mine@0")
     env = _env()

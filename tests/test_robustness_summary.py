@@ -4,7 +4,7 @@ import dataclasses
 import warnings
 
 import pytest
-from edgefollow.agents import catalogue as zoo
+from edgefollow.agents import catalogue
 from edgefollow.agents.policies import CONFIG_FILE, MODEL_FILE
 from edgefollow.evaluation import robustness as rb
 from edgefollow.evaluation import robustness_report
@@ -55,7 +55,7 @@ def test_ppo_robust_is_a_learned_agent_of_the_suite():
 
 
 def test_default_controllers_drop_absent_zoo_agents_with_a_warning_naming_them(tmp_path, monkeypatch):
-    monkeypatch.setattr(zoo, "ZOO_DIR", _fake_zoo(tmp_path, ("ppo", "sac")))
+    monkeypatch.setattr(catalogue, "ZOO_DIR", _fake_zoo(tmp_path, ("ppo", "sac")))
     with pytest.warns(UserWarning, match="has no ppo_robust, ppo_residual, ppo_stiffness, ppo_np10") as caught:
         controllers = rb.RobustnessConfig().controllers
     assert len(caught) == 1 and "\n" not in str(caught[0].message)
@@ -63,7 +63,7 @@ def test_default_controllers_drop_absent_zoo_agents_with_a_warning_naming_them(t
 
 
 def test_default_controllers_keep_every_zoo_agent_present_without_a_warning(tmp_path, monkeypatch):
-    monkeypatch.setattr(zoo, "ZOO_DIR", _fake_zoo(tmp_path, rb.LEARNED))
+    monkeypatch.setattr(catalogue, "ZOO_DIR", _fake_zoo(tmp_path, rb.LEARNED))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert rb.default_controllers() == rb.CONTROLLERS
@@ -72,7 +72,7 @@ def test_default_controllers_keep_every_zoo_agent_present_without_a_warning(tmp_
 def test_named_controllers_make_no_default_list_and_no_warning(tmp_path, monkeypatch):
     from edgefollow.cli import main
 
-    monkeypatch.setattr(zoo, "ZOO_DIR", _fake_zoo(tmp_path / "zoo", ("ppo",)))
+    monkeypatch.setattr(catalogue, "ZOO_DIR", _fake_zoo(tmp_path / "zoo", ("ppo",)))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert robustness_report.default_config(controllers=("standard",)).controllers == ("standard",)
@@ -87,8 +87,8 @@ def test_the_default_suite_validates_with_the_committed_zoo():
         warnings.simplefilter("ignore")
         config = rb.RobustnessConfig()
     config.validate()
-    assert [c for c in config.controllers if c in rb.LEARNED] == [c for c in rb.LEARNED if c in zoo.zoo_agents()]
-    assert ("ppo_robust" in config.controllers) == ("ppo_robust" in zoo.zoo_agents())
+    assert [c for c in config.controllers if c in rb.LEARNED] == [c for c in rb.LEARNED if c in catalogue.zoo_agents()]
+    assert ("ppo_robust" in config.controllers) == ("ppo_robust" in catalogue.zoo_agents())
 
 
 # ---------------------------------------------------------------- against the standard controller

@@ -10,7 +10,7 @@ import zipfile
 
 import pytest
 import yaml
-from edgefollow.agents import artifacts, export, zoo
+from edgefollow.agents import artifacts, catalogue, export
 from edgefollow.agents import train as train_module
 from edgefollow.agents.config import load_config
 from edgefollow.agents.train import build_model, train
@@ -151,7 +151,7 @@ def _run_dir(path: pathlib.Path, text: str, seed: int = 0) -> pathlib.Path:
 
 
 def test_export_to_zoo_refuses_to_overwrite_an_agent(tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(zoo, "ZOO_DIR", tmp_path / "zoo")
+    monkeypatch.setattr(catalogue, "ZOO_DIR", tmp_path / "zoo")
     first = export.export_to_zoo(_run_dir(tmp_path / "first", "first"), "ppo", sweep=False)
     assert first == tmp_path / "zoo" / "ppo" / "seed0" and (first / "model.zip").read_text() == "first model.zip"
     second = _run_dir(tmp_path / "second", "second")
@@ -165,7 +165,7 @@ def test_export_to_zoo_refuses_to_overwrite_an_agent(tmp_path: pathlib.Path, mon
 
 
 def test_export_to_zoo_needs_a_trained_run(tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(zoo, "ZOO_DIR", tmp_path / "zoo")
+    monkeypatch.setattr(catalogue, "ZOO_DIR", tmp_path / "zoo")
     with pytest.raises(FileNotFoundError, match=r"run_dir: expected a run directory .* with model\.zip"):
         export.export_to_zoo(tmp_path, "new", sweep=False)
     assert not (tmp_path / "zoo").exists()

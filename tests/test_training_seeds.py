@@ -10,7 +10,7 @@ import pathlib
 import gymnasium as gym
 import numpy as np
 import pytest
-from edgefollow.agents import artifacts, export, seeds, zoo
+from edgefollow.agents import artifacts, catalogue, export, seeds
 from edgefollow.agents.config import TrainConfig
 from edgefollow.agents.train import TrainResult, train
 
@@ -186,29 +186,30 @@ def test_single_seed_train_records_its_command(tmp_path: pathlib.Path, monkeypat
 
 # ------------------------------------------------------------------ the zoo over seeds
 def test_every_zoo_config_has_seed_0_and_names_resolve() -> None:
-    assert set(zoo.zoo_agents()) == ZOO_AGENTS
-    for name in zoo.zoo_agents():
-        seed0 = zoo.ZOO_DIR / name / "seed0"
-        assert zoo.zoo_seeds(name)[0] == 0
-        assert zoo.agent_dir(name) == zoo.agent_dir(f"{name}@0") == zoo.agent_dir(zoo.ZOO_DIR / name) == seed0
-        for seed in zoo.zoo_seeds(name):
-            folder = zoo.ZOO_DIR / name / f"seed{seed}"
-            assert zoo.agent_dir(f"{name}@{seed}") == zoo.agent_dir(folder) == folder
+    assert set(catalogue.zoo_agents()) == ZOO_AGENTS
+    for name in catalogue.zoo_agents():
+        seed0 = catalogue.ZOO_DIR / name / "seed0"
+        assert catalogue.zoo_seeds(name)[0] == 0
+        by_folder = catalogue.agent_dir(catalogue.ZOO_DIR / name)
+        assert catalogue.agent_dir(name) == catalogue.agent_dir(f"{name}@0") == by_folder == seed0
+        for seed in catalogue.zoo_seeds(name):
+            folder = catalogue.ZOO_DIR / name / f"seed{seed}"
+            assert catalogue.agent_dir(f"{name}@{seed}") == catalogue.agent_dir(folder) == folder
             assert TrainConfig.from_dict(_yaml(folder / "config.yaml")).seed == seed  # the folder is the seed
             meta = json.loads((folder / "meta.json").read_text())
             assert meta["seed"] == seed and "reproduce" in meta and "torch_threads" in meta
 
 
 def test_unknown_seeds_and_names_raise_naming_what_exists() -> None:
-    seeds_present = zoo.zoo_seeds("ppo")
+    seeds_present = catalogue.zoo_seeds("ppo")
     with pytest.raises(
         FileNotFoundError, match=rf"the zoo has seeds \({seeds_present[0]},.*not seed 99; use one of 'ppo@0'"
     ):
-        zoo.load_agent("ppo@99")
+        catalogue.load_agent("ppo@99")
     with pytest.raises(ValueError, match=r"'<name>@<seed>'.*got 'ppo@x'"):
-        zoo.load_agent("ppo@x")
+        catalogue.load_agent("ppo@x")
     with pytest.raises(ValueError, match=r"zoo_seeds: expected an agent of the zoo .*Did you mean 'ppo'"):
-        zoo.zoo_seeds("ppx")
+        catalogue.zoo_seeds("ppx")
     from edgefollow.baselines import make_controller
 
     env = gym.make("EdgeFollow/Curved-v0", backend="model")
@@ -221,17 +222,17 @@ def test_named_seeds_are_registered_controllers() -> None:
     from edgefollow.baselines import make_controller
     from edgefollow.baselines.registry import controller_names
 
-    zoo.register_learned_controllers()
+    catalogue.register_learned_controllers()
     env = gym.make("EdgeFollow/Curved-v0", backend="model")
-    for seed in zoo.zoo_seeds("ppo"):
+    for seed in catalogue.zoo_seeds("ppo"):
         assert f"ppo@{seed}" in controller_names()
         agent = make_controller(f"ppo@{seed}", env)
         assert isinstance(agent, LearnedController) and pathlib.Path(agent.model_dir).name == f"seed{seed}"
-    assert pathlib.Path(make_controller("ppo", env).model_dir) == zoo.ZOO_DIR / "ppo" / "seed0"
+    assert pathlib.Path(make_controller("ppo", env).model_dir) == catalogue.ZOO_DIR / "ppo" / "seed0"
 
 
 def test_export_to_zoo_files_a_run_under_its_seed(tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(zoo, "ZOO_DIR", tmp_path / "zoo")
+    monkeypatch.setattr(catalogue, "ZOO_DIR", tmp_path / "zoo")
     run = tmp_path / "run"
     run.mkdir()
     (run / "model.zip").write_text("model")
@@ -240,12 +241,12 @@ def test_export_to_zoo_files_a_run_under_its_seed(tmp_path: pathlib.Path, monkey
     with pytest.raises(ValueError, match=r"export_to_zoo\(seed=2\): expected the run's training seed 3"):
         export.export_to_zoo(run, "ppo", seed=2, sweep=False)
     target = export.export_to_zoo(run, "ppo", seed=3, sweep=False, command="edgefollow train --config c.yaml seed=3")
-    assert target == tmp_path / "zoo" / "ppo" / "seed3" and zoo.zoo_seeds("ppo") == (3,)
+    assert target == tmp_path / "zoo" / "ppo" / "seed3" and catalogue.zoo_seeds("ppo") == (3,)
     meta = json.loads((target / "meta.json").read_text())
     assert meta["command"] == "edgefollow train --config c.yaml seed=3" and meta["torch_threads"] == 1
     assert meta["reproduce"] == "edgefollow train --config agents/zoo/ppo/seed3/config.yaml --out DIR"
     with pytest.raises(FileNotFoundError, match=r"holds seeds \(3,\) but no seed 0"):
-        zoo.agent_dir(tmp_path / "zoo" / "ppo")
+        catalogue.agent_dir(tmp_path / "zoo" / "ppo")
     with pytest.raises(ValueError, match="without '@'"):
         export.export_to_zoo(run, "ppo@3", sweep=False)
 
@@ -281,7 +282,7 @@ def test_the_export_summary_speeds_are_a_subset_of_the_evaluation_sweep() -> Non
     from edgefollow.evaluation.config import SWEEP_SPEEDS_M_S
 
     assert set(export.SUMMARY_SPEEDS_M_S) < set(SWEEP_SPEEDS_M_S)
-    assert not hasattr(zoo, "SWEEP_SPEEDS_M_S")  # one sweep, the evaluation's, goes by that name
+    assert not hasattr(catalogue, "SWEEP_SPEEDS_M_S")  # one sweep, the evaluation's, goes by that name
 
 
 def test_export_to_zoo_refuses_a_classical_controller_name(tmp_path: pathlib.Path) -> None:
