@@ -1,9 +1,13 @@
 """Simulation backends: what moves the tool and measures the contact force for one control period.
 
-A backend receives the Cartesian target of the tool tip (the output of G(z), plane coordinates, m) and
-a contact-force callback (the analytic law of :mod:`edgefollow.envs.contact`, evaluated at the *actual*
-tool position), and returns the tool position at the end of the period and the force the wrist sensor
-reports (N, before sensor noise). Contours, observation, reward and termination are shared code.
+A backend's ``step`` receives the Cartesian target of the tool tip (the output of G(z), plane coordinates,
+m) and a contact-force callback, and returns the tool position at the end of the period and the force the
+wrist sensor reports (N, before sensor noise). :class:`~edgefollow.envs.edge_env.EdgeFollowEnv` steps the
+PyBullet backend so, with the compiled law (:func:`~edgefollow.envs.step_kernel.substep_force`, evaluated
+at the *actual* tool position every substep) as the callback; on the model backend it runs the whole period
+in one compiled call (:func:`~edgefollow.envs.step_kernel.model_step`) and calls only the backend's
+``reset`` and ``close``. :mod:`edgefollow.envs.sysid` steps either backend in free space (a zero-force callback).
+Contours, observation, reward and termination are shared code (:mod:`edgefollow.envs.step_kernel`).
 """
 
 from __future__ import annotations

@@ -17,8 +17,8 @@ backend="model").reset(seed=s + i)`` bit for bit, a list gives every row its see
 seed (the auto-reset) continues the row's own stream as the single env's next ``reset()`` would.
 Finished environments are reset in the same step (the final observation is kept).
 
-The Random task draws each row's contour from its generator (about 20 ms a contour; the contour of a
-given reset seed is cached). ``random_pool_size=N`` instead draws contours from a seeded pool of N
+The Random task draws each row's contour from its generator (a draw costs far more than a period; the
+contour of a given reset seed is cached). ``random_pool_size=N`` instead draws contours from a seeded pool of N
 (fast resets for training, the default of the SB3 adapter; the episodes are then not the single env's).
 
 Per-row episode options: ``row_configs`` gives every row its own :class:`EnvConfig` (tangential speed,
@@ -52,7 +52,8 @@ from gymnasium.utils import seeding
 RANDOM_POOL_SEED = 20260101
 #: The config fields every row shares (the observation layout, the contour, the loop's period).
 SHARED_FIELDS = ("backend", "preview_steps", "history", "period", "tool_radius", "contour_options")
-#: Batches of fewer envs (or on one thread) step in turn, not in a parallel loop (its launch costs ~0.1 ms).
+#: Batches of fewer envs (or on one thread) step in turn, not in a parallel loop (its launch costs as much as
+#: many periods of one env: docs/performance.md#design-measurements-behind-the-code).
 SERIAL_BELOW = 128
 #: The two draws of one sensor reading, as offsets in a row's noise block.
 _PAIR = np.arange(2)

@@ -4,9 +4,10 @@ Scene. The PUMA 560 of :mod:`edgefollow.envs.puma560` stands on the floor (base 
 A table (GUI only; the camera image paints its colour as the background) and the workpiece are visual only:
 the contact is the project's analytic contact law, applied as an external force at the tool tip, so PyBullet
 never computes a contact. They are built when the scene is first rendered (at once with the GUI): bodies
-without collision shapes still cost ~5 % of each physics step and ~1 ms per reset (measured), and do not
-change the motion (bit for bit). For the same reason the arm's
-collision shapes are filtered out of collision detection (nothing could touch them). The workpiece plane
+without collision shapes still cost time in each physics step and each reset
+(docs/performance.md#design-measurements-behind-the-code), and do not change the motion (bit for bit). For
+the same reason the arm's collision shapes are filtered out of collision detection (nothing could touch
+them). The workpiece plane
 (x, y) maps to the world by the fixed offset :data:`PLANE_ORIGIN_WORLD_M` at height :data:`TIP_HEIGHT_M`;
 its axes are the world axes. The tool points straight down with a constant orientation (Yong §2.1).
 
@@ -29,8 +30,8 @@ as a real sensor's bias compensation does; the orientation is held constant, so 
 The tool's inertial force (0.25 kg times mm/s^2 accelerations at constant-velocity travel) is below
 1 mN and is not compensated. The force is reported in plane coordinates as the force of the workpiece on
 the tool. The sensor is enabled only for the last substep of a period, whose reading is the one reported:
-it costs ~5 us per substep and does not take part in the dynamics (readings and motion are bit for bit
-those of a sensor enabled throughout; measured).
+an enabled sensor costs time at every substep and does not take part in the dynamics (readings and motion
+are bit for bit those of a sensor enabled throughout, ``tests/test_bullet.py``).
 """
 
 from __future__ import annotations
@@ -91,8 +92,8 @@ FORCE_ARROW_M_PER_N = 0.006  # drawn length of the contact-force arrow, m per N 
 GUI_FORCE_LINE_WIDTH_PX = 5.0
 GUI_TEXT_SIZE = 1.5  # PyBullet's debug-text scale
 GUI_TEXT_OFFSET_M = 0.005  # height of the GUI's force value above the line's end (clear of the tool), m
-# Replacing a debug item waits for the GUI's next frame (~16 ms each, measured): the force line and value are
-# redrawn at most this often (s), so that the window keeps up with real time.
+# Replacing a debug item waits for the GUI's next frame: the force line and value are redrawn at most this
+# often (s), so that the window keeps up with real time.
 GUI_FORCE_REFRESH_S = 0.1
 
 
@@ -271,7 +272,7 @@ class PyBulletBackend:
                 self._c.setPhysicsEngineParameter(constraintSolverType=p.CONSTRAINT_SOLVER_LCP_DANTZIG)
         self._robot = load_puma560(self._c, tool_radius)
         # Nothing in the scene collides (the contact is analytic, self-collision is off): the arm's collision
-        # shapes stay loaded but are filtered out of collision detection, ~4 % off each physics step.
+        # shapes stay loaded but are filtered out of collision detection, which shortens each physics step.
         for link in range(-1, self._c.getNumJoints(self._robot)):
             self._c.setCollisionFilterGroupMask(self._robot, link, 0, 0)
         self._joints = list(range(puma560.N_JOINTS))
@@ -291,9 +292,9 @@ class PyBulletBackend:
         self._bias = (0.0, 0.0, 0.0)
         self._state: tuple = ()
         # The calls of a period are PyBullet's module functions with this client's id passed positionally (the
-        # last parameter of each): BulletClient.__getattr__ costs ~2 us per call, and a functools.partial with the
-        # physicsClientId keyword ~0.3 us (~2 us around setJointMotorControlArray; measured). tests/test_bullet.py
-        # checks that two backends stepped interleaved do not disturb each other.
+        # last parameter of each): BulletClient.__getattr__ and a functools.partial with the physicsClientId
+        # keyword both add to every call (docs/performance.md#design-measurements-behind-the-code).
+        # tests/test_bullet.py checks that two backends stepped interleaved do not disturb each other.
         self._cid = self._c._client
         self._set_joints(np.array(NOMINAL_Q_RAD))
         if self.gui:
@@ -316,7 +317,7 @@ class PyBulletBackend:
             ValueError: Malformed polyline, or a contour/tool point the arm cannot reach with the tool
                 vertical, or a configuration on the way closer to a singularity than MIN_SINGULAR_VALUE.
         """
-        if hasattr(polyline, "polyline"):  # an edgefollow Contour (envs/backends.py passes one)
+        if hasattr(polyline, "polyline"):  # an edgefollow Contour (the env and envs/sysid.py pass one)
             polyline = polyline.polyline(CONTOUR_POLYLINE_SPACING_M)
         points = np.asarray(polyline, dtype=float)
         if points.ndim != 2 or points.shape[1] != 2 or len(points) < 2 or not np.all(np.isfinite(points)):
@@ -357,7 +358,7 @@ class PyBulletBackend:
             pos, vel = state[0], state[6]
             fx, fy = contact_force(pos[0] - ox, pos[1] - oy, vel[0], vel[1])
             apply_force(robot, tip, (fx, fy, 0.0), pos, world, cid)
-            if sensed:  # the F/T sensor costs ~5 us per substep; only the last one's reading is reported
+            if sensed:  # an enabled F/T sensor costs time every substep; only the last one's reading is reported
                 enable_sensor(robot, ft, 1, cid)
             step_simulation(cid)
             state = link_state(robot, tip, 1, 1, cid)  # with velocity and FK: the cached link state lags a substep
@@ -403,8 +404,9 @@ class PyBulletBackend:
         proj = self._c.computeProjectionMatrixFOV(CAMERA["fov_deg"], width / height, CAMERA["near_m"], CAMERA["far_m"])
         image, _, segmentation = self._c.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER)[2:]
         rgb = np.reshape(np.asarray(image, dtype=np.uint8), (height, width, 4))[:, :, :3].copy()
-        # The table top fills the picture and would cost ~45 ms of the tiny renderer's time at 640x480 (measured,
-        # against ~30 ms for the arm): its flat colour is painted on the background pixels instead.
+        # The table top fills the picture and would cost the tiny renderer more than the arm itself
+        # (docs/performance.md#design-measurements-behind-the-code): its flat colour is painted on the
+        # background pixels instead.
         rgb[np.reshape(np.asarray(segmentation), (height, width)) < 0] = TABLE_RGB_U8
         if force is None:
             return rgb

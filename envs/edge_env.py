@@ -203,7 +203,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
         self._arrays = arrays = self._kernels.ContourArrays.of(self.contour)
         self._rows = params_row, state_row = lay.params_of(cfg), np.zeros(1, dtype=lay.STATE)
         self._params, self._state = params_row[0], state_row[0]  # views of the rows
-        self._noise_at = state_row["noise_at"]  # a view: its [0] reads in 0.06 us, state["noise_at"] in 0.43
+        self._noise_at = state_row["noise_at"]  # a view: its [0] reads faster than state["noise_at"]
         start = episode.Start.of(self.contour)
         origin = episode.place(cfg, state_row, params_row, start, EpisodeDraw(*(np.array([v]) for v in draw)))
         self.max_steps = int(params_row["max_steps"][0])
@@ -246,8 +246,8 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
             period = self._model_step(self._arrays, state_row, params_row, self._work, a, obs)
         else:
             period = self._backend_step(a, obs)
-        # Period's fields, unpacked: naming them (Period._make, then attribute reads) cost 10-12 % of this step
-        # (median paired ratios of 40 alternated samples against the unpacked step, Curved and Step).
+        # Period's fields, unpacked: naming them (Period._make, then attribute reads) is a noticeable part of
+        # this step (docs/performance.md#design-measurements-behind-the-code).
         reward_force, reward_effort, code, truncated, force, v_n, arc, x, y = period
         if self.render_mode is not None:
             self._path.append((x, y, force))
@@ -362,7 +362,7 @@ class EdgeFollowEnv(gym.Env[np.ndarray, np.ndarray]):
           ``v = -v_n n + v_d t``; friction tilts it by atan μ, so on a straight edge it shows the drift.
 
         Both anticipate the second face of a concave corner or arc before the contact point reaches it
-        (see README, "Preview").
+        (docs/design.md §2 compares the two windows at corners and arcs).
         """
         out = np.empty(self.config.preview_steps)
         self._step_kernel.preview_window(self._arrays, self._state, self._params, out, self._scratch)

@@ -125,8 +125,8 @@ def info(
     ``tool``: the tool centre (m), an (x, y) pair or (n, 2); ``code``: the :class:`Termination` code;
     ``draw``: the episode's :class:`~edgefollow.envs.config.EpisodeDraw` (v_d m/s, K_t N/m, mu, noise std N,
     f_d N, delay periods; per env in a batch); the reward terms of a step (a reset has none). Explicit
-    values rather than a :class:`~edgefollow.envs.step_layout.Period`: naming the single env's period costs
-    10 % of its step (see :meth:`EdgeFollowEnv.step`); one dict literal, as inserting the reward terms
+    values rather than a :class:`~edgefollow.envs.step_layout.Period`: naming the single env's period is a
+    noticeable part of its step (see :meth:`EdgeFollowEnv.step`); one dict literal, as inserting the reward terms
     afterwards would resize it.
     """
     speed, stiffness, friction, noise_std, bias_force, delay = draw

@@ -29,8 +29,8 @@ _disk_cache: bool | None = None
 _digest: str | None = None
 
 # numba's own thread pool for the prange loops, unless NUMBA_THREADING_LAYER chooses: its idle threads
-# wait on a lock, where OpenMP's spin. On this shared 2-core machine, under load, OpenMP made the batched
-# step (1,024 envs, 2 threads) 8x slower (27.8 ms against 3.3 ms with one thread); numba's pool: 3.6 ms.
+# wait on a lock, where OpenMP's spin, and spinning threads slow the batched step down badly on a loaded
+# machine whose cores are shared (docs/performance.md#design-measurements-behind-the-code).
 if "NUMBA_THREADING_LAYER" not in os.environ:
     vars(numba.config)["THREADING_LAYER"] = "workqueue"  # (numba reads it when it starts its threads)
 
@@ -99,8 +99,8 @@ def _stamp_with_sources(dispatcher: Any) -> None:
 
     numba checks a cached kernel against its own source file only, and compiles the kernels it calls into it.
     A kernel in one file calling one in another (``step_kernel.py`` -> ``kernels.py``) would keep running
-    the callee's old machine code after the callee's file changed; measured here: a stale cached step kernel
-    wrote past a scratch array that had shrunk and crashed the process. With every module's source in the
+    the callee's old machine code after the callee's file changed: a stale cached step kernel once wrote
+    past a scratch array that had shrunk and crashed the process. With every module's source in the
     stamp, any change to the package's kernel sources recompiles every kernel once.
     """
     global _digest
@@ -113,11 +113,12 @@ def _stamp_with_sources(dispatcher: Any) -> None:
 def machine_code(kernel: Callable, *example: object) -> Callable:
     """``kernel`` compiled (or loaded from the disk cache) for the types of ``example``, as its machine-code entry.
 
-    The entry skips numba's per-call type dispatch: ~0.4 us of a call with eleven arguments (0.61 against
-    1.04 us, measured), ~1 us with nested tuples when the caches are cold, as after a period's physics. It
-    converts each argument to the example's type but checks neither array ranks and dtypes nor tuple lengths
-    (a shorter tuple is read past its end), so callers must pass arguments of the example's types and shapes;
-    the example values only give the types (nothing is run). Where numba offers no such entry (a plain
+    The entry skips numba's per-call type dispatch, a large part of a short kernel's call, and more with
+    nested tuples when the caches are cold, as after a period's physics
+    (docs/performance.md#design-measurements-behind-the-code). It converts each argument to the example's
+    type but checks neither array ranks and dtypes nor tuple lengths (a shorter tuple is read past its end),
+    so callers must pass arguments of the example's types and shapes; the example values only give the types
+    (nothing is run). Where numba offers no such entry (a plain
     Python function), the callable itself.
     """
     compile_for = getattr(kernel, "compile", None)

@@ -21,13 +21,14 @@ its :class:`~edgefollow.envs.step_layout.Work` arrays and the read-only
 :class:`~edgefollow.envs.kernels.ContourArrays` of its contour. The batched backend holds (n,) record
 arrays and passes ``state[i]``. An env held in Python passes its records as one-row arrays to the per-step
 entries :func:`model_step_row`, :func:`command_row` and :func:`backend_finish_row`: numba unboxes a
-one-row array in 0.15 us where a record scalar (``numpy.void``) costs 1.1 us. These entries return the
+one-row array several times faster than a record scalar (``numpy.void``). These entries return the
 :class:`~edgefollow.envs.step_layout.Period` as a plain tuple in its field order (the one flat result):
-numba boxes a NamedTuple by calling its class, 1.2 us against 0.18 us for the tuple (medians of 30
-alternated samples, numba 0.68), and naming it in Python costs 10 % of the env's step (``EdgeFollowEnv.step``).
+numba boxes a NamedTuple by calling its class, several times slower than a tuple, and naming it in Python
+is a noticeable part of the env's step (``EdgeFollowEnv.step``;
+docs/performance.md#design-measurements-behind-the-code).
 
-Exactness: every operation is the one of the Python step this module replaced (``edge_env.py`` at 5f6802f),
-in its order (``x ** 2`` as :func:`~kernels.py_square`, ``math.hypot`` as :func:`~kernels.py_hypot`,
+Exactness: every operation is the one of the Python step this module replaced (the env's step before it was
+compiled), in its order (``x ** 2`` as :func:`~kernels.py_square`, ``math.hypot`` as :func:`~kernels.py_hypot`,
 ``min``/``max`` as :func:`~kernels.py_min`/``py_max``); no ``fastmath``. ``tests/test_kernel_hashes.py``
 holds the trace hashes recorded before the kernels existed; :class:`~edgefollow.envs.loop.ArmChannel` and
 :func:`~edgefollow.envs.loop.constraint_frame` stay as the references :func:`arm` and :func:`update_frame`
@@ -351,9 +352,9 @@ def substep_force(
 
     :func:`~edgefollow.envs.kernels.contact_force` with the period's arguments first, so that
     ``functools.partial`` binds them once per period and PyBullet's substep loop calls it with the tip state.
-    Flat arguments, measured: PyBullet calls it 14 times a period, and each call unboxes what the partial
-    binds; flat, a call costs 0.93 us, with the :class:`ContourArrays` NamedTuple and a (radius, stiffness,
-    friction) tuple 1.08 us (+16 %; medians of 40 alternated samples on Curved, numba 0.68).
+    Flat arguments: PyBullet calls it at every substep, and each call unboxes what the partial binds, which
+    is cheaper for flat scalars and arrays than for the :class:`ContourArrays` NamedTuple and a (radius,
+    stiffness, friction) tuple (docs/performance.md#design-measurements-behind-the-code).
     """
     count = k.contact_features(pieces, vertices, x, y, hint, radius, scratch)
     fx, fy, _ = k.feature_force(scratch, count, vx, vy, stiffness, friction)
@@ -473,8 +474,9 @@ def batched_step_serial(
 ) -> None:
     """:func:`step_env` of every env in turn: a small batch's step without the parallel loop's launch.
 
-    Launching :func:`batched_step`'s parallel region costs ~0.1 ms a call, whatever the thread count,
-    ~30 periods of one env; the same envs' numbers either way (the same :func:`step_env`).
+    Launching :func:`batched_step`'s parallel region costs, whatever the thread count, as much as many
+    periods of one env (docs/performance.md#design-measurements-behind-the-code); the same envs' numbers
+    either way (the same :func:`step_env`).
     """
     for i in range(state.shape[0]):
         step_env(contours, state, params, work, actions, obs, out, i)

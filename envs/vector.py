@@ -103,7 +103,7 @@ class EdgeFollowVectorEnv(VectorEnv):
         return obs, reward, terminated, truncated, info
 
 
-#: The training adapter's Random pool (a Random contour costs ~20 ms, too slow for every training reset).
+#: The training adapter's Random pool (drawing a Random contour is too slow for every training reset).
 SB3_RANDOM_POOL_SIZE = 512
 
 
@@ -112,7 +112,7 @@ class EdgeFollowSB3VecEnv(VecEnv):
 
     The training adapter: env i of ``seed`` s is seeded s + i, but the Random task draws its contours from
     a seeded pool of ``random_pool_size`` (default :data:`SB3_RANDOM_POOL_SIZE`; None: each env's own
-    contour, the single env's episodes, ~20 ms a reset).
+    contour, the single env's episodes, at the cost of a contour draw per reset).
     """
 
     def __init__(
