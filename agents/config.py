@@ -79,7 +79,7 @@ class TrainConfig:
         vec_env: "auto", "batched" (model backend only), "subproc" or "dummy". "auto" is "batched" on the
             model backend; another backend with ``n_envs > 1`` must say "subproc" (one process per env)
             or "dummy" (all in this process).
-        torch_threads: ``torch.set_num_threads`` (the machine is shared; keep it small).
+        torch_threads: ``torch.set_num_threads`` (the env processes share the CPUs; keep it small).
         progress_bar: Show SB3's progress bar (tqdm).
         tensorboard: Write TensorBoard logs to ``OUT/tb`` (off by default; needs ``pip install tensorboard``).
         verbose: SB3 verbosity.

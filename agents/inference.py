@@ -1,7 +1,8 @@
 """The deterministic action of a saved agent's actor as a NumPy forward pass (evaluation speed).
 
-SB3's ``predict`` spends ~100-300 µs per call in torch dispatch for a [64, 64] network, more than an env
-step of the model backend; the same network in NumPy takes ~10 µs. :func:`numpy_actor` reads the actor's
+SB3's ``predict`` spends most of a call in torch dispatch for a [64, 64] network, more than an env step of
+the model backend costs; the same network in NumPy is an order of magnitude faster
+(docs/performance.md#design-measurements-behind-the-code). :func:`numpy_actor` reads the actor's
 layers once (PPO: ``mlp_extractor.policy_net`` + ``action_net``; SAC: ``actor.latent_pi`` + ``mu`` and
 the tanh squash) and returns a function of the normalized observation batch with SB3's deterministic
 post-processing (PPO: the mean action clipped to the action space; SAC: the squashed mean unscaled to

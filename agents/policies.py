@@ -103,9 +103,10 @@ def load_normalizer(path: pathlib.Path) -> Any:
 def frozen_normalization(normalizer: Any) -> Callable[[np.ndarray], np.ndarray]:
     """``normalizer.normalize_obs`` (SB3's ``VecNormalize``, frozen) for an array of observations, bit for bit.
 
-    SB3's own copies the observation (``deepcopy``) and recomputes the scale at every call, half the cost
-    of a batched agent's action; here ``sqrt(var + epsilon)`` is computed once (the same operation, so the
-    same bits) and the observation is not modified, so needs no copy.
+    SB3's own copies the observation (``deepcopy``) and recomputes the scale at every call, a large part
+    of a batched agent's action (docs/performance.md#design-measurements-behind-the-code); here
+    ``sqrt(var + epsilon)`` is computed once (the same operation, so the same bits) and the observation is
+    not modified, so needs no copy.
     """
     if normalizer is None:
         return lambda obs: obs
@@ -131,8 +132,8 @@ def share_loaded_models(enabled: bool = True) -> None:
     """Reuse an agent's loaded network and statistics for every later :class:`LearnedController` of it.
 
     The evaluation's workers turn this on (``evaluation/runner.py``): a job loads its agent, and a robustness
-    or test-split run has thousands of jobs of the same few agents, where ``algo.load`` (~0.3 s) cost more
-    than the episodes. Inference is deterministic and stateless, so sharing changes no action; a caller
+    or test-split run has thousands of jobs of the same few agents, where loading an agent (``algo.load``)
+    costs more than its episodes. Inference is deterministic and stateless, so sharing changes no action; a caller
     that modifies ``controller.model`` must not turn it on. Off clears the cache.
     """
     global _SHARING
@@ -142,7 +143,7 @@ def share_loaded_models(enabled: bool = True) -> None:
 
 
 #: Parsed run configs by their file (path, size, modification time): a TrainConfig is frozen, and an
-#: evaluation builds thousands of controllers of the same few agents (the YAML parse cost ~16 ms each).
+#: evaluation builds thousands of controllers of the same few agents (a YAML parse each would add up).
 _CONFIGS: dict[tuple, TrainConfig] = {}
 
 

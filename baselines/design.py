@@ -21,8 +21,9 @@ import numpy as np
 from edgefollow.baselines.plants import ArmModel, FloatArray, PlantModel, fdp_plant, fep_plant
 from numpy.typing import ArrayLike
 
-# python-control (~1 s to import) and SciPy (~0.4 s) are imported by the functions that compute a
-# design, so that importing the controllers (and the CLI's usage errors) stays fast.
+# python-control and SciPy are slow to import (docs/performance.md#design-measurements-behind-the-code), so the
+# functions that compute a design import them, and importing the controllers (and the CLI's usage errors)
+# stays fast.
 
 FEP_WEIGHT_RATIO: float = 45.7
 """ρ_c = Q/R of the FEP design (Yong §4.2)."""

@@ -31,7 +31,7 @@ from edgefollow.envs.constants import (
 )
 from numpy.typing import ArrayLike, NDArray
 
-if TYPE_CHECKING:  # python-control takes ~1 s to import: the functions that need it import it
+if TYPE_CHECKING:  # python-control is slow to import: the functions that need it import it
     import control
 
 FloatArray = NDArray[np.float64]

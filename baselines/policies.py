@@ -249,7 +249,8 @@ class StandardController(BatchedController):
         """:meth:`BatchedController.predict`; one env's observation after the first in Python floats.
 
         The same arithmetic in the same order (eq. 17, the clip, the float32 action), so the actions are
-        bit for bit the batched path's (``tests/test_policies.py``); about 2 µs instead of ~14.
+        bit for bit the batched path's (``tests/test_policies.py``), in a fraction of the batched path's time
+        (docs/performance.md#design-measurements-behind-the-code).
         """
         if self.num_envs != 1 or episode_start is not None or type(observation) is not np.ndarray:
             return super().predict(observation, state, episode_start, deterministic)

@@ -52,8 +52,9 @@ MAX_BATCH_EPISODES = 1024
 COMPACT_FRACTION = 0.25
 
 PolicyFactory = Callable[[Hashable, Any], Policy]
-#: Controllers of the jobs' settings kept for later batches in this process (a preview design or a zoo agent
-#: costs ~2-50 ms; the robustness suite has ~1,300 controller x configuration pairs, each used every round).
+#: Controllers of the jobs' settings kept for later batches in this process (building a preview design or a
+#: zoo agent costs more than many episodes; the robustness suite has ~1,300 controller x configuration
+#: pairs, each used every round).
 POLICY_CACHE_SIZE = 4096
 _JOB_POLICIES: dict[tuple[Hashable, tuple], tuple[Policy, bytes | None]] = {}
 #: The fixed contours of the tasks (catalogue tasks and test-split contours), by (task, options).
@@ -101,7 +102,7 @@ def run_batch(jobs: Sequence[EpisodeJob]) -> list[JobResult]:
             groups.setdefault(job.setting.controller, []).append(job)
         else:
             results[job] = run_job(job)
-    for group in groups.values():  # even a few episodes: a speed search of 5 seeds costs 1/4 of single envs
+    for group in groups.values():  # even a few episodes: batched, a speed search of 5 seeds is cheaper
         results.update(_run_jobs(group))
     return [results[job] for job in jobs]
 

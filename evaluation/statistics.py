@@ -47,7 +47,7 @@ class Interval:
 
 def iqm(scores: Sequence[float] | np.ndarray, axis: int = -1) -> float | np.ndarray:
     """Interquartile mean: the mean of the middle 50 % of ``scores`` (along ``axis``)."""
-    from scipy import stats  # scipy.stats takes ~2 s to import: only when a statistic is computed
+    from scipy import stats  # scipy.stats is slow to import: only when a statistic is computed
 
     return stats.trim_mean(np.asarray(scores, dtype=float), IQM_TRIM, axis=axis)
 

@@ -22,7 +22,7 @@ env_kwargs:
   bias_force_range: [8.0, 16.0]  # N
   measurement_delay_range: [0, 3]  # periods
 n_envs: 128
-n_timesteps: 3014656  # 368 rollouts of 128 x 64; ~4 min a seed on this machine (two at a time)
+n_timesteps: 3014656  # 368 rollouts of 128 x 64 (training times per seed: agents/zoo/README.md)
 seed: 0
 policy: MlpPolicy
 policy_kwargs:

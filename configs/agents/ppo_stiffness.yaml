@@ -1,5 +1,6 @@
 # PPO as ppo.yaml, trained with the environment stiffness drawn per episode (log-uniform 1,000-200,000 N/m)
-# for the stiffness study (Kazerooni; issue 7). The preview stays scaled by the nominal 13,850 N/m.
+# for the stiffness study (Kazerooni; docs/protocol.md, "Stiffness study"). The preview stays scaled by the
+# nominal 13,850 N/m.
 # Trained on seeded Random contours (straight runs, arcs, convex and concave corners) with the
 # tangential speed drawn per episode from tangential_speed_range (m/s), so one agent serves all
 # speeds; evaluated on the paper's tasks (Straight, Step, Curved), which it never sees in training.

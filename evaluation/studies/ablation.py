@@ -55,7 +55,7 @@ VARIANT_KEYS = ("overrides", "zoo")
 MIN_SEEDS = 3
 #: A run folder is finished when both exist (train writes summary.json after the final model).
 FINISHED_FILES = ("model.zip", "summary.json")
-#: Training runs at a time and evaluation processes, by default (the machine has 2 cores).
+#: Training runs at a time and evaluation processes, by default (two; ``--workers`` sets it).
 DEFAULT_WORKERS = 2
 #: Finished evaluation jobs of an interrupted ablation (keyed by the runs' model hashes: never stale).
 JOBS_FILE = ".ablation_jobs.jsonl"

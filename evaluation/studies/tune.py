@@ -116,8 +116,8 @@ def objective_value(run_dir: pathlib.Path, config: TrainConfig, space: Space) ->
                 kwargs = {**base, **condition, "tangential_speed": speed}
                 rows += [EpisodeRow(task, tuple(kwargs.items()), seed) for seed in grid.seeds]
                 condition_of += [c] * len(grid.seeds)
-    # The agent's network is loaded once for every env setting (SB3's load rebuilds and re-initializes the
-    # network, ~0.4 s; 27 loads took 11 of the objective's 28 s under the profiler).
+    # The agent's network is loaded once for every env setting: SB3's load rebuilds and re-initializes the
+    # network, a large part of the objective's time (docs/performance.md#design-measurements-behind-the-code).
     with _shared_models():
         completed = _completed(run_dir, rows)
     fractions = []
