@@ -1,7 +1,7 @@
 """Classical baselines: plant models, LQ preview + Kalman design, stability bounds, policies.
 
 ``import edgefollow.baselines`` is light: the public names below are imported from their modules on
-first use (PEP 562), and python-control (~1 s to import, with scipy.signal and matplotlib.pyplot) only
+first use (PEP 562), and python-control (slow to import, with scipy.signal and matplotlib.pyplot) only
 when a design or an analysis is computed, so that the CLI's usage errors stay fast. Reports and the
 CLI live in :mod:`~edgefollow.baselines.report` and :mod:`~edgefollow.baselines.commands`.
 """
