@@ -1,6 +1,6 @@
 """Benchmark of the PyBullet backend: the bare PyBullet cost of one control period vs a full env step.
 
-Measured side by side in one process, interleaved period by period (issue 4 asks for the ratio in the
+Measured side by side in one process, interleaved period by period (the target is a ratio taken in the
 same run):
 
 (a) ``bullet_reference.bare_period``: exactly the PyBullet calls one period needs (joint-state query,
@@ -46,7 +46,7 @@ from edgefollow.envs.edge_env import EdgeFollowEnv
 TOTAL_STIFFNESS_N_PER_M = 13_850.0  # Yong's total stiffness K_t, N/m
 SPEED_M_S = 0.05  # tangential travel speed of the backend-only run (b), m/s
 TARGET_STEPS_PER_S = 1_500.0
-TARGET_RATIO = 1.15  # issue #18
+TARGET_RATIO = 1.15  # env step / bare PyBullet calls (docs/performance.md, Throughput)
 WARM_UP_PERIODS = 20
 #: Yong eq. (17): gain (m/s)/N, zero, pole of the lead compensator H(z), as the baselines define them.
 LEAD = (plants.LEAD_GAIN_M_PER_S_PER_N, plants.LEAD_ZERO, plants.LEAD_POLE)

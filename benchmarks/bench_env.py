@@ -1,6 +1,6 @@
 """Throughput of the model backend: one env, and the batched VectorEnv (median of several runs).
 
-Run: ``python benchmarks/bench_env.py [--repeats 5]``. Targets (issue 2): >= 20,000 env steps/s for one
+Run: ``python benchmarks/bench_env.py [--repeats 5]``. Targets: >= 20,000 env steps/s for one
 env; >= 1,000,000 env steps/s for the batched backend with 1,024 envs. The controller is the lead
 compensator of Yong eq. (17) (so episodes are realistic: full contours, few resets); its cost is
 included in both numbers. Times are process CPU time (the machine is shared; wall time under load is not the cost).

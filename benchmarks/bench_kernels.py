@@ -1,4 +1,4 @@
-"""Issue #18's throughput targets as ratios to Gymnasium's CartPole-v1 (unwrapped), measured side by side.
+"""The kernels' throughput targets as ratios to Gymnasium's CartPole-v1 (unwrapped), measured side by side.
 
     python benchmarks/bench_kernels.py [--rounds 9] [--mode single|batched|both|scaling] [--threads N]
 

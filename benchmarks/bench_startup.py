@@ -1,4 +1,4 @@
-"""Start-up cost of the compiled kernels (issue #18 item 3): wall time of one env step in a fresh process.
+"""Start-up cost of the compiled kernels: wall time of one env step in a fresh process.
 
     python benchmarks/bench_startup.py [--repeats 5]
 

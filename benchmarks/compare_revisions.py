@@ -9,7 +9,7 @@ Modes: ``single`` (one env, model backend), ``batched`` (the batched VectorEnv, 
 (one env, PyBullet backend), each driven by the lead compensator of Yong eq. (17) along the task at
 20 mm/s; episode resets are not timed (the vector env resets inside its step, as in training).
 
-Run: ``python benchmarks/compare_revisions.py dab56e9 HEAD [--mode single|batched|bullet] [--samples 60]
+Run: ``python benchmarks/compare_revisions.py REV HEAD [--mode single|batched|bullet] [--samples 60]
 [--tasks straight,step,curved,random]``.
 """
 

@@ -1,6 +1,8 @@
-"""How far the batched backend's traces moved from a git revision's (issue #18's exactness record).
+"""How far the batched backend's traces moved from a git revision's (the kernels' exactness record).
 
-    python benchmarks/compare_traces.py 5abb129 [--steps 300]
+    python benchmarks/compare_traces.py REV [--steps 300]
+
+``REV`` is any git revision, e.g. the one ``tests/data/kernel_trace_hashes.json`` was recorded at.
 
 The old revision is exported and imported as ``edgefollow_old`` (as compare_revisions.py does); both run
 the rollouts of ``tests/test_kernel_hashes.py`` on the batched backend (16 envs, speeds drawn in

@@ -127,7 +127,7 @@ def test_mirror_copies_the_whole_free_space_state() -> None:
 
 
 def test_sensor_enabled_only_for_the_last_substep_reads_as_if_enabled_throughout(monkeypatch) -> None:
-    # bullet.py enables the F/T sensor for the reported substep only (it costs ~5 us per substep).
+    # bullet.py enables the F/T sensor for the reported substep only (an enabled sensor costs time every substep).
     def spring(x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
         return (0.3 * float(np.tanh(vx / 1e-4)), -13850.0 * (y - 0.004)) if y > 0.004 else (0.0, 0.0)
 
@@ -316,7 +316,7 @@ def test_random_contours_reset_on_pybullet():
 
 
 def python_newton_rates(linear, angular, pos, orn, target, period) -> tuple[list[float], bool]:
-    """The square Newton step as bullet.py computed it in Python before issue 18 (NumPy, scipy's dgesv)."""
+    """The square Newton step as bullet.py computed it in Python before it was compiled (NumPy, scipy's dgesv)."""
     tx, ty, tz, tw = bullet.TOOL_QUATERNION
     cx, cy, cz, cw = -orn[0], -orn[1], -orn[2], orn[3]
     s = 2.0 if tw * cw - tx * cx - ty * cy - tz * cz >= 0.0 else -2.0

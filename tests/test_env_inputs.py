@@ -1,4 +1,4 @@
-"""Env arguments are refused with clear messages where they leave the plausible (issue 19, item 10)."""
+"""Env arguments are refused with clear messages where they leave the plausible."""
 
 import math
 import warnings
@@ -79,7 +79,7 @@ def test_defaults_committed_configs_and_the_stiffness_study_are_valid():
         EnvConfig.from_kwargs(k)
     for stiffness in STIFFNESS_GRID_N_M:  # evaluation/stiffness.py sweeps 1,000-200,000 N/m
         EnvConfig.from_kwargs({"stiffness": stiffness, "preview_stiffness": 13850.0})
-    for low, high in ((1000.0, 200000.0), (2000.0, 100000.0)):  # ppo_stiffness; issue 17's range
+    for low, high in ((1000.0, 200000.0), (2000.0, 100000.0)):  # ppo_stiffness's range and a narrower one
         EnvConfig.from_kwargs({"stiffness_range": (low, high)})
 
 

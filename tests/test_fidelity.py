@@ -1,4 +1,4 @@
-"""Fidelity of the PyBullet PUMA 560 backend to the paper's robot and to the model backend (issue 4)."""
+"""Fidelity of the PyBullet PUMA 560 backend to the paper's robot and to the model backend."""
 
 import gc
 import resource

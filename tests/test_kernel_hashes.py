@@ -1,8 +1,9 @@
-"""Issue #18's exactness baseline: trace hashes of every backend recorded before the compiled kernel.
+"""The kernels' exactness baseline: trace hashes of every backend recorded before the compiled kernel.
 
-``tests/data/kernel_trace_hashes.json`` was recorded at 5abb129 (the NumPy bank, the Python contact law and
-its fast paths) by ``python -m tests.test_kernel_hashes --record``: the contact forces and rewards enter the
-hash as float64, the observations as float32. The kernels reproduce every single-env (model backend) and
+``tests/data/kernel_trace_hashes.json`` was recorded before any kernel existed (the NumPy bank, the Python
+contact law and its fast paths; its ``_about`` names the revision) by
+``python -m tests.test_kernel_hashes --record``: the contact forces and rewards enter the hash as float64,
+the observations as float32. The kernels reproduce every single-env (model backend) and
 PyBullet hash bit for bit. The batched backend's were re-recorded with the kernels
 (``--record-batched``): it now runs the single env's kernels per env, and is equal to the single env bit for
 bit (``tests/test_vector.py``), where the former NumPy bank did the law's arithmetic in another order (unit
@@ -12,7 +13,7 @@ note) and its rollouts here by at most 1.6e-12 N after 300 closed-loop steps, ev
 They were re-recorded once more when the batched step became the single env's compiled step
 (``envs/step_kernel.py``): its reward is now ``math.exp`` (libm) like the single env's, where NumPy's own
 ``exp`` differed by at most 5.6e-17; the observations, forces and episode ends were identical
-(``python benchmarks/compare_traces.py 5f6802f``).
+(``benchmarks/compare_traces.py`` against the revision before that change; docs/performance.md, Exactness).
 """
 
 from __future__ import annotations
@@ -86,12 +87,12 @@ RECORDED = json.loads(DATA.read_text()) if DATA.exists() else {}
 
 
 @pytest.mark.parametrize("key", keys())
-def test_kernel_reproduces_the_traces_of_5abb129(key: str) -> None:
+def test_kernel_reproduces_the_traces_recorded_before_it(key: str) -> None:
     assert trace_hash(key) == RECORDED[key]
 
 
 if __name__ == "__main__" and sys.argv[1:] == ["--record"]:
-    recorded = {"_about": "sha256[:16] of rollouts recorded at 5abb129, before the compiled kernel (issue #18)"}
+    recorded = {"_about": "sha256[:16] of rollouts, the exactness baseline recorded before the compiled kernel"}
     recorded |= {key: trace_hash(key) for key in keys()}
     DATA.write_text(json.dumps(recorded, indent=1) + "\n")
     print(len(recorded) - 1, "hashes")

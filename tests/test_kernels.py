@@ -66,7 +66,7 @@ def reference_static(contour: Contour, x: float, y: float, hint: int) -> tuple[f
 
 
 def reference_preview(contour: Contour, x: float, y: float, hint: int, s: float, step: float, frame, point, path):
-    """The Python preview of 5abb129 (EdgeFollowEnv.preview with its edge_normal), on the reference law."""
+    """The Python preview before the kernels (EdgeFollowEnv.preview with its edge_normal), on the reference law."""
     now, rx, ry = reference_static(contour, x, y, hint)
     if path:
         nx, ny = frame

@@ -1,4 +1,4 @@
-"""The ``measurement_delay`` env argument: the controller sees the reading ``d`` periods late (issue 17)."""
+"""The ``measurement_delay`` env argument: the controller sees the reading ``d`` periods late."""
 
 import gymnasium as gym
 import numpy as np

@@ -241,7 +241,7 @@ RECORDED = json.loads((pathlib.Path(__file__).parent / "data" / "path_trace_hash
 
 @pytest.mark.parametrize("key", [k for k in RECORDED if not k.startswith("_")])
 def test_path_window_reproduces_the_former_traces_bit_for_bit(key: str) -> None:
-    """``preview_model="path"`` is the window of the releases before it (hashes recorded at a63e190)."""
+    """``preview_model="path"`` is the window of the releases before it (hashes recorded before it existed)."""
     task, kind, *rest = key.split("/")
     if kind == "batched":
         env = gym.make_vec(

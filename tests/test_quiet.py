@@ -1,4 +1,4 @@
-"""PyBullet's native banners are silenced (issue 19 item 13), and nothing else printed is lost."""
+"""PyBullet's native banners are silenced, and nothing else printed is lost."""
 
 from __future__ import annotations
 
