@@ -23,10 +23,10 @@ from edgefollow.validation import suggest
 
 #: Supported algorithms: config name -> stable-baselines3 class name.
 ALGORITHMS = {"ppo": "PPO", "sac": "SAC"}
-#: Vector-env kinds: "auto" = the batched NumPy backend for backend "model" (another backend names its kind).
+#: Vector-env kinds: "auto" = the batched (compiled) backend for backend "model" (another backend names its kind).
 VEC_ENV_KINDS = ("auto", "batched", "subproc", "dummy")
 #: Training's env backend when ``env_kwargs`` names none: the batched model backend the zoo is trained on
-#: (PyBullet trains at ~300 steps/s in subprocesses, the model backend at ~10^5 steps/s in one process).
+#: (orders of magnitude faster than PyBullet in subprocesses: docs/performance.md#design-measurements-behind-the-code).
 DEFAULT_BACKEND = "model"
 #: The eval env's seed is the training seed plus this (a stream disjoint from training).
 EVAL_SEED_OFFSET = 1000

@@ -60,7 +60,7 @@ def eval_env_kwargs(config: TrainConfig) -> dict[str, Any]:
 
 
 def use_batched(config: TrainConfig, env_kwargs: dict[str, Any]) -> bool:
-    """True for the batched NumPy backend ("auto" picks it for backend "model")."""
+    """True for the batched (compiled) backend ("auto" picks it for backend "model")."""
     from edgefollow.envs.config import EnvConfig
 
     model_backend = env_kwargs.get("backend", EnvConfig.backend) == "model"
