@@ -245,7 +245,7 @@ FIGURE_COLUMNS, FIGURE_DPI = 4, 110
 def draw_test_split(path: str | pathlib.Path = "results/figures/test_split.png") -> pathlib.Path:
     """Draw every contour of the split (small multiples, one per name, the workpiece side shaded) to ``path``.
 
-    ``python -c "from edgefollow.envs.test_split import draw_test_split; draw_test_split()"`` (the README's).
+    ``python -c "from edgefollow.envs.test_split import draw_test_split; draw_test_split()"`` (docs/protocol.md).
     """
     import matplotlib.pyplot as plt
 
