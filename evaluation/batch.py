@@ -52,9 +52,9 @@ MAX_BATCH_EPISODES = 1024
 COMPACT_FRACTION = 0.25
 
 PolicyFactory = Callable[[Hashable, Any], Policy]
-#: Controllers of the jobs' settings kept for later batches in this process (building a preview design or a
-#: zoo agent costs more than many episodes; the robustness suite has ~1,300 controller x configuration
-#: pairs, each used every round).
+#: Controllers of the jobs' settings kept for later batches in this process (a preview design or a zoo agent
+#: is costly to rebuild, docs/performance.md#design-measurements-behind-the-code; the robustness suite has
+#: ~1,300 controller x configuration pairs, each used every round).
 POLICY_CACHE_SIZE = 4096
 _JOB_POLICIES: dict[tuple[Hashable, tuple], tuple[Policy, bytes | None]] = {}
 #: The fixed contours of the tasks (catalogue tasks and test-split contours), by (task, options).
