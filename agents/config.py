@@ -24,10 +24,10 @@ from edgefollow.validation import suggest
 
 #: Supported algorithms: config name -> stable-baselines3 class name.
 ALGORITHMS = {"ppo": "PPO", "sac": "SAC"}
-#: Vector-env kinds: "auto" = the batched NumPy backend for backend "model" (another backend names its kind).
+#: Vector-env kinds: "auto" = the batched (compiled) backend for backend "model" (another backend names its kind).
 VEC_ENV_KINDS = ("auto", "batched", "subproc", "dummy")
 #: Training's env backend when ``env_kwargs`` names none: the batched model backend the zoo is trained on
-#: (PyBullet trains at ~300 steps/s in subprocesses, the model backend at ~10^5 steps/s in one process).
+#: (orders of magnitude faster than PyBullet in subprocesses: docs/performance.md#design-measurements-behind-the-code).
 DEFAULT_BACKEND = "model"
 #: The eval env's seed is the training seed plus this (a stream disjoint from training).
 EVAL_SEED_OFFSET = 1000
@@ -80,7 +80,7 @@ class TrainConfig:
         vec_env: "auto", "batched" (model backend only), "subproc" or "dummy". "auto" is "batched" on the
             model backend; another backend with ``n_envs > 1`` must say "subproc" (one process per env)
             or "dummy" (all in this process).
-        torch_threads: ``torch.set_num_threads`` (the machine is shared; keep it small).
+        torch_threads: ``torch.set_num_threads`` (the env processes share the CPUs; keep it small).
         progress_bar: Show SB3's progress bar (tqdm).
         tensorboard: Write TensorBoard logs to ``OUT/tb`` (off by default; needs ``pip install tensorboard``).
         verbose: SB3 verbosity.
