@@ -238,6 +238,8 @@ def _run(
         for (policy, members), pure in zip(groups, stateless, strict=True):
             if pure:  # a function of the observation alone: only the running episodes
                 members = members[alive[members]]  # noqa: PLW2901
+                if not members.size:  # every episode of this policy has ended
+                    continue
             # else each policy sees its whole group (its per-env state stays aligned)
             actions[members], _ = policy.predict(obs[members], episode_start=flags[members], deterministic=True)
         start = False

@@ -86,8 +86,9 @@ def sb3_actor(model: Any, normalizer: Any, layout: ObservationLayout, max_normal
         return Actor(ppo, layout, max_normal_speed)
     if isinstance(model, SAC):
         net = copy.deepcopy(torch.nn.Sequential(*policy.actor.latent_pi, policy.actor.mu)).double()
-        low = torch.as_tensor(np.asarray(model.action_space.low, dtype=np.float64))
-        high = torch.as_tensor(np.asarray(model.action_space.high, dtype=np.float64))
+        space: Any = model.action_space
+        low = torch.as_tensor(np.asarray(space.low, dtype=np.float64))
+        high = torch.as_tensor(np.asarray(space.high, dtype=np.float64))
 
         def sac(x: Any) -> Any:
             return low + 0.5 * (torch.tanh(net(normalize(x))) + 1.0) * (high - low)  # SB3 unscale_action
@@ -178,7 +179,10 @@ class MultisinePolicy:
         bins = np.array(MULTISINE_BINS)
         phases = np.pi * bins * (bins - 1) / bins.size  # Schroeder phases: a low crest factor
         self.signal = MULTISINE_AMPLITUDE_N * np.cos(2 * np.pi * np.outer(k, bins) / n + phases).sum(axis=1)
-        self.step, self.seen, self.commands = 0, [], []
+        self.step = 0
+        self.seen: list[float] = []  # e(k) + s(k), N
+        self.commands: list[float] = []  # v_n(k), m/s
+        self.observations: list[np.ndarray] = []  # what the policy saw
 
     def injected(self, k: int) -> float:
         """s(k) in N (0 before the run)."""
@@ -193,6 +197,7 @@ class MultisinePolicy:
         obs[past] += [self.injected(self.step - i) for i in range(1, past.stop - past.start + 1)]
         action, state = self.policy.predict(obs.astype(np.float32), state, episode_start, deterministic)
         self.seen.append(float(obs[0]))
+        self.observations.append(obs)
         self.commands.append(float(np.clip(np.asarray(action).ravel()[0], -1.0, 1.0)) * self.vmax)
         self.step += 1
         return action, state
@@ -200,8 +205,8 @@ class MultisinePolicy:
 
 def frequency_response(
     policy: Any, layout: ObservationLayout, max_normal_speed: float, seed: int = 0, **env_kwargs: Any
-) -> tuple[np.ndarray, np.ndarray]:
-    """(frequencies in rad/s, C(e^{jωT})) of ``policy`` measured in closed loop on the straight edge.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(frequencies in rad/s, C(e^{jωT}), the analysed observations) of ``policy``, in closed loop on Straight.
 
     Raises:
         ValueError: the episode ended before the analysed periods.
@@ -235,4 +240,4 @@ def frequency_response(
     commands = np.array(probe.commands[n:]).reshape(periods, n)
     bins = list(MULTISINE_BINS)
     ratio = np.fft.fft(commands, axis=1)[:, bins].mean(axis=0) / np.fft.fft(seen, axis=1)[:, bins].mean(axis=0)
-    return 2 * np.pi * np.array(bins) / (n * PERIOD_S), ratio
+    return 2 * np.pi * np.array(bins) / (n * PERIOD_S), ratio, np.array(probe.observations[n:])
