@@ -136,12 +136,12 @@ def jacobian_controller(actor: Actor, jacobian: np.ndarray) -> Any:
 
 
 def nominal_observations(
-    policy: Any, task: str, speed: float, seed: int = 0, **env_kwargs: Any
+    policy: Any, task: str, speed: float, seed: int = 0, transient: int = TRANSIENT_STEPS, **env_kwargs: Any
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Observations of a nominal model-backend episode at their steady-contact steps, and every force error.
+    """Observations of a model-backend episode at their steady-contact steps, and every force error.
 
-    Steady contact: on a line piece (Straight) or on an arc piece (Curved), at least ``TRANSIENT_STEPS``
-    periods after the episode's start or the piece's entry.
+    Steady contact: on a line piece (Straight) or on an arc piece (Curved), more than ``transient``
+    periods after the episode's start or the piece's entry. ``env_kwargs``: the env's (e.g. a stiffness).
     """
     from edgefollow.envs import ENV_ID_OF_TASK
 
@@ -160,7 +160,7 @@ def nominal_observations(
             on_piece = isinstance(contour.pieces[contour.index(float(info["arc_length"]))], piece)
             run = run + 1 if on_piece else 0
             errors.append(float(info["force_error"]))
-            if run > TRANSIENT_STEPS and not done:
+            if run > transient and not done:
                 kept.append(np.asarray(obs, dtype=np.float64))
     finally:
         env.close()

@@ -34,6 +34,8 @@ OPERATING_SPEED_M_S = 0.020
 SPREAD_POINTS = 10
 #: The frequency-response check skips this many of the lowest excited bins (slow drift of the loop).
 FR_SKIPPED_BINS = 2
+#: Periods skipped on a piece by :func:`operating_kcrit` (a fast run's arc is short).
+DIAGNOSTIC_TRANSIENT_STEPS = 10
 #: The target: predicted within ±25 % of the measured critical stiffness.
 STIFFNESS_TOLERANCE = 0.25
 
@@ -151,3 +153,35 @@ def predict(spec: str, task: str, check: bool = True) -> Prediction:
     if spec in LINEAR_CONTROLLERS:
         return classical_prediction(spec, check=check and task == "straight")
     return learned_prediction(spec, task, check)
+
+
+def operating_kcrit(spec: str, task: str, speed: float, stiffness: float) -> tuple[float, float]:
+    """The critical stiffness of an agent's mean Jacobian in a run at ``speed`` and ``stiffness``, and its rms.
+
+    The run: ``speed`` in m/s, ``stiffness`` in N/m (the preview at the nominal K_t); the rms force error
+    (N) is over the same steady-contact steps.
+
+    At the measured breakpoint's last holding stiffness this is the measurement that explains a miss: a
+    critical stiffness above the stiffness the agent runs at means its gain fell at the states of that
+    run (larger force errors, another speed), so the linear instability settles into a bounded oscillation.
+    """
+    from edgefollow.agents.zoo import load_agent
+    from edgefollow.baselines.margins import critical_stiffness
+    from edgefollow.envs.loop import STIFFNESS_N_M
+    from edgefollow.evaluation.linearize import jacobian_controller, jacobians, learned_actor, nominal_observations
+
+    controller = load_agent(spec)
+    actor = learned_actor(controller)
+    env_kwargs: dict[str, Any] = {"preview_steps": controller.preview_steps, "history": controller.history}
+    if controller.preview_steps > 0:
+        env_kwargs["preview_model"] = controller.preview_model
+    kwargs = {**env_kwargs, "stiffness": stiffness, "preview_stiffness": STIFFNESS_N_M}
+    try:
+        obs, _ = nominal_observations(controller, task, speed, transient=DIAGNOSTIC_TRANSIENT_STEPS, **kwargs)
+    except ValueError:  # the run never reached steady contact on the piece
+        return math.nan, math.nan
+    rows, _ = jacobians(actor, obs)
+    errors = actor.layout.split(obs)["force_error"][:, 0]
+    return _critical_or_zero(critical_stiffness, jacobian_controller(actor, rows.mean(axis=0))), float(
+        np.sqrt(np.mean(errors**2))
+    )

@@ -56,6 +56,9 @@ COLUMNS = (
     "kcrit_spread",
     "saturated_fraction",
     "fr_check_error",
+    "kcrit_at_check_speed_n_m",
+    "kcrit_at_holds_n_m",
+    "rms_force_error_at_holds_n",
     "nominal_top_speed_mm_s",
     "check_speed_mm_s",
     "backend",
@@ -170,6 +173,21 @@ def _row(key: Any, prediction: Any, point: Any) -> dict[str, Any]:
         "delay_failure_reason": point.delay_reason,
         "nominal_top_speed_mm_s": fmt(point.nominal_speed * 1e3, 0),
         "check_speed_mm_s": fmt(point.check_speed * 1e3, 0),
+        **(_diagnosis(key, point) if seed else {}),
+    }
+
+
+def _diagnosis(key: Any, point: Any) -> dict[str, Any]:
+    """The agent's Jacobian at the check speed: at the nominal stiffness and at the last one that held."""
+    from edgefollow.envs.loop import STIFFNESS_N_M
+    from edgefollow.evaluation.margins import operating_kcrit
+
+    nominal, _ = operating_kcrit(key.controller, key.task, point.check_speed, STIFFNESS_N_M)
+    held, rms = operating_kcrit(key.controller, key.task, point.check_speed, point.stiffness_holds)
+    return {
+        "kcrit_at_check_speed_n_m": "" if math.isnan(nominal) else fmt(nominal, 0),
+        "kcrit_at_holds_n_m": "" if math.isnan(held) else fmt(held, 0),
+        "rms_force_error_at_holds_n": "" if math.isnan(rms) else fmt(rms, 3),
     }
 
 
@@ -198,7 +216,8 @@ def figure(rows: list[dict[str, Any]], path: pathlib.Path) -> None:
     ax_k, ax_d = fig.subplots(1, 2)
     markers = {"straight": "o", "curved": "s"}
     agents = sorted({r["agent"] for r in rows})
-    colours = {a: f"C{i % 10}" for i, a in enumerate(agents)}
+    palette = matplotlib.colormaps["tab20"]
+    colours = {a: palette(i % palette.N) for i, a in enumerate(agents)}
     for r in rows:
         meas, pred = r.get("measured_critical_stiffness_n_m", ""), float(r["predicted_critical_stiffness_n_m"] or 0)
         style = {"marker": markers.get(r["task"], "o"), "color": colours[r["agent"]], "ls": "none", "ms": 5}
@@ -206,7 +225,7 @@ def figure(rows: list[dict[str, Any]], path: pathlib.Path) -> None:
             ax_k.plot(float(meas), pred, **style)
         d_meas, d_pred = r.get("measured_breaking_delay_periods", ""), r["predicted_breaking_delay_periods"]
         if d_meas != "":
-            jitter = 0.08 * (agents.index(r["agent"]) - len(agents) / 2) / max(len(agents), 1)
+            jitter = 0.5 * (agents.index(r["agent"]) - len(agents) / 2) / max(len(agents), 1)
             ax_d.plot(int(d_meas) + jitter, int(d_pred) + jitter, **style)
     lims = [1.0e4, 1.0e5]
     ax_k.plot(lims, lims, "k-", lw=0.8)
