@@ -1,4 +1,4 @@
-"""Stability margins of the edge-following loop for any linear controller C(z) (docs/design.md §1, §7).
+"""Stability margins of the edge-following loop for any linear controller C(z) (docs/design.md §1, §4).
 
 The loop. A controller maps the force error it sees, e (N, e = f - f_d), to the normal velocity command
 v_n (m/s, v_n > 0 pushes in): v_n = C(z) e. The env's plant from v_n to the force is
@@ -47,7 +47,9 @@ class LoopMargins:
         critical_stiffness_n_m: the lowest K_t at which the closed-loop poles leave the unit circle (N/m).
         phase_margin_deg: phase margin (degrees).
         crossover_rad_s: gain crossover frequency (rad/s; nan without crossover).
-        delay_margin_periods: phase margin / (crossover · T), in control periods (continuous).
+        delay_margin_periods: phase margin / (crossover · T), in control periods, at the crossover
+            python-control reports (the smallest phase margin; with several crossovers not necessarily
+            the smallest delay margin: ``tolerable_delay_periods`` is the exact whole-period count).
         tolerable_delay_periods: the largest whole extra delay d with 1 + L z^-d stable (-1 if d = 0 is not).
         disk_margin: balanced disk margin α (python-control ``disk_margins``, skew 0).
         disk_gain_margin: the disk's gain margin (dimensionless).

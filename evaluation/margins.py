@@ -1,4 +1,4 @@
-"""Predicted against measured stability margins of every controller, learned ones included (docs/design.md §7).
+"""Predicted against measured stability margins of every controller, learned ones included (docs/design.md §4).
 
 Prediction. Each controller's local linear model C(z) (force error e in N -> normal command v_n in m/s)
 is closed around the env's plant K_t (T/2)(z+1)/(z-1) G(z) z^-d (:mod:`edgefollow.baselines.margins`):
