@@ -241,6 +241,8 @@ def _run(
         for (policy, members), pure, name in zip(groups, stateless, names, strict=True):
             if pure:  # a function of the observation alone: only the running episodes
                 members = members[alive[members]]  # noqa: PLW2901
+                if not members.size:  # every episode of this policy has ended
+                    continue
             # else each policy sees its whole group (its per-env state stays aligned)
             returned = policy.predict(obs[members], episode_start=flags[members], deterministic=True)
             actions[members] = checked_actions(name, returned, len(members))
