@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from edgefollow.envs.config import MAX_MEASUREMENT_DELAY
-from edgefollow.envs.loop import STIFFNESS_N_M
+from edgefollow.envs.loop import TOTAL_STIFFNESS_N_PER_M
 from edgefollow.evaluation.config import SearchGrid
 from edgefollow.evaluation.robustness import BREAK_RATIO
 from edgefollow.evaluation.speed import SpeedGrid, search_speeds
@@ -136,7 +136,7 @@ def holds(conditions: Sequence[tuple[Key, float, dict[str, Any]]]) -> list[tuple
 
 
 def _stiffness(k: float) -> dict[str, Any]:
-    return {"stiffness": k, "preview_stiffness": STIFFNESS_N_M}
+    return {"stiffness": k, "preview_stiffness": TOTAL_STIFFNESS_N_PER_M}
 
 
 def stiffness_brackets(checks: dict[Key, float]) -> dict[Key, tuple[float, float, str]]:
@@ -144,7 +144,8 @@ def stiffness_brackets(checks: dict[Key, float]) -> dict[Key, tuple[float, float
     state: dict[Key, tuple[float, float, str]] = {}
     top = holds([(key, checks[key], _stiffness(STIFFNESS_CEILING_N_M)) for key in checks])
     for key, (ok, reason) in zip(checks, top, strict=True):
-        state[key] = (STIFFNESS_CEILING_N_M, math.inf, "") if ok else (STIFFNESS_N_M, STIFFNESS_CEILING_N_M, reason)
+        nominal = TOTAL_STIFFNESS_N_PER_M
+        state[key] = (STIFFNESS_CEILING_N_M, math.inf, "") if ok else (nominal, STIFFNESS_CEILING_N_M, reason)
     while True:
         open_keys = [key for key, (lo, hi, _) in state.items() if hi / lo > STIFFNESS_RATIO]
         if not open_keys:

@@ -212,7 +212,7 @@ def frequency_response(
         ValueError: the episode ended before the analysed periods.
     """
     from edgefollow.envs import ENV_ID_OF_TASK
-    from edgefollow.envs.loop import PERIOD_S
+    from edgefollow.envs.loop import CONTROL_PERIOD_S
 
     probe = MultisinePolicy(policy, layout, max_normal_speed)
     env = gym.make(
@@ -240,4 +240,4 @@ def frequency_response(
     commands = np.array(probe.commands[n:]).reshape(periods, n)
     bins = list(MULTISINE_BINS)
     ratio = np.fft.fft(commands, axis=1)[:, bins].mean(axis=0) / np.fft.fft(seen, axis=1)[:, bins].mean(axis=0)
-    return 2 * np.pi * np.array(bins) / (n * PERIOD_S), ratio, np.array(probe.observations[n:])
+    return 2 * np.pi * np.array(bins) / (n * CONTROL_PERIOD_S), ratio, np.array(probe.observations[n:])

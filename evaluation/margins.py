@@ -75,12 +75,12 @@ def fr_check(policy: Any, layout: ObservationLayout, max_normal_speed: float, mo
     ``model``: C(z), or a function of the analysed observations returning C(z) (a learned agent's Jacobian
     at the frequency-response run's own operating points).
     """
-    from edgefollow.envs.loop import PERIOD_S
+    from edgefollow.envs.loop import CONTROL_PERIOD_S
     from edgefollow.evaluation.linearize import frequency_response
 
     omega, measured, seen = frequency_response(policy, layout, max_normal_speed, **env_kwargs)
     model = model(seen) if callable(model) and not hasattr(model, "poles") else model
-    predicted = np.array([complex(model(np.exp(1j * w * PERIOD_S))) for w in omega])
+    predicted = np.array([complex(model(np.exp(1j * w * CONTROL_PERIOD_S))) for w in omega])
     return float(np.max(np.abs(measured / predicted - 1.0)[FR_SKIPPED_BINS:]))
 
 
@@ -103,7 +103,7 @@ def classical_prediction(name: str, check: bool = True) -> Prediction:
 
 def learned_prediction(spec: str, task: str, check: bool = True) -> Prediction:
     """The mean Jacobian's margins of the zoo agent ``spec`` on ``task``, its spread, and the check."""
-    from edgefollow.agents.zoo import load_agent
+    from edgefollow.agents.catalogue import load_agent
     from edgefollow.baselines.margins import critical_stiffness
     from edgefollow.evaluation.linearize import jacobian_controller, jacobians, learned_actor, nominal_observations
 
@@ -165,9 +165,9 @@ def operating_kcrit(spec: str, task: str, speed: float, stiffness: float) -> tup
     critical stiffness above the stiffness the agent runs at means its gain fell at the states of that
     run (larger force errors, another speed), so the linear instability settles into a bounded oscillation.
     """
-    from edgefollow.agents.zoo import load_agent
+    from edgefollow.agents.catalogue import load_agent
     from edgefollow.baselines.margins import critical_stiffness
-    from edgefollow.envs.loop import STIFFNESS_N_M
+    from edgefollow.envs.loop import TOTAL_STIFFNESS_N_PER_M
     from edgefollow.evaluation.linearize import jacobian_controller, jacobians, learned_actor, nominal_observations
 
     controller = load_agent(spec)
@@ -175,7 +175,7 @@ def operating_kcrit(spec: str, task: str, speed: float, stiffness: float) -> tup
     env_kwargs: dict[str, Any] = {"preview_steps": controller.preview_steps, "history": controller.history}
     if controller.preview_steps > 0:
         env_kwargs["preview_model"] = controller.preview_model
-    kwargs = {**env_kwargs, "stiffness": stiffness, "preview_stiffness": STIFFNESS_N_M}
+    kwargs = {**env_kwargs, "stiffness": stiffness, "preview_stiffness": TOTAL_STIFFNESS_N_PER_M}
     try:
         obs, _ = nominal_observations(controller, task, speed, transient=DIAGNOSTIC_TRANSIENT_STEPS, **kwargs)
     except ValueError:  # the run never reached steady contact on the piece

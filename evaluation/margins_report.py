@@ -19,7 +19,7 @@ from typing import Any
 from edgefollow.evaluation.leaderboard import Schema, fmt, upsert
 from edgefollow.evaluation.provenance import PROVENANCE_COLUMNS
 
-from edgefollow.cli import output_dir
+from edgefollow.arguments import output_dir
 
 #: Controllers of the default run: the classical designs, then every training seed of the stateless agents.
 CLASSICAL = ("standard", "fep", "fdp", "fep_nopreview", "fdp_nopreview")
@@ -80,7 +80,7 @@ def register(subparsers: Any) -> None:
 
 def default_controllers() -> tuple[str, ...]:
     """The classical designs and ``name@k`` for every training seed of the :data:`LEARNED` agents in the zoo."""
-    from edgefollow.agents.zoo import zoo_agents, zoo_seeds
+    from edgefollow.agents.catalogue import zoo_agents, zoo_seeds
 
     present = set(zoo_agents())
     return (*CLASSICAL, *(f"{n}@{k}" for n in LEARNED if n in present for k in zoo_seeds(n)))
@@ -179,10 +179,10 @@ def _row(key: Any, prediction: Any, point: Any) -> dict[str, Any]:
 
 def _diagnosis(key: Any, point: Any) -> dict[str, Any]:
     """The agent's Jacobian at the check speed: at the nominal stiffness and at the last one that held."""
-    from edgefollow.envs.loop import STIFFNESS_N_M
+    from edgefollow.envs.loop import TOTAL_STIFFNESS_N_PER_M
     from edgefollow.evaluation.margins import operating_kcrit
 
-    nominal, _ = operating_kcrit(key.controller, key.task, point.check_speed, STIFFNESS_N_M)
+    nominal, _ = operating_kcrit(key.controller, key.task, point.check_speed, TOTAL_STIFFNESS_N_PER_M)
     held, rms = operating_kcrit(key.controller, key.task, point.check_speed, point.stiffness_holds)
     return {
         "kcrit_at_check_speed_n_m": "" if math.isnan(nominal) else fmt(nominal, 0),

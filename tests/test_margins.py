@@ -140,7 +140,7 @@ def test_frequency_response_equals_the_jacobian_of_a_linear_stateless_agent():
 
 
 def test_frequency_response_agrees_with_the_jacobian_of_a_zoo_agent():
-    from edgefollow.agents.zoo import load_agent
+    from edgefollow.agents.catalogue import load_agent
     from edgefollow.evaluation import linearize
     from edgefollow.evaluation.margins import fr_check
 
