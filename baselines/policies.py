@@ -311,18 +311,23 @@ class PreviewController(BatchedController):
         self.lead.reset(rows)
 
     def _command(self, parts: dict[str, np.ndarray]) -> FloatArray:
-        d = self.design
-        go = self.started
-        # Yong eq. (14): x̄(k) = Φ x̂(k-1) + Γ u(k-1), then rebase into the new contact-point origin.
-        predicted = self.x_hat @ d.Phi.T + self.u_prev[:, None] * d.Gamma[:, 0] - self.shift[:, None] * self.direction
-        self.x_bar = np.where(go[:, None], predicted, self.x_bar)
-        e = parts["force_error"][:, 0]
-        self.x_hat = self.x_bar + (e - self.x_bar @ d.H[0])[:, None] * d.L  # eq. (13)
-        window = parts["preview"][:, : d.preview_steps]
-        self._u = -(self.x_hat @ d.K) - window @ d.Kp  # eq. (7)
+        self._estimate(parts["force_error"][:, 0])
+        self._u = self._law(self.x_hat, parts["preview"][:, : self.design.preview_steps])
         if self.kind == "fep":
             return self.lead.output(self._u)
         return self._u / self.stiffness
+
+    def _estimate(self, e: FloatArray) -> None:
+        """x̂(k) from the force error e(k) (N): Yong eqs. (14) and (13), in the current contact-point origin."""
+        d = self.design
+        # Yong eq. (14): x̄(k) = Φ x̂(k-1) + Γ u(k-1), then rebase into the new contact-point origin.
+        predicted = self.x_hat @ d.Phi.T + self.u_prev[:, None] * d.Gamma[:, 0] - self.shift[:, None] * self.direction
+        self.x_bar = np.where(self.started[:, None], predicted, self.x_bar)
+        self.x_hat = self.x_bar + (e - self.x_bar @ d.H[0])[:, None] * d.L  # eq. (13)
+
+    def _law(self, x_hat: FloatArray, window: FloatArray) -> FloatArray:
+        """u(k) = -K x̂(k) - K_p x̄_p(k), Yong eq. (7); (n_envs, n) and (n_envs, N_p) -> (n_envs,)."""
+        return -(x_hat @ self.design.K) - window @ self.design.Kp
 
     def _apply(self, parts: dict[str, np.ndarray], v_n: FloatArray) -> None:
         if self.kind == "fep":

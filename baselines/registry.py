@@ -8,6 +8,9 @@ Built-in (classical) controllers, Yong §4:
 | ``fep`` | LQ preview + Kalman, u through H(z) (FEP) | ρ_c = 45.7, N_p = env's ``preview_steps`` |
 | ``fdp`` | LQ preview + Kalman, u = K_t v_n (FDP) | ρ_c = 17,370, N_p = env's ``preview_steps`` |
 | ``fep_nopreview`` / ``fdp_nopreview`` | the same with N_p = 0 (window ignored) | LQ + Kalman only |
+| ``compliance`` | Kazerooni's compliance controller | :mod:`compliance` |
+| ``mpc`` | constrained MPC on FDP's model, Kalman filter and window | FDP's cost, horizon N = N_p, OSQP |
+| ``mpc_long`` | the same with horizon 20 (preview: min(20, env's N_p)) | :mod:`mpc` |
 
 Preview designs are computed at construction. N_p defaults to the env's ``preview_steps``; a
 requested ``preview_steps`` larger than the env's window is reduced to the env's (with a warning),
@@ -32,6 +35,9 @@ from edgefollow.baselines.design import (
 from edgefollow.baselines.policies import Policy, PreviewController, StandardController, env_config
 
 from edgefollow.validation import suggest
+
+LONG_HORIZON_STEPS: int = 20
+"""Horizon and preview N of ``mpc_long`` (periods); its preview is capped by the env's window."""
 
 ControllerFactory = Callable[..., Policy]
 """``factory(env, **kwargs) -> Policy``."""
@@ -85,6 +91,19 @@ def _fdp_nopreview(env: Any, rho: float = FDP_WEIGHT_RATIO, noise_ratio: float =
     return PreviewController(env, design_fdp(0, rho=rho, noise_ratio=noise_ratio), "fdp")
 
 
+def _mpc(env: Any, horizon: int | None = None, preview_steps: int | None = None, **kwargs: Any) -> Policy:
+    from edgefollow.baselines.mpc import MPCController  # OSQP is imported when a QP is built
+
+    steps = _preview_steps(env, preview_steps)
+    design = design_fdp(steps)
+    return MPCController(env, design, max(steps, 1) if horizon is None else horizon, **kwargs)
+
+
+def _mpc_long(env: Any, **kwargs: Any) -> Policy:
+    steps = min(LONG_HORIZON_STEPS, env_config(env).preview_steps)  # the window the observation holds
+    return _mpc(env, horizon=LONG_HORIZON_STEPS, preview_steps=steps, **kwargs)
+
+
 def _compliance(env: Any, **kwargs: Any) -> Policy:
     from edgefollow.baselines.compliance import ComplianceController
 
@@ -98,6 +117,8 @@ CONTROLLERS: dict[str, ControllerFactory] = {
     "fep_nopreview": _fep_nopreview,
     "fdp_nopreview": _fdp_nopreview,
     "compliance": _compliance,
+    "mpc": _mpc,
+    "mpc_long": _mpc_long,
 }
 """Name -> factory; extended by :func:`register_controller`."""
 

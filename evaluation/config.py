@@ -23,8 +23,9 @@ from edgefollow.envs.test_split import TEST_SPLIT_NAMES, TEST_TASK
 
 from edgefollow.validation import is_number, suggest
 
-#: Classical controllers of the baselines registry: the paper's, then Kazerooni's compliance controller.
-CLASSICAL_CONTROLLERS = ("standard", "fep", "fdp", "fep_nopreview", "fdp_nopreview", "compliance")
+#: Classical controllers of the baselines registry: the paper's, Kazerooni's compliance controller, then the
+#: constrained MPC on FDP's model (horizon N_p and 20).
+CLASSICAL_CONTROLLERS = ("standard", "fep", "fdp", "fep_nopreview", "fdp_nopreview", "compliance", "mpc", "mpc_long")
 #: Saved learned agents in the default grid, each over its five training seeds: the headline PPO (the
 #: nominal recipe) and ``ppo_robust`` (trained on every robustness axis and 2-500 mm/s): the pair shows
 #: what the randomization buys and costs. The others (``ppo_residual``, ``sac``, ``ppo_stiffness``,
@@ -259,6 +260,8 @@ TEST_SPLIT_CONTROLLERS = (
     "fep",
     "fdp",
     "compliance",
+    "mpc",
+    "mpc_long",
     "ppo",
     "ppo_robust",
     "ppo_residual",

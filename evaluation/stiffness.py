@@ -33,7 +33,7 @@ from edgefollow.envs.loop import STIFFNESS_N_M
 STIFFNESS_GRID_N_M = (1000.0, 2000.0, 5000.0, 13850.0, 30000.0, 43000.0, 60000.0, 100000.0, 200000.0)
 #: Gain scales c of the stability map (dimensionless).
 GAIN_SCALES = (0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0)
-STUDY_CONTROLLERS = ("standard", "fep", "fdp", "compliance", "ppo", "ppo_stiffness")
+STUDY_CONTROLLERS = ("standard", "fep", "fdp", "compliance", "mpc", "ppo", "ppo_stiffness")
 MAP_CONTROLLERS = ("standard", "fdp", "compliance")
 LINEAR_CONTROLLERS = ("standard", "fep", "fdp", "fep_nopreview", "fdp_nopreview")
 STUDY_SPEED_M_S = 0.020  # m/s, the speed of the stability check (Yong's trace speed)

@@ -1,0 +1,174 @@
+"""Constrained linear MPC on FDP's model, with FDP's Kalman filter and preview window (docs/design.md §7).
+
+Per step k the controller estimates x̂(k) exactly as FDP does (Yong eqs. 13-14, rebased into the moving
+contact-point origin, :class:`~edgefollow.baselines.policies.PreviewController`) and solves, over a horizon
+of N steps, with the preview x̃_p(k) = [0, x_p(k+1) .. x_p(k+N_p)] extrapolated by Φ̃ (Yong eq. 4) beyond
+the window, w_i = (Φ̃^i x̃_p(k))_0::
+
+    min   Σ_{i=1}^{N-1} Q (H x_i - w_i)^2 + Σ_{i=0}^{N-1} R u_i^2 + x_N' S11 x_N + 2 x_N' S12 Φ̃^N x̃_p(k) + λ Σ s_i
+    s.t.  x_0 = x̂(k),  x_{i+1} = Φ x_i + Γ u_i                       (FDP plant, Yong (A.3))
+          |u_i| <= b K_t v_max                                       (actuator, hard)
+          min_force - f_d - s_i <= H x_i - w_i <= max_force - f_d + s_i,  s_i >= 0   (band, soft)
+
+and applies u_0 (v_n = u_0 / K_t). S11, S12 are the blocks of the preview Riccati solution of FDP's cost
+(:func:`~edgefollow.baselines.design.preview_gains`), so the terminal cost is the unconstrained
+infinite-horizon value: with no constraint active, u_0 is FDP's u = -K x̂ - K_p x̄_p (Bellman's
+principle; ``tests/test_mpc.py``). The L1 slack is an exact penalty: for λ above the band's multipliers
+the soft band is met whenever it can be, and the QP is feasible for every state. b < 1 by
+``SATURATION_MARGIN`` because the env counts |a| >= 1 as a saturated sample.
+
+The QP is sparse (states, inputs and slacks as variables), built once per env row and solved by OSQP,
+warm-started from the previous step's solution; each step changes only q, l and u.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from edgefollow.baselines.design import CONTROL_WEIGHT, PreviewDesign, preview_shift_matrix
+from edgefollow.baselines.plants import TOTAL_STIFFNESS_N_PER_M, FloatArray
+from edgefollow.baselines.policies import PreviewController
+
+SATURATION_MARGIN: float = 1e-3
+"""The hard bound is |a| <= 1 - this: the env counts a sample with |a| >= 1 as saturated (dimensionless)."""
+
+SLACK_PENALTY: float = 1e3
+"""λ / (2 Q (f_d - min_force)): the L1 penalty per N of band violation, relative to the cost's slope at the
+lower band edge (dimensionless)."""
+
+OSQP_SETTINGS: dict[str, Any] = {
+    "eps_abs": 1e-6,
+    "eps_rel": 1e-6,
+    "polishing": True,
+    "max_iter": 4000,
+    "verbose": False,
+    "warm_starting": True,
+}
+"""OSQP's settings: tolerances plus polishing (the active-set KKT solve), so that an unconstrained step is exact."""
+
+USABLE_STATUS: tuple[int, ...] = (1, 2, -2)
+"""OSQP statuses whose iterate is applied: solved, solved inaccurate, iteration limit (a band-active step
+may need more than ``max_iter``; its iterate meets the input bound after the clip and the band nearly)."""
+
+
+class MPCController(PreviewController):
+    """Constrained MPC with FDP's model, estimator and preview (see the module docstring).
+
+    Attributes:
+        horizon: N, steps of the prediction.
+        u_max: Bound on |u| in N/s (u = K_t v_n).
+        band: (lower, upper) bound on the predicted force error e in N, from the env's termination band.
+        last_slack: (n_envs,) the largest band slack of the last solve (N); 0 when the band was met.
+    """
+
+    def __init__(
+        self,
+        env: Any,
+        design: PreviewDesign,
+        horizon: int,
+        stiffness: float = TOTAL_STIFFNESS_N_PER_M,
+        slack_penalty: float = SLACK_PENALTY,
+    ) -> None:
+        """Build the QP's constant parts.
+
+        Args:
+            env: The env (or vector env, or ``EnvConfig``); its band, actuator limit and N_p are read.
+            design: FDP's design (:func:`~edgefollow.baselines.design.design_fdp`) for N_p <= the env's.
+            horizon: N >= 1 prediction steps (may exceed N_p: the preview is extrapolated, Yong eq. 4).
+            stiffness: The controller's model of K_t in N/m (v_n = u / K_t).
+            slack_penalty: λ relative to 2 Q e_band, > 0 (see ``SLACK_PENALTY``).
+
+        Raises:
+            ValueError: A horizon that is not a positive integer, or a non-positive penalty.
+        """
+        super().__init__(env, design, "fdp", rebase=True, stiffness=stiffness)
+        if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
+            raise ValueError(f"horizon: expected an integer number of steps N >= 1, got {horizon!r}")
+        if not (isinstance(slack_penalty, int | float) and np.isfinite(slack_penalty) and slack_penalty > 0.0):
+            raise ValueError(f"slack_penalty: expected a finite number > 0, got {slack_penalty!r}")
+        cfg = self.config
+        self.horizon = horizon
+        self.u_max = self.stiffness * self.max_normal_speed * (1.0 - SATURATION_MARGIN)
+        self.band = (cfg.min_force - cfg.bias_force, cfg.force_ceiling - cfg.bias_force)
+        q = design.rho
+        self.penalty = float(slack_penalty) * 2.0 * q * (cfg.bias_force - cfg.min_force)
+        powers = [np.linalg.matrix_power(preview_shift_matrix(design.preview_steps), i) for i in range(horizon + 1)]
+        self.w_of = np.array([p[0] for p in powers[1:]])  # (N, N_p+1): w_i = (Φ̃^i x̃_p)_0, i = 1..N
+        self.tail = 2.0 * design.S12 @ powers[horizon]  # (n, N_p+1): q of x_N = tail x̃_p
+        self.solvers: list[Any] = []
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Picklable state: the OSQP workspaces are rebuilt on the next batch allocation."""
+        state = dict(vars(self))
+        state["solvers"] = []
+        return state
+
+    def _allocate(self, num_envs: int) -> None:
+        super()._allocate(num_envs)
+        self.solvers = [self._setup() for _ in range(num_envs)]
+        self.last_slack = np.zeros(num_envs)
+
+    def _law(self, x_hat: FloatArray, window: FloatArray) -> FloatArray:
+        u = np.empty(x_hat.shape[0])
+        for row in range(x_hat.shape[0]):
+            u[row], self.last_slack[row] = self._solve(self.solvers[row], x_hat[row], window[row])
+        return u
+
+    def _sizes(self) -> tuple[int, int]:
+        return self.design.Phi.shape[0], self.horizon
+
+    def _setup(self) -> Any:
+        """The QP in scaled variables: ν_i = u_i / u_max in [-1, 1], and the cost divided by Q."""
+        import osqp
+        import scipy.sparse as sp
+
+        d, (n, big_n) = self.design, self._sizes()
+        gamma = d.Gamma * self.u_max
+        q_e = d.H.T @ d.H
+        state_cost = sp.block_diag([*(q_e,) * (big_n - 1), d.S11 / d.rho])
+        input_cost = sp.eye(big_n) * (CONTROL_WEIGHT * self.u_max**2 / d.rho)
+        p = 2.0 * sp.block_diag([state_cost, input_cost, sp.csc_matrix((big_n, big_n))])
+        shift = sp.kron(sp.eye(big_n, k=-1), -d.Phi)
+        no_slack = sp.csc_matrix((n * big_n, big_n))
+        dynamics = sp.hstack([sp.eye(n * big_n) + shift, sp.kron(sp.eye(big_n), -gamma), no_slack])
+        outputs, zeros = sp.kron(sp.eye(big_n), d.H), sp.csc_matrix((big_n, big_n))
+        rows = [
+            dynamics,
+            sp.hstack([sp.csc_matrix((big_n, n * big_n)), sp.eye(big_n), zeros]),  # |ν_i| <= 1
+            sp.hstack([outputs, zeros, sp.eye(big_n)]),  # H x_i + s_i >= lower + w_i
+            sp.hstack([outputs, zeros, -sp.eye(big_n)]),  # H x_i - s_i <= upper + w_i
+            sp.hstack([sp.csc_matrix((big_n, (n + 1) * big_n)), sp.eye(big_n)]),  # s_i >= 0
+        ]
+        lower, upper = self._bounds(np.zeros(n), np.zeros(big_n))
+        q = self._linear(np.zeros(d.preview_steps + 1))
+        solver = osqp.OSQP()
+        solver.setup(sp.triu(p, format="csc"), q, sp.vstack(rows, format="csc"), lower, upper, **OSQP_SETTINGS)
+        return solver
+
+    def _bounds(self, x0: FloatArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
+        d, (n, big_n) = self.design, self._sizes()
+        start = np.zeros(n * big_n)
+        start[:n] = d.Phi @ x0  # x_1 - Γ u_0 = Φ x̂(k)
+        inf, one = np.full(big_n, np.inf), np.ones(big_n)
+        lower = np.concatenate([start, -one, self.band[0] + w, -inf, np.zeros(big_n)])
+        upper = np.concatenate([start, one, inf, self.band[1] + w, inf])
+        return lower, upper
+
+    def _linear(self, preview: FloatArray) -> FloatArray:
+        d, big_n = self.design, self.horizon
+        w = self.w_of @ preview
+        q_x = -2.0 * w[:, None] * d.H[0]  # Q (H x_i - w_i)^2 / Q: linear term -2 w_i H
+        q_x[-1] = self.tail @ preview / d.rho  # x_N: 2 S12 Φ̃^N x̃_p / Q
+        return np.concatenate([q_x.ravel(), np.zeros(big_n), np.full(big_n, self.penalty / d.rho)])
+
+    def _solve(self, solver: Any, x0: FloatArray, window: FloatArray) -> tuple[float, float]:
+        preview = np.concatenate([[0.0], window])  # x_p(k|k) = 0 in the contact-point origin
+        lower, upper = self._bounds(x0, self.w_of @ preview)
+        solver.update(q=self._linear(preview), l=lower, u=upper)
+        result = solver.solve(raise_error=False)
+        if result.info.status_val not in USABLE_STATUS:
+            raise RuntimeError(f"mpc: OSQP did not solve the QP (status {result.info.status!r})")
+        n, big_n = self._sizes()
+        nu0 = min(max(float(result.x[n * big_n]), -1.0), 1.0)  # OSQP meets bounds to its tolerance
+        return nu0 * self.u_max, float(np.max(result.x[(n + 1) * big_n :]))
