@@ -5,7 +5,7 @@
 * ``rms_vs_speed_<task>.png``: rms force error vs tangential speed, one line per controller
   (Figs. 8 and 17); hollow markers where not every seed completed the contour.
 * ``tolerable_speed.png``: grouped bars per task, one bar per controller (hatched: the path preview
-  window), the paper's values as markers.
+  window), the paper's values as markers, the task's clairvoyant limit as a dashed line.
 * ``preview_study.png``: tolerable speed and rms vs N_p of the preview controllers, with the
   effective preview lengths marked.
 """
@@ -33,6 +33,12 @@ PANEL_WIDTH_IN, PANEL_HEIGHT_IN, DPI = 6.4, 1.6, 120
 #: Font size (pt) of a figure's multi-line title.
 TITLE_FONT_SIZE = 9
 BAR_GROUP_WIDTH = 0.8
+#: The tolerable-speed figure's y range: this times the highest bar, error bar or paper mark (room for labels).
+LABEL_HEADROOM = 1.45
+#: Gap between a bar's top and its vertical value label, as a fraction of the y range.
+LABEL_GAP = 0.01
+#: A limit above this fraction of the y range is drawn there, labelled with its value and an arrow.
+LIMIT_CLIP = 0.93
 #: Colour map and number of distinct colours of the series (controllers and preview windows).
 SERIES_COLOURMAP, SERIES_COLOURS = "tab20", 20
 #: PNG metadata without the matplotlib version, so that re-runs give identical files.
@@ -103,22 +109,25 @@ def rms_figure(task: str, sweep: Sequence[Row], out: pathlib.Path) -> pathlib.Pa
 
 
 def tolerable_speed_figure(leaderboard: Sequence[Row], out: pathlib.Path) -> pathlib.Path:
-    """Grouped bars of tolerable speed (mm/s) per task and controller; the paper's values as markers.
+    """Grouped bars of tolerable speed (mm/s) per task and controller; the paper's values and the limit over them.
 
     Rows of the path preview window are hatched bars labelled "<controller> (path)", beside the default
-    (geometry) bars; the paper's mark is drawn on both.
+    (geometry) bars; the paper's mark is drawn on both. The task's clairvoyant limit (``limit_mm_s``) is a
+    dashed line over its group, clipped (and labelled with its value) where it lies far above the bars. The
+    value labels stand vertically above each bar and its error bar, so that neighbours do not overlap.
     """
     tasks = list(dict.fromkeys(r["task"] for r in leaderboard))
     labels_ = list(dict.fromkeys(row_label(r) for r in leaderboard))
     width = BAR_GROUP_WIDTH / max(len(labels_), 1)
-    fig, ax = plt.subplots(figsize=(PANEL_WIDTH_IN + 3.0, 4.4))
+    fig, ax = plt.subplots(figsize=(PANEL_WIDTH_IN + 3.0, 5.2))
+    texts: list[tuple[float, float, str]] = []
     for i, label in enumerate(labels_):
         x = np.arange(len(tasks)) + (i - (len(labels_) - 1) / 2) * width
         rows = {r["task"]: r for r in leaderboard if row_label(r) == label}
         controller = next(iter(rows.values()))["controller"]
         top = [float(rows[t]["top_speed_mm_s"]) if t in rows else np.nan for t in tasks]
         hatch = "///" if label.endswith(")") else None
-        bars = ax.bar(x, top, width, label=label, hatch=hatch, color=series_colour(i))
+        ax.bar(x, top, width, label=label, hatch=hatch, color=series_colour(i))
         low = [_float(rows[t].get("top_speed_ci_low_mm_s")) if t in rows else np.nan for t in tasks]
         high = [_float(rows[t].get("top_speed_ci_high_mm_s")) if t in rows else np.nan for t in tasks]
         if not np.all(np.isnan(low)):  # an agent over training seeds: IQM and its 95 % interval
@@ -126,19 +135,38 @@ def tolerable_speed_figure(leaderboard: Sequence[Row], out: pathlib.Path) -> pat
             ax.errorbar(x, top, yerr=err, fmt="none", ecolor="k", elinewidth=0.8, capsize=2)
         paper = [PAPER_TOP_SPEEDS_MM_S.get((controller, t), np.nan) for t in tasks]
         ax.plot(x, paper, "k_", ms=12, mew=2, label="Yong §5" if i == 0 else None)
-        labels = [_bar_label(rows[t]) if t in rows else "" for t in tasks]
-        ax.bar_label(bars, labels=labels, fontsize=6)
+        for j, t in enumerate(tasks):
+            if t in rows:
+                texts.append((x[j], float(np.nanmax([top[j], high[j], paper[j]])), _bar_label(rows[t])))
+    ceiling = LABEL_HEADROOM * max([y for _, y, _ in texts] + [1.0])
+    _limit_lines(ax, tasks, leaderboard, ceiling)
+    for x_bar, y, text in texts:
+        ax.text(x_bar, y + LABEL_GAP * ceiling, text, rotation=90, ha="center", va="bottom", fontsize=6)
+    ax.set_ylim(0.0, ceiling)
     ax.set_xticks(np.arange(len(tasks)), tasks)
     ax.set_ylabel("tolerable speed (mm/s)")
     ax.set_title(  # one clause per line: at the default size the notes were wider than the figure
         "Tolerable tangential speed (bars: ours, hatched: path preview window; black: paper)\n"
-        "agents: IQM over training seeds with 95 % bootstrap interval\n"
+        "agents: IQM over training seeds with 95 % bootstrap interval; dashed: the task's clairvoyant limit\n"
         "≥: censored at the cap; 0*: fails a low speed; ~: not monotone",
         fontsize=TITLE_FONT_SIZE,
     )
-    ax.legend(fontsize=6, ncols=3)
+    ax.legend(fontsize=6, ncols=6, loc="upper center", bbox_to_anchor=(0.5, -0.07))  # below: clear of the limits
     fig.tight_layout()
     return save_figure(fig, out / "tolerable_speed.png")
+
+
+def _limit_lines(ax: plt.Axes, tasks: Sequence[str], leaderboard: Sequence[Row], ceiling: float) -> None:
+    """The clairvoyant limit of each task as a dashed line over its bar group (clipped below ``ceiling``)."""
+    limits = {r["task"]: float(r["limit_mm_s"]) for r in leaderboard if r.get("limit_mm_s")}
+    for j, task in enumerate(tasks):
+        if task not in limits:
+            continue
+        value = limits[task]
+        y = min(value, LIMIT_CLIP * ceiling)
+        ax.hlines(y, j - BAR_GROUP_WIDTH / 2, j + BAR_GROUP_WIDTH / 2, colors="k", linestyles="--", lw=1.0)
+        mark = "" if value == y else " ↑"
+        ax.text(j - BAR_GROUP_WIDTH / 2, y, f"limit {value:.0f}{mark}", ha="left", va="bottom", fontsize=6)
 
 
 def _float(text: str | None) -> float:

@@ -67,11 +67,15 @@ INTERVAL_COLUMNS = (
     "prob_improvement_ci_low",
     "prob_improvement_ci_high",
 )
+#: The task's clairvoyant limit (the LP bound of ``edgefollow limit``, read from ``limit.csv``; Random: the lowest
+#: over its seeds) and the tolerable speed's share of it; empty when no ``limit.csv`` was found.
+LIMIT_COLUMNS = ("limit_mm_s", "limit_share")
 LEADERBOARD = Schema(
     "leaderboard.csv",
     (
         *SETTING_COLUMNS,
         *SPEED_COLUMNS,
+        *LIMIT_COLUMNS,
         *INTERVAL_COLUMNS,
         "rms_force_error_n",
         "rms_force_error_std_n",
@@ -224,6 +228,17 @@ def _key(schema: Schema, row: Row) -> tuple[str, ...]:
     return tuple(row.get(column, "") for column in schema.key)
 
 
+def with_limits(rows: Sequence[Row], limits: dict[str, float] | None) -> list[Row]:
+    """``rows`` with :data:`LIMIT_COLUMNS` filled from ``limits`` (task -> mm/s; None: left empty)."""
+    out = []
+    for row in rows:
+        limit = (limits or {}).get(row["task"])
+        top = row.get("top_speed_mm_s", "")
+        share = fmt(float(top) / limit, 3) if limit and top else ""
+        out.append({**row, "limit_mm_s": fmt(limit, 0) if limit is not None else "", "limit_share": share})
+    return out
+
+
 def paper_comparison(leaderboard: Sequence[Row]) -> list[Row]:
     """Our tolerable speeds beside Yong's (difference = ours - paper, mm/s), for the paper's pairs."""
     rows = []
@@ -248,7 +263,8 @@ def paper_comparison(leaderboard: Sequence[Row]) -> list[Row]:
 MARKDOWN_COLUMNS = (
     ("controller", "controller"), ("task", "task"), ("backend", "backend"), ("preview_steps", "N_p"),
     ("preview_model", "preview"),
-    ("speed", "tolerable speed (mm/s)"), ("improvement", "P(> fdp)"),
+    ("speed", "tolerable speed (mm/s)"), ("limit_mm_s", "limit (mm/s)"), ("limit_share", "share of limit"),
+    ("improvement", "P(> fdp)"),
     ("rms", "rms force error @20 mm/s (N)"),
     ("rms_force_error_std_n", "± std (N)"), ("peak_force_error_n", "peak \\|e\\| @20 mm/s (N)"),
     ("n_seeds", "seeds"), ("n_training_seeds", "training seeds"), ("training_budget", "training budget"),

@@ -11,6 +11,7 @@ and the comparison are drawn from the merged tables.
 from __future__ import annotations
 
 import pathlib
+import sys
 from typing import Any
 
 from edgefollow.envs.config import EnvConfig
@@ -38,8 +39,9 @@ def write_results(
     written = {CONFIG_FILE: out / CONFIG_FILE}
     atomic.write_text(written[CONFIG_FILE], config_text)
     stamp = provenance(config_sha256(config))
+    rows = leaderboard.with_limits(leaderboard_rows(results, stamp), task_limits(out))
     tables = {
-        LEADERBOARD.name: leaderboard.upsert(out / LEADERBOARD.name, LEADERBOARD, leaderboard_rows(results, stamp)),
+        LEADERBOARD.name: leaderboard.upsert(out / LEADERBOARD.name, LEADERBOARD, rows),
         SWEEP.name: leaderboard.upsert(out / SWEEP.name, SWEEP, sweep_rows(results, stamp)),
     }
     seeds = seed_rows(results, stamp)
@@ -63,6 +65,19 @@ def write_results(
     if draw_figures:
         written.update(draw(results, tables, out / FIGURES_DIR))
     return written
+
+
+def task_limits(out: pathlib.Path) -> dict[str, float] | None:
+    """Task -> clairvoyant limit (mm/s) from ``<out>/limit.csv``, else ``results/limit.csv``; None (with a note)."""
+    from edgefollow.evaluation.limit import LIMIT_FILE, read_limits
+
+    for path in (out / LIMIT_FILE, pathlib.Path("results") / LIMIT_FILE):
+        limits = read_limits(path)
+        if limits is not None:
+            return limits
+    print(f"note: no {out / LIMIT_FILE} or results/{LIMIT_FILE}: the leaderboard's limit columns stay empty "
+          "(compute them with 'edgefollow limit')", file=sys.stderr)  # fmt: skip
+    return None
 
 
 def draw(results: EvaluationResults, tables: dict[str, list[Row]], out: pathlib.Path) -> dict[str, pathlib.Path]:

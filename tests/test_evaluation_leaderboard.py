@@ -122,7 +122,7 @@ def test_markdown_table():
 def test_leaderboard_markdown_reads_the_csv(tmp_path):
     path = tmp_path / "leaderboard.csv"
     lb.upsert(path, LEADERBOARD, [row()])
-    assert "| fdp | step | model | 5 | geometry | 59 |  | 1.7157 |" in lb.leaderboard_markdown(path)
+    assert "| fdp | step | model | 5 | geometry | 59 |  |  |  | 1.7157 |" in lb.leaderboard_markdown(path)
 
 
 def test_paper_comparison():
@@ -238,3 +238,12 @@ def provenance_commit(path):
     from edgefollow.evaluation.provenance import git_commit
 
     return git_commit(path)
+
+
+def test_limit_columns_come_from_the_limits_or_stay_empty():
+    """limit_mm_s is the task's limit, limit_share the tolerable speed over it; no limits: both empty."""
+    filled = lb.with_limits([row()], {"step": 475.0})[0]
+    assert (filled["limit_mm_s"], filled["limit_share"]) == ("475", f"{59 / 475:.3f}")
+    empty = lb.with_limits([row()], None)[0]
+    assert (empty["limit_mm_s"], empty["limit_share"]) == ("", "")
+    assert lb.with_limits([row()], {"curved": 488.0})[0]["limit_mm_s"] == ""
