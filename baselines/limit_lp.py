@@ -68,30 +68,31 @@ class LimitSolution:
 def geometry_disturbance(contour: Contour, config: EnvConfig, speed: float) -> FloatArray:
     """X(k), k = 0..N-1 (N): the workpiece met by a tool that holds f_d while it follows ``contour``.
 
-    Per period the geometry preview of the env (Yong eq. 2, ``preview_model="geometry"``) one step ahead,
-    x_p(k+1|k) = K_t (p(c_k) - p(c_k + Δs_k t_k)), t_k the true edge tangent at the tool centre c_k, Δs_k the
-    arm's travel in period k under the tangential command v_d (Tustin integrator and G(z): it starts at
-    rest and lags the command); the next centre is that probe moved along the edge normal back to the bias
-    engagement f_d / K_t. N is the
-    first period whose contact point is ``END_MARGIN_M`` from the contour's end (the env's success).
+    Per period the engagement change the tangential command alone causes, x_p(k+1|k) = K_t (p(c_k) - p(c_k +
+    Δ_k)) (the geometry preview of Yong eq. 2 one step ahead): Δ_k is the arm's displacement in period k under
+    the commands v_d t_j, j <= k, t_j the true edge tangent at the tool centre c_j, through the Tustin
+    integrator and G(z) on each axis. The arm lags: it starts at rest, and after a turn of the edge it still
+    moves along the old tangents, into a concave corner's new face. The next centre is that probe moved
+    along the edge normal back to the bias engagement f_d / K_t. N is the first period whose contact point
+    is ``END_MARGIN_M`` from the contour's end (the env's success).
     """
     from edgefollow.envs import kernels as k
 
     arrays, scratch = k.ContourArrays.of(contour), k.scratch()
     radius, depth = config.tool_radius, config.bias_force / config.stiffness
     arm = fdp_plant()  # the tangential travel lags the command through the same integrator and G(z)
-    travel, moved = np.zeros(arm.order), 0.0
+    travel, moved = np.zeros((arm.order, 2)), np.zeros(2)  # per axis x, y: the arm is the same on both
     arc, hint = START_OFFSET_M, contour.index(START_OFFSET_M)
     centre = np.asarray(contour.point(arc)) + np.asarray(contour.normal(arc)) * (radius - depth)
     increments: list[float] = []
     while arc < contour.length - END_MARGIN_M:
         if len(increments) >= MAX_PERIODS:
             raise ValueError(f"speed: {speed} m/s takes more than {MAX_PERIODS} periods on {contour.name!r}")
-        travel = arm.Phi @ travel + arm.Gamma[:, 0] * speed
-        step, moved = float(arm.H[0] @ travel) - moved, float(arm.H[0] @ travel)
         now, nx, ny = _engagement(k, arrays, contour, centre, hint, radius, scratch, arc)
-        probe = centre + step * np.array([-ny, nx])  # t = rot90(n), Yong §2.2
-        ahead, px, py = _engagement(k, arrays, contour, probe, hint, radius, scratch, arc + step)
+        travel = arm.Phi @ travel + arm.Gamma @ (speed * np.array([[-ny, nx]]))  # command v_d t, t = rot90(n)
+        position = arm.H[0] @ travel
+        probe, moved = centre + (position - moved), position
+        ahead, px, py = _engagement(k, arrays, contour, probe, hint, radius, scratch, arc + speed * config.period)
         increments.append(config.stiffness * (now - ahead))
         centre = probe + (ahead - depth) * np.array([px, py])
         arc, hint = contour.closest(float(centre[0]), float(centre[1]), hint)

@@ -47,7 +47,7 @@ OSQP_SETTINGS: dict[str, Any] = {
 }
 """OSQP's settings: tolerances plus polishing (the active-set KKT solve), so that an unconstrained step is exact."""
 
-USABLE_STATUS: tuple[int, ...] = (1, 2, -2)
+USABLE_STATUS: tuple[str, ...] = ("OSQP_SOLVED", "OSQP_SOLVED_INACCURATE", "OSQP_MAX_ITER_REACHED")
 """OSQP statuses whose iterate is applied: solved, solved inaccurate, iteration limit (a band-active step
 may need more than ``max_iter``; its iterate meets the input bound after the clip and the band nearly)."""
 
@@ -97,6 +97,7 @@ class MPCController(PreviewController):
         self.w_of = np.array([p[0] for p in powers[1:]])  # (N, N_p+1): w_i = (Φ̃^i x̃_p)_0, i = 1..N
         self.tail = 2.0 * design.S12 @ powers[horizon]  # (n, N_p+1): q of x_N = tail x̃_p
         self.solvers: list[Any] = []
+        self.usable: tuple[int, ...] = ()
 
     def __getstate__(self) -> dict[str, Any]:
         """Picklable state: the OSQP workspaces are rebuilt on the next batch allocation."""
@@ -105,7 +106,10 @@ class MPCController(PreviewController):
         return state
 
     def _allocate(self, num_envs: int) -> None:
+        import osqp
+
         super()._allocate(num_envs)
+        self.usable = tuple(osqp.constant(name) for name in USABLE_STATUS)
         self.solvers = [self._setup() for _ in range(num_envs)]
         self.last_slack = np.zeros(num_envs)
 
@@ -167,7 +171,7 @@ class MPCController(PreviewController):
         lower, upper = self._bounds(x0, self.w_of @ preview)
         solver.update(q=self._linear(preview), l=lower, u=upper)
         result = solver.solve(raise_error=False)
-        if result.info.status_val not in USABLE_STATUS:
+        if result.info.status_val not in self.usable:
             raise RuntimeError(f"mpc: OSQP did not solve the QP (status {result.info.status!r})")
         n, big_n = self._sizes()
         nu0 = min(max(float(result.x[n * big_n]), -1.0), 1.0)  # OSQP meets bounds to its tolerance
