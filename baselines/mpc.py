@@ -60,6 +60,7 @@ class MPCController(PreviewController):
         u_max: Bound on |u| in N/s (u = K_t v_n).
         band: (lower, upper) bound on the predicted force error e in N, from the env's termination band.
         last_slack: (n_envs,) the largest band slack of the last solve (N); 0 when the band was met.
+        last_solve_s: (n_envs,) OSQP's own solve time of the last QP (s), for benchmarks/bench_mpc.py.
     """
 
     def __init__(
@@ -111,12 +112,14 @@ class MPCController(PreviewController):
         super()._allocate(num_envs)
         self.usable = tuple(osqp.constant(name) for name in USABLE_STATUS)
         self.solvers = [self._setup() for _ in range(num_envs)]
-        self.last_slack = np.zeros(num_envs)
+        self.last_slack, self.last_solve_s = np.zeros(num_envs), np.zeros(num_envs)
 
     def _law(self, x_hat: FloatArray, window: FloatArray) -> FloatArray:
         u = np.empty(x_hat.shape[0])
         for row in range(x_hat.shape[0]):
-            u[row], self.last_slack[row] = self._solve(self.solvers[row], x_hat[row], window[row])
+            u[row], self.last_slack[row], self.last_solve_s[row] = self._solve(
+                self.solvers[row], x_hat[row], window[row]
+            )
         return u
 
     def _sizes(self) -> tuple[int, int]:
@@ -166,7 +169,7 @@ class MPCController(PreviewController):
         q_x[-1] = self.tail @ preview / d.rho  # x_N: 2 S12 Φ̃^N x̃_p / Q
         return np.concatenate([q_x.ravel(), np.zeros(big_n), np.full(big_n, self.penalty / d.rho)])
 
-    def _solve(self, solver: Any, x0: FloatArray, window: FloatArray) -> tuple[float, float]:
+    def _solve(self, solver: Any, x0: FloatArray, window: FloatArray) -> tuple[float, float, float]:
         preview = np.concatenate([[0.0], window])  # x_p(k|k) = 0 in the contact-point origin
         lower, upper = self._bounds(x0, self.w_of @ preview)
         solver.update(q=self._linear(preview), l=lower, u=upper)
@@ -175,4 +178,4 @@ class MPCController(PreviewController):
             raise RuntimeError(f"mpc: OSQP did not solve the QP (status {result.info.status!r})")
         n, big_n = self._sizes()
         nu0 = min(max(float(result.x[n * big_n]), -1.0), 1.0)  # OSQP meets bounds to its tolerance
-        return nu0 * self.u_max, float(np.max(result.x[(n + 1) * big_n :]))
+        return nu0 * self.u_max, float(np.max(result.x[(n + 1) * big_n :])), float(result.info.solve_time)
