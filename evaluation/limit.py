@@ -157,13 +157,13 @@ def limit_row(task: str, seed: int, backends: tuple[str, ...], grid: SearchGrid,
     """One row of ``limit.csv``: the bound, the achieved speeds, the certificate written under ``out``."""
     from edgefollow.baselines.limit_lp import clairvoyant_limit
 
-    env, _ = task_env(task, seed, grid.maximum_m_s, "model")
-    bound, margins = clairvoyant_limit(
-        env.unwrapped.contour, env.unwrapped.config, grid.resolution_m_s, grid.maximum_m_s
-    )
+    env, _ = task_env(task, seed, grid.start_m_s, "model")
+    contour, config = env.unwrapped.contour, env.unwrapped.config
     env.close()
+    cap = contour_cap(contour, config.period, grid)
+    bound, margins = clairvoyant_limit(contour, config, grid.resolution_m_s, cap)
     row: dict[str, Any] = {"task": task, "seed": seed, "bound_mm_s": round(bound * 1e3, 3)}
-    row["bound_at_cap"] = bound >= grid.maximum_m_s
+    row["bound_at_cap"] = bound >= cap
     row["bound_margin_n"] = round(margins.get(bound, float("nan")), 4)
     top = bound
     for backend in BACKENDS:  # the model first: PyBullet's scan starts a few coarse steps above its result
@@ -178,6 +178,13 @@ def limit_row(task: str, seed: int, backends: tuple[str, ...], grid: SearchGrid,
             row["certificate"] = write_certificate(out, task, seed, speed, result)
     row.setdefault("certificate", "")
     return row
+
+
+def contour_cap(contour: Any, period: float, grid: SearchGrid) -> float:
+    """The search's cap, or lower where the env refuses the speed: a piece shorter than half a period's travel."""
+    shortest = min(piece.length for piece in contour.pieces)
+    steps = int(np.floor(2.0 * shortest / period / grid.resolution_m_s + 1e-9))
+    return min(grid.maximum_m_s, round(steps * grid.resolution_m_s, 9))
 
 
 def write_certificate(out: pathlib.Path, task: str, seed: int, speed: float, result: Replay) -> str:

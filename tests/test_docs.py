@@ -129,7 +129,7 @@ def test_design_references_point_into_docs():
 def test_every_cited_design_section_exists():
     cited = {n for text in _repository_text().values() for n in DESIGN_CITE.findall(text)}
     sections = set(re.findall(r"^## §(\d+) ", (ROOT / "docs/design.md").read_text(encoding="utf-8"), re.M))
-    assert cited == {"1", "2", "3", "4", "5"}
+    assert cited == {"1", "2", "3", "4", "5", "6"}
     assert cited <= sections
 
 
