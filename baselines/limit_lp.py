@@ -1,6 +1,6 @@
 """The clairvoyant speed limit of a contour: a linear feasibility problem on the paper's linear loop.
 
-The loop (docs/design.md §1 and §7) in FDP's units (:func:`~edgefollow.baselines.plants.fdp_plant`): the
+The loop (docs/design.md §1 and §6) in FDP's units (:func:`~edgefollow.baselines.plants.fdp_plant`): the
 state x(k) of the Tustin integrator · G(z) (Yong (A.3)) is driven by u(k) - u_d, u = K_t v_n in N/s and
 u_d = K_t v_d μ/√(1+μ²) the friction drift (the force-estimated frame is tilted by atan μ, so travelling
 along its tangent leaks v_d sin(atan μ) away from the edge); the force error is

@@ -1,4 +1,4 @@
-"""Constrained linear MPC on FDP's model, with FDP's Kalman filter and preview window (docs/design.md §7).
+"""Constrained linear MPC on FDP's model, with FDP's Kalman filter and preview window (docs/design.md §6).
 
 Per step k the controller estimates x̂(k) exactly as FDP does (Yong eqs. 13-14, rebased into the moving
 contact-point origin, :class:`~edgefollow.baselines.policies.PreviewController`) and solves, over a horizon
@@ -47,7 +47,7 @@ OSQP_SETTINGS: dict[str, Any] = {
 }
 """OSQP's settings: tolerances plus polishing (the active-set KKT solve), so that an unconstrained step is exact."""
 
-USABLE_STATUS: tuple[str, ...] = ("OSQP_SOLVED", "OSQP_SOLVED_INACCURATE", "OSQP_MAX_ITER_REACHED")
+USABLE_STATUS: frozenset[str] = frozenset({"solved", "solved inaccurate", "maximum iterations reached"})
 """OSQP statuses whose iterate is applied: solved, solved inaccurate, iteration limit (a band-active step
 may need more than ``max_iter``; its iterate meets the input bound after the clip and the band nearly)."""
 
@@ -98,7 +98,6 @@ class MPCController(PreviewController):
         self.w_of = np.array([p[0] for p in powers[1:]])  # (N, N_p+1): w_i = (Φ̃^i x̃_p)_0, i = 1..N
         self.tail = 2.0 * design.S12 @ powers[horizon]  # (n, N_p+1): q of x_N = tail x̃_p
         self.solvers: list[Any] = []
-        self.usable: tuple[int, ...] = ()
 
     def __getstate__(self) -> dict[str, Any]:
         """Picklable state: the OSQP workspaces are rebuilt on the next batch allocation."""
@@ -107,19 +106,30 @@ class MPCController(PreviewController):
         return state
 
     def _allocate(self, num_envs: int) -> None:
-        import osqp
-
         super()._allocate(num_envs)
-        self.usable = tuple(osqp.constant(name) for name in USABLE_STATUS)
         self.solvers = [self._setup() for _ in range(num_envs)]
         self.last_slack, self.last_solve_s = np.zeros(num_envs), np.zeros(num_envs)
+        lower, upper, linear = self._templates()
+        self._lower, self._upper = np.tile(lower, (num_envs, 1)), np.tile(upper, (num_envs, 1))
+        self._linear = np.tile(linear, (num_envs, 1))
 
     def _law(self, x_hat: FloatArray, window: FloatArray) -> FloatArray:
+        """u_0 of every row's QP; the data of all rows in one pass, then one OSQP update and solve per row."""
+        d, (n, big_n) = self.design, self._sizes()
+        preview = np.hstack([np.zeros((x_hat.shape[0], 1)), window])  # x_p(k|k) = 0 in the contact-point origin
+        w = preview @ self.w_of.T
+        start = x_hat @ d.Phi.T  # x_1 - Γ u_0 = Φ x̂(k)
+        self._lower[:, :n], self._upper[:, :n] = start, start
+        band = n * big_n + big_n  # the rows H x_i ± s_i, after dynamics and input bounds
+        self._lower[:, band : band + big_n] = self.band[0] + w
+        self._upper[:, band + big_n : band + 2 * big_n] = self.band[1] + w
+        q_x = -2.0 * w[:, :, None] * d.H[0]  # Q (H x_i - w_i)^2 / Q: linear term -2 w_i H
+        q_x[:, -1] = preview @ self.tail.T / d.rho  # x_N: 2 S12 Φ̃^N x̃_p / Q
+        self._linear[:, : n * big_n] = q_x.reshape(x_hat.shape[0], -1)
         u = np.empty(x_hat.shape[0])
-        for row in range(x_hat.shape[0]):
-            u[row], self.last_slack[row], self.last_solve_s[row] = self._solve(
-                self.solvers[row], x_hat[row], window[row]
-            )
+        for row, solver in enumerate(self.solvers):
+            solver.update(q=self._linear[row], l=self._lower[row], u=self._upper[row])
+            u[row], self.last_slack[row], self.last_solve_s[row] = self._solve(solver)
         return u
 
     def _sizes(self) -> tuple[int, int]:
@@ -147,34 +157,25 @@ class MPCController(PreviewController):
             sp.hstack([outputs, zeros, -sp.eye(big_n)]),  # H x_i - s_i <= upper + w_i
             sp.hstack([sp.csc_matrix((big_n, (n + 1) * big_n)), sp.eye(big_n)]),  # s_i >= 0
         ]
-        lower, upper = self._bounds(np.zeros(n), np.zeros(big_n))
-        q = self._linear(np.zeros(d.preview_steps + 1))
+        lower, upper, q = self._templates()
         solver = osqp.OSQP()
         solver.setup(sp.triu(p, format="csc"), q, sp.vstack(rows, format="csc"), lower, upper, **OSQP_SETTINGS)
         return solver
 
-    def _bounds(self, x0: FloatArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def _templates(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """l, u and q of the QP at x̂ = 0 with a zero preview; a step overwrites their varying parts."""
         d, (n, big_n) = self.design, self._sizes()
-        start = np.zeros(n * big_n)
-        start[:n] = d.Phi @ x0  # x_1 - Γ u_0 = Φ x̂(k)
-        inf, one = np.full(big_n, np.inf), np.ones(big_n)
-        lower = np.concatenate([start, -one, self.band[0] + w, -inf, np.zeros(big_n)])
-        upper = np.concatenate([start, one, inf, self.band[1] + w, inf])
-        return lower, upper
+        inf, one, zero = np.full(big_n, np.inf), np.ones(big_n), np.zeros(big_n)
+        dynamics = np.zeros(n * big_n)
+        lower = np.concatenate([dynamics, -one, self.band[0] + zero, -inf, zero])
+        upper = np.concatenate([dynamics, one, inf, self.band[1] + zero, inf])
+        linear = np.concatenate([np.zeros(n * big_n), zero, np.full(big_n, self.penalty / d.rho)])
+        return lower, upper, linear
 
-    def _linear(self, preview: FloatArray) -> FloatArray:
-        d, big_n = self.design, self.horizon
-        w = self.w_of @ preview
-        q_x = -2.0 * w[:, None] * d.H[0]  # Q (H x_i - w_i)^2 / Q: linear term -2 w_i H
-        q_x[-1] = self.tail @ preview / d.rho  # x_N: 2 S12 Φ̃^N x̃_p / Q
-        return np.concatenate([q_x.ravel(), np.zeros(big_n), np.full(big_n, self.penalty / d.rho)])
-
-    def _solve(self, solver: Any, x0: FloatArray, window: FloatArray) -> tuple[float, float, float]:
-        preview = np.concatenate([[0.0], window])  # x_p(k|k) = 0 in the contact-point origin
-        lower, upper = self._bounds(x0, self.w_of @ preview)
-        solver.update(q=self._linear(preview), l=lower, u=upper)
+    def _solve(self, solver: Any) -> tuple[float, float, float]:
+        """Solve the updated QP: (u_0 in N/s, the largest slack in N, OSQP's solve time in s)."""
         result = solver.solve(raise_error=False)
-        if result.info.status_val not in self.usable:
+        if result.info.status not in USABLE_STATUS:
             raise RuntimeError(f"mpc: OSQP did not solve the QP (status {result.info.status!r})")
         n, big_n = self._sizes()
         nu0 = min(max(float(result.x[n * big_n]), -1.0), 1.0)  # OSQP meets bounds to its tolerance
