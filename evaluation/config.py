@@ -251,6 +251,8 @@ def seeded_agents(config: EvaluateConfig, specs: tuple[str, ...]) -> dict[str, t
     return out
 
 
+#: N_p of the full protocol's ``mpc_long`` stage: its horizon (baselines/registry.py), so that its preview is real.
+LONG_PREVIEW_STEPS = 20
 #: ``edgefollow evaluate --protocol``: the main command's grid, or everything below.
 PROTOCOLS = ("default", "full")
 #: The test split's evaluation: the planar model (7 contours + Random x 19 agents would take hours on
@@ -287,7 +289,8 @@ def full_protocol() -> tuple[Stage, ...]:
     2. every other zoo agent on the paper's tasks at its own preview length (PyBullet), one folder each
        under ``agents/`` (N_p = 0, 10, the other PPO agents at N_p = 5, SAC; their Random speeds are in
        the test-split stage);
-    3. the generalization study: Random (the train split) beside every test-split contour, into
+    3. ``mpc_long`` on the paper's tasks with a window of N_p = 20, its horizon (PyBullet), into ``mpc_np20/``;
+    4. the generalization study: Random (the train split) beside every test-split contour, into
        ``test_split/`` (model backend, seeds 0-2 like the preview study: 7 contours x 3 seeds per speed).
     """
     off = PreviewStudy(enabled=False)
@@ -305,6 +308,13 @@ def full_protocol() -> tuple[Stage, ...]:
         agents("N_p = 10", "np10", ("ppo_np10",), (), 10),
         agents("N_p = 5", "np5", ("ppo_residual", "ppo_stiffness"), ("ppo_path",), 5),
         agents("SAC", "sac", ("sac",), (), 5),
+        Stage(  # the constrained MPC with the window its horizon needs (the default grid's is N_p = 5)
+            "mpc_long, N_p = 20",
+            EvaluateConfig(controllers=("mpc_long",), path_controllers=(), tasks=("straight", "step", "curved"),
+                           preview_steps=LONG_PREVIEW_STEPS, preview_study=off),
+            "mpc_np20",
+            figures=False,
+        ),
         Stage(
             "test split",
             EvaluateConfig(
