@@ -134,3 +134,16 @@ def test_stiffness_study_rows_are_the_same_batched():
     assert study_rows(controllers, grid, (0, 1), batch=True) == study_rows(controllers, grid, (0, 1), batch=False)
     maps = [map_rows(("fdp", "compliance"), grid, (0.5, 3.0), batch=batch) for batch in (True, False)]
     assert maps[0] == maps[1] and {r["stable_in_simulation"] for r in maps[0]} == {True, False}
+
+
+def test_batched_mpc_jobs_match_single_env_jobs():
+    """The MPC's rows (one OSQP workspace each) in a batch act as its single envs, to OSQP's tolerance.
+
+    A batch's Kalman step sums in another order, and OSQP (ε = 1e-6) then stops at another iterate: the
+    actions differ by ~1e-8, the episodes' outcomes and lengths not at all.
+    """
+    jobs = _jobs(("mpc",), ("step",), speeds=(0.02, 0.06), options=OPTIONS[:2])
+    for batched, single in zip(run_batch(jobs), [run_job(job) for job in jobs], strict=True):
+        for a, b in zip(batched.episodes, single.episodes, strict=True):
+            assert (a.termination_reason, a.steps, a.completed) == (b.termination_reason, b.steps, b.completed)
+            assert a.rms_force_error == pytest.approx(b.rms_force_error, rel=0, abs=1e-6)
