@@ -33,6 +33,12 @@ PANEL_WIDTH_IN, PANEL_HEIGHT_IN, DPI = 6.4, 1.6, 120
 #: Font size (pt) of a figure's multi-line title.
 TITLE_FONT_SIZE = 9
 BAR_GROUP_WIDTH = 0.8
+#: The tolerable-speed figure's title, one clause per line (at the default size the notes were wider than the figure).
+TOLERABLE_SPEED_TITLE = (
+    "Tolerable tangential speed (bars: ours, hatched: path preview window; black: paper)\n"
+    "agents: IQM over training seeds with 95 % bootstrap interval; dashed: the task's clairvoyant limit\n"
+    "≥: censored at the cap; 0*: fails a low speed; ~: not monotone"
+)
 #: The tolerable-speed figure's y range: this times the highest bar, error bar or paper mark (room for labels).
 LABEL_HEADROOM = 1.45
 #: Gap between a bar's top and its vertical value label, as a fraction of the y range.
@@ -145,12 +151,7 @@ def tolerable_speed_figure(leaderboard: Sequence[Row], out: pathlib.Path) -> pat
     ax.set_ylim(0.0, ceiling)
     ax.set_xticks(np.arange(len(tasks)), tasks)
     ax.set_ylabel("tolerable speed (mm/s)")
-    ax.set_title(  # one clause per line: at the default size the notes were wider than the figure
-        "Tolerable tangential speed (bars: ours, hatched: path preview window; black: paper)\n"
-        "agents: IQM over training seeds with 95 % bootstrap interval; dashed: the task's clairvoyant limit\n"
-        "≥: censored at the cap; 0*: fails a low speed; ~: not monotone",
-        fontsize=TITLE_FONT_SIZE,
-    )
+    ax.set_title(TOLERABLE_SPEED_TITLE, fontsize=TITLE_FONT_SIZE)
     ax.legend(fontsize=6, ncols=6, loc="upper center", bbox_to_anchor=(0.5, -0.07))  # below: clear of the limits
     fig.tight_layout()
     return save_figure(fig, out / "tolerable_speed.png")
