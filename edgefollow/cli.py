@@ -38,6 +38,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "edgefollow.evaluation.margins_report",
         "predicted against measured stability margins of every controller",
     ),
+    "limit": (
+        "edgefollow.evaluation.limit",
+        "each task's clairvoyant speed limit (LP bound) and its replayed certificate",
+    ),
     "render": ("edgefollow.evaluation.render", "render an episode of a controller to a GIF"),
     "train": ("edgefollow.agents.commands", "train a PPO/SAC agent from a YAML config"),
     "tune": ("edgefollow.evaluation.studies.commands", "tune a training config's hyperparameters with Optuna"),

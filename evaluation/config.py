@@ -23,8 +23,9 @@ from edgefollow.envs.test_split import TEST_SPLIT_NAMES, TEST_TASK
 
 from edgefollow.validation import is_number, suggest
 
-#: Classical controllers of the baselines registry: the paper's, then Kazerooni's compliance controller.
-CLASSICAL_CONTROLLERS = ("standard", "fep", "fdp", "fep_nopreview", "fdp_nopreview", "compliance")
+#: Classical controllers of the baselines registry: the paper's, Kazerooni's compliance controller, then the
+#: constrained MPC on FDP's model (horizon N_p and 20).
+CLASSICAL_CONTROLLERS = ("standard", "fep", "fdp", "fep_nopreview", "fdp_nopreview", "compliance", "mpc", "mpc_long")
 #: Saved learned agents in the default grid, each over its five training seeds: the headline PPO (the
 #: nominal recipe) and ``ppo_robust`` (trained on every robustness axis and 2-500 mm/s): the pair shows
 #: what the randomization buys and costs. The others (``ppo_residual``, ``sac``, ``ppo_stiffness``,
@@ -248,6 +249,8 @@ def seeded_agents(config: EvaluateConfig, specs: tuple[str, ...]) -> dict[str, t
     return out
 
 
+#: N_p of the full protocol's ``mpc_long`` stage: its horizon (baselines/registry.py), so that its preview is real.
+LONG_PREVIEW_STEPS = 20
 #: ``edgefollow evaluate --protocol``: the main command's grid, or everything below.
 PROTOCOLS = ("default", "full")
 #: The test split's evaluation: the planar model (7 contours + Random x 19 agents would take hours on
@@ -257,6 +260,8 @@ TEST_SPLIT_CONTROLLERS = (
     "fep",
     "fdp",
     "compliance",
+    "mpc",
+    "mpc_long",
     "ppo",
     "ppo_robust",
     "ppo_residual",
@@ -282,7 +287,8 @@ def full_protocol() -> tuple[Stage, ...]:
     2. every other zoo agent on the paper's tasks at its own preview length (PyBullet), one folder each
        under ``agents/`` (N_p = 0, 10, the other PPO agents at N_p = 5, SAC; their Random speeds are in
        the test-split stage);
-    3. the generalization study: Random (the train split) beside every test-split contour, into
+    3. ``mpc_long`` on the paper's tasks with a window of N_p = 20, its horizon (PyBullet), into ``mpc_np20/``;
+    4. the generalization study: Random (the train split) beside every test-split contour, into
        ``test_split/`` (model backend, seeds 0-2 like the preview study: 7 contours x 3 seeds per speed).
     """
     off = PreviewStudy(enabled=False)
@@ -300,6 +306,13 @@ def full_protocol() -> tuple[Stage, ...]:
         agents("N_p = 10", "np10", ("ppo_np10",), (), 10),
         agents("N_p = 5", "np5", ("ppo_residual", "ppo_stiffness"), ("ppo_path",), 5),
         agents("SAC", "sac", ("sac",), (), 5),
+        Stage(  # the constrained MPC with the window its horizon needs (the default grid's is N_p = 5)
+            "mpc_long, N_p = 20",
+            EvaluateConfig(controllers=("mpc_long",), path_controllers=(), tasks=("straight", "step", "curved"),
+                           preview_steps=LONG_PREVIEW_STEPS, preview_study=off),
+            "mpc_np20",
+            figures=False,
+        ),
         Stage(
             "test split",
             EvaluateConfig(
