@@ -38,6 +38,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "edgefollow.evaluation.robustness_report",
         "robustness suite: every controller under one perturbation at a time",
     ),
+    "reproduce": (
+        "edgefollow.evaluation.reproduce",
+        "retrain a zoo agent's seeds and check them against the shipped ones",
+    ),
     "render": ("edgefollow.evaluation.render", "render an episode of a controller to a GIF"),
     "train": ("edgefollow.agents.commands", "train a PPO/SAC agent from a YAML config"),
     "tune": ("edgefollow.agents.commands", "tune a training config's hyperparameters with Optuna"),
