@@ -48,7 +48,7 @@ RETRAINED_DIR = "retrained"
 #: is one coarse step of the speed search, the resolution at which the scan brackets a failure.
 SEED_TOLERANCE_MM_S = 10.0
 #: Relative part of the per-seed tolerance: learned agents' speeds on the smooth edges span a factor ~2
-#: over training seeds (ppo_robust on Straight: 113-246 mm/s), so a retrain that lands 20 % away is the
+#: over training seeds (ppo_robust on Straight on PyBullet: 112-269 mm/s), so a retrain that lands 20 % away is the
 #: same kind of agent.
 SEED_TOLERANCE_FRACTION = 0.20
 REPORT_CSV = "reproduce.csv"
