@@ -42,6 +42,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "edgefollow.evaluation.limit",
         "each task's clairvoyant speed limit (LP bound) and its replayed certificate",
     ),
+    "reproduce": (
+        "edgefollow.evaluation.reproduce",
+        "retrain a zoo agent's seeds and check them against the shipped ones",
+    ),
     "render": ("edgefollow.evaluation.render", "render an episode of a controller to a GIF"),
     "train": ("edgefollow.agents.commands", "train a PPO/SAC agent from a YAML config"),
     "tune": ("edgefollow.evaluation.studies.commands", "tune a training config's hyperparameters with Optuna"),
