@@ -53,7 +53,7 @@ SEED_TOLERANCE_MM_S = 10.0
 SEED_TOLERANCE_FRACTION = 0.20
 REPORT_CSV = "reproduce.csv"
 REPORT_MD = "reproduce.md"
-#: Exit codes: some task did not reproduce; bad arguments (argparse's convention).
+#: Exit code when some task did not reproduce.
 NOT_REPRODUCED = 1
 HELP = "retrain a zoo agent's seeds and check them against the shipped ones"
 
