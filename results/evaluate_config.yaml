@@ -45,6 +45,8 @@ experiment:
   - fep_nopreview
   - fdp_nopreview
   - compliance
+  - mpc
+  - mpc_long
   - ppo
   - ppo_robust
   env_options: {}
