@@ -52,7 +52,8 @@ from gymnasium.utils import seeding
 RANDOM_POOL_SEED = 20260101
 #: The config fields every row shares (the observation layout, the contour, the loop's period).
 SHARED_FIELDS = ("backend", "preview_steps", "history", "period", "tool_radius", "contour_options")
-#: Batches of fewer envs (or on one thread) step in turn, not in a parallel loop (its launch costs ~0.1 ms).
+#: Batches (and reset rows) of fewer envs, or on one thread, step in turn, not in a parallel loop (its launch
+#: costs ~0.1 ms, and a time slice when the cores are busy).
 SERIAL_BELOW = 128
 #: The two draws of one sensor reading, as offsets in a row's noise block.
 _PAIR = np.arange(2)
@@ -274,8 +275,12 @@ class BatchedEdgeModel:
         """:func:`step_kernel.batched_rows` for ``rows``, with their sensor-noise draws (if ``noisy``)."""
         m = len(rows)
         noise = self._noise_draws(rows) if noisy else self._quiet[:m]
-        self._numba.set_num_threads(self.num_threads)
-        self._step.batched_rows(
+        if self.num_threads == 1 or m < SERIAL_BELOW:  # an auto-reset's few rows: no parallel launch
+            run = self._step.batched_rows_serial
+        else:
+            self._numba.set_num_threads(self.num_threads)
+            run = self._step.batched_rows
+        run(
             what,
             self._contours_of_envs,
             rows,

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -115,18 +116,29 @@ class Contour:
         self.ends = tuple(
             ((p.point(0.0), p.tangent_at(0.0)), (p.point(p.length), p.tangent_at(p.length))) for p in self.pieces
         )
-        # Per hint piece: the vertices bounding pieces hint ± SEARCH_WINDOW, as (px, py, concave, piece before,
-        # piece after) (-1: no such piece), and the window itself: those pieces' records and the vertices' points.
-        self.records = records = tuple(p.record(i) for i, p in enumerate(self.pieces))
+        self.records = tuple(p.record(i) for i, p in enumerate(self.pieces))
+
+    @cached_property
+    def window_corners(self) -> tuple[tuple[tuple[float, float, bool, int, int], ...], ...]:
+        """Per hint piece: the vertices bounding pieces hint ± SEARCH_WINDOW (px, py, concave, before, after).
+
+        Before / after: the pieces either side (-1: none). Built at the first search: a drawn contour that is
+        only checked, or only stepped by the compiled kernels, never builds it.
+        """
         n = len(self.pieces)
-        self.window_corners = tuple(
+        return tuple(
             tuple(
                 (*self.vertices[j], self.concave[j], j - 1, j if j < n else -1)
                 for j in range(max(h - SEARCH_WINDOW, 0), min(h + SEARCH_WINDOW + 1, n) + 1)
             )
             for h in range(n)
         )
-        self.windows = tuple(
+
+    @cached_property
+    def windows(self) -> tuple[tuple[tuple[tuple, ...], tuple[tuple[float, float], ...]], ...]:
+        """Per hint piece: the records of pieces hint ± SEARCH_WINDOW and the points of :attr:`window_corners`."""
+        records = self.records
+        return tuple(
             (tuple(records[max(h - SEARCH_WINDOW, 0) : h + SEARCH_WINDOW + 1]), tuple(c[:2] for c in corners))
             for h, corners in enumerate(self.window_corners)
         )

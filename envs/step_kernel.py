@@ -480,6 +480,40 @@ def batched_step_serial(
         step_env(contours, state, params, work, actions, obs, out, i)
 
 
+@njit
+def row_part(
+    what: int,
+    contours: PooledContours,
+    rows: np.ndarray,
+    state: np.ndarray,
+    params: np.ndarray,
+    work: Work,
+    velocity: np.ndarray,
+    obs: np.ndarray,
+    r: int,
+) -> None:
+    """A reset's part ``what`` for the env ``rows[r]`` (``work.noise[r]``, ``velocity[r]``: its own).
+
+    ``what``: :data:`ROWS_READ` the reading at rest where the env was placed; :data:`ROWS_APPROACH` one
+    :func:`model_advance` period under ``velocity``; :data:`ROWS_FRAME` :func:`update_frame` from the
+    reading; :data:`ROWS_START` :func:`start` (histories and the first observation).
+    """
+    i = rows[r]
+    contour, env, p, w = k.pooled_contour(contours, i), state[i], params[i], env_work(work, i, r)
+    env.noise_at = 0
+    if what == ROWS_READ:
+        x, y = env.tool[0], env.tool[1]
+        law = (p.tool_radius, env.stiffness, p.friction)
+        fx, fy, _ = k.contact_force(contour, x, y, 0.0, 0.0, env.hint, law, w.scratch)
+        read_sensor(env, p, w.noise, fx, fy)
+    elif what == ROWS_APPROACH:
+        model_advance(contour, env, p, w, velocity[r, 0], velocity[r, 1])
+    elif what == ROWS_FRAME:
+        update_frame(env, p, env.measured[0], env.measured[1])
+    else:
+        start(contour, env, p, w, obs[i])
+
+
 @njit_parallel
 def batched_rows(
     what: int,
@@ -491,27 +525,28 @@ def batched_rows(
     velocity: np.ndarray,
     obs: np.ndarray,
 ) -> None:
-    """A reset's parts for the envs ``rows`` in parallel (``work.noise[r]``, ``velocity[r]``: env ``rows[r]``'s).
-
-    ``what``: :data:`ROWS_READ` the reading at rest where the env was placed; :data:`ROWS_APPROACH` one
-    :func:`model_advance` period under ``velocity``; :data:`ROWS_FRAME` :func:`update_frame` from the
-    reading; :data:`ROWS_START` :func:`start` (histories and the first observation).
-    """
+    """:func:`row_part` ``what`` for the envs ``rows`` in parallel (``numba.prange`` on numba's threads)."""
     for r in numba.prange(len(rows)):
-        i = rows[r]
-        contour, env, p, w = k.pooled_contour(contours, i), state[i], params[i], env_work(work, i, r)
-        env.noise_at = 0
-        if what == ROWS_READ:
-            x, y = env.tool[0], env.tool[1]
-            law = (p.tool_radius, env.stiffness, p.friction)
-            fx, fy, _ = k.contact_force(contour, x, y, 0.0, 0.0, env.hint, law, w.scratch)
-            read_sensor(env, p, w.noise, fx, fy)
-        elif what == ROWS_APPROACH:
-            model_advance(contour, env, p, w, velocity[r, 0], velocity[r, 1])
-        elif what == ROWS_FRAME:
-            update_frame(env, p, env.measured[0], env.measured[1])
-        else:
-            start(contour, env, p, w, obs[i])
+        row_part(what, contours, rows, state, params, work, velocity, obs, r)
+
+
+@njit
+def batched_rows_serial(
+    what: int,
+    contours: PooledContours,
+    rows: np.ndarray,
+    state: np.ndarray,
+    params: np.ndarray,
+    work: Work,
+    velocity: np.ndarray,
+    obs: np.ndarray,
+) -> None:
+    """:func:`row_part` ``what`` for the envs ``rows`` in turn (an auto-reset's few rows).
+
+    No parallel launch, as :func:`batched_step_serial`; the same rows' numbers either way.
+    """
+    for r in range(len(rows)):
+        row_part(what, contours, rows, state, params, work, velocity, obs, r)
 
 
 def single_env_entries(backend: str) -> dict[str, Any]:

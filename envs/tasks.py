@@ -120,8 +120,9 @@ def _leaves(points: np.ndarray, annulus: tuple[float, float, float, float] | Non
 def _draw_random(rng: np.random.Generator, spec: RandomContourSpec) -> Contour:
     builder = ChainBuilder().line(spec.lead_in)
     length = spec.lead_in
+    cdf = _choice_cdf(spec.piece_probabilities)
     while length < spec.total_length - spec.exit_length:
-        kind = rng.choice(3, p=spec.piece_probabilities)
+        kind = int(cdf.searchsorted(rng.random(), side="right"))  # rng.choice(3, p=spec.piece_probabilities)
         sign = 1.0 if rng.random() < 0.5 else -1.0
         if kind == 1:
             radius = rng.uniform(*spec.radius_range)
@@ -132,6 +133,18 @@ def _draw_random(rng: np.random.Generator, spec: RandomContourSpec) -> Contour:
             builder.line(rng.uniform(*spec.straight_range))
         length = sum(p.length for p in builder.pieces)
     return builder.line(spec.exit_length).build("random")
+
+
+def _choice_cdf(p: tuple[float, ...]) -> np.ndarray:
+    """The cumulative weights ``Generator.choice(len(p), p=p)`` searches, with its arithmetic.
+
+    ``choice`` with weights draws one ``random()`` and returns the first index whose normalized cumulative
+    weight exceeds it: the same draw and index as ``cdf.searchsorted(rng.random(), side="right")``, without
+    ``choice``'s argument checks (~10 us a call; the spec checked ``p``).
+    """
+    cdf = np.asarray(p, dtype=np.float64).cumsum()
+    cdf /= cdf[-1]
+    return cdf
 
 
 def polyline_contour(points: Any, name: str = "custom") -> Contour:
@@ -235,8 +248,13 @@ def _polyline_self_intersects(pts: np.ndarray) -> bool:
     from edgefollow.envs import kernels  # numba is imported with the first contour check, not with edgefollow
 
     points = np.ascontiguousarray(pts, dtype=np.float64)
-    closed = len(points) > 1 and bool(np.allclose(points[0], points[-1]))
+    closed = len(points) > 1 and _close(points[0], points[-1])
     return bool(kernels.self_intersects(points, closed))
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    """``np.allclose(a, b)`` of two points (its default tolerances, the same arithmetic), without its ufunc setup."""
+    return all(abs(float(u) - float(v)) <= 1e-8 + 1e-5 * abs(float(v)) for u, v in zip(a, b, strict=True))
 
 
 #: Relative size of a cross product below which three points count as collinear (rounding of coordinates).
