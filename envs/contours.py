@@ -279,9 +279,16 @@ class Contour:
     def polyline(self, spacing: float = 1e-3) -> np.ndarray:
         """Points along the contour (shape (M, 2), m) no further than ``spacing`` apart, vertices included."""
         pts: list[tuple[float, float]] = []
+        cos, sin = math.cos, math.sin
         for piece in self.pieces:
-            n = 1 if isinstance(piece, Line) else max(int(math.ceil(piece.length / spacing)), 1)
-            pts.extend(piece.point(piece.length * k / n) for k in range(n))
+            if isinstance(piece, Line):
+                pts.append(piece.point(0.0))
+                continue
+            n = max(int(math.ceil(piece.length / spacing)), 1)
+            (cx, cy), r, th0, turn, length = piece.center, piece.radius, piece.theta0, piece.turn, piece.length
+            # Arc.point(length * k / n), its arithmetic inlined
+            angles = (th0 + turn * (length * k / n) / r for k in range(n))
+            pts.extend((cx + r * cos(th), cy + r * sin(th)) for th in angles)
         pts.append(self.vertex(len(self.pieces)))
         return np.asarray(pts, dtype=float)
 

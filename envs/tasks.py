@@ -119,7 +119,7 @@ def _leaves(points: np.ndarray, annulus: tuple[float, float, float, float] | Non
 
 def _draw_random(rng: np.random.Generator, spec: RandomContourSpec) -> Contour:
     builder = ChainBuilder().line(spec.lead_in)
-    length = spec.lead_in
+    length, counted = spec.lead_in, 1  # the sum of the lengths of the pieces so far (the lead-in's)
     cdf = _choice_cdf(spec.piece_probabilities)
     while length < spec.total_length - spec.exit_length:
         kind = int(cdf.searchsorted(rng.random(), side="right"))  # rng.choice(3, p=spec.piece_probabilities)
@@ -131,7 +131,9 @@ def _draw_random(rng: np.random.Generator, spec: RandomContourSpec) -> Contour:
             if kind == 2:
                 builder.corner(sign * rng.uniform(*spec.corner_range))
             builder.line(rng.uniform(*spec.straight_range))
-        length = sum(p.length for p in builder.pieces)
+        for piece in builder.pieces[counted:]:  # sum(p.length for p in builder.pieces), in the same order
+            length += piece.length
+        counted = len(builder.pieces)
     return builder.line(spec.exit_length).build("random")
 
 
@@ -316,7 +318,7 @@ def make_contour(task: str, rng: np.random.Generator | None = None, options: dic
                 f" Valid options: {', '.join(names)}"
             )
     if task == "random":
-        contour = random_contour(rng if rng is not None else np.random.default_rng(0), RandomContourSpec(**options))
+        contour = random_contour(rng if rng is not None else np.random.default_rng(0), _random_spec(options))
     else:
         try:
             contour = TASKS[task](**options)
@@ -325,6 +327,25 @@ def make_contour(task: str, rng: np.random.Generator | None = None, options: dic
     if options:  # the defaults are within reach (tested)
         check_extent(contour, "contour_options")
     return contour
+
+
+#: Checked Random specs by their options (a batch draws a contour at every reset from the same options).
+_SPECS: dict[tuple[tuple[str, Any], ...], RandomContourSpec] = {}
+
+
+def _random_spec(options: dict[str, Any]) -> RandomContourSpec:
+    """``RandomContourSpec(**options)``, checked once per distinct hashable (immutable) options."""
+    key = tuple(sorted(options.items()))
+    try:
+        spec = _SPECS.get(key)
+    except TypeError:  # a list or other mutable value: not kept
+        return RandomContourSpec(**options)
+    if spec is None:
+        spec = RandomContourSpec(**options)
+        if len(_SPECS) >= 64:
+            _SPECS.clear()
+        _SPECS[key] = spec
+    return spec
 
 
 def contour_option_names(task: str) -> list[str]:
