@@ -74,13 +74,14 @@ class ContourArrays(NamedTuple):
     @classmethod
     def _build(cls, contour: Contour) -> ContourArrays:
         n = len(contour.pieces)
-        pieces = np.zeros((n, 10))
+        rows: list[tuple[float, ...]] = []  # per piece: IS_ARC, PX, PY, TX, TY, RADIUS, THETA0, TURN, LENGTH, SWEEP
         for i, p in enumerate(contour.pieces):
             if isinstance(p, Arc):
-                rec = contour.records[i]
-                pieces[i, [IS_ARC, PX, PY, RADIUS, THETA0, TURN, LENGTH, SWEEP]] = (1.0, *rec[1:8])
+                _, cx, cy, radius, theta0, turn, length, sweep, _ = contour.records[i]
+                rows.append((1.0, cx, cy, 0.0, 0.0, radius, theta0, turn, length, sweep))
             else:
-                pieces[i, [PX, PY, TX, TY, LENGTH]] = (*p.start, *p.tangent, p.length)
+                rows.append((0.0, *p.start, *p.tangent, 0.0, 0.0, 0.0, p.length, 0.0))
+        pieces = np.array(rows, dtype=np.float64).reshape(n, 10)
         vertices = np.array([(*contour.vertices[j], float(contour.concave[j])) for j in range(n + 1)])
         ends = np.array([[*s, *st, *e, *et] for (s, st), (e, et) in contour.ends], dtype=np.float64).reshape(n, 8)
         starts = np.array(contour._starts, dtype=np.float64)
