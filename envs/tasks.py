@@ -119,9 +119,10 @@ def _leaves(points: np.ndarray, annulus: tuple[float, float, float, float] | Non
 
 def _draw_random(rng: np.random.Generator, spec: RandomContourSpec) -> Contour:
     builder = ChainBuilder().line(spec.lead_in)
-    length = spec.lead_in
+    length, counted = spec.lead_in, 1  # the sum of the lengths of the pieces so far (the lead-in's)
+    cdf = _choice_cdf(spec.piece_probabilities)
     while length < spec.total_length - spec.exit_length:
-        kind = rng.choice(3, p=spec.piece_probabilities)
+        kind = int(cdf.searchsorted(rng.random(), side="right"))  # rng.choice(3, p=spec.piece_probabilities)
         sign = 1.0 if rng.random() < 0.5 else -1.0
         if kind == 1:
             radius = rng.uniform(*spec.radius_range)
@@ -130,8 +131,22 @@ def _draw_random(rng: np.random.Generator, spec: RandomContourSpec) -> Contour:
             if kind == 2:
                 builder.corner(sign * rng.uniform(*spec.corner_range))
             builder.line(rng.uniform(*spec.straight_range))
-        length = sum(p.length for p in builder.pieces)
+        for piece in builder.pieces[counted:]:  # sum(p.length for p in builder.pieces), in the same order
+            length += piece.length
+        counted = len(builder.pieces)
     return builder.line(spec.exit_length).build("random")
+
+
+def _choice_cdf(p: tuple[float, ...]) -> np.ndarray:
+    """The cumulative weights ``Generator.choice(len(p), p=p)`` searches, with its arithmetic.
+
+    ``choice`` with weights draws one ``random()`` and returns the first index whose normalized cumulative
+    weight exceeds it: the same draw and index as ``cdf.searchsorted(rng.random(), side="right")``, without
+    ``choice``'s argument checks, which cost more than the draw (the spec checked ``p``).
+    """
+    cdf = np.asarray(p, dtype=np.float64).cumsum()
+    cdf /= cdf[-1]
+    return cdf
 
 
 def polyline_contour(points: Any, name: str = "custom") -> Contour:
@@ -235,8 +250,13 @@ def _polyline_self_intersects(pts: np.ndarray) -> bool:
     from edgefollow.envs import kernels  # numba is imported with the first contour check, not with edgefollow
 
     points = np.ascontiguousarray(pts, dtype=np.float64)
-    closed = len(points) > 1 and bool(np.allclose(points[0], points[-1]))
+    closed = len(points) > 1 and _close(points[0], points[-1])
     return bool(kernels.self_intersects(points, closed))
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    """``np.allclose(a, b)`` of two points (its default tolerances, the same arithmetic), without its ufunc setup."""
+    return all(abs(float(u) - float(v)) <= 1e-8 + 1e-5 * abs(float(v)) for u, v in zip(a, b, strict=True))
 
 
 #: Relative size of a cross product below which three points count as collinear (rounding of coordinates).
@@ -298,7 +318,7 @@ def make_contour(task: str, rng: np.random.Generator | None = None, options: dic
                 f" Valid options: {', '.join(names)}"
             )
     if task == "random":
-        contour = random_contour(rng if rng is not None else np.random.default_rng(0), RandomContourSpec(**options))
+        contour = random_contour(rng if rng is not None else np.random.default_rng(0), _random_spec(options))
     else:
         try:
             contour = TASKS[task](**options)
@@ -307,6 +327,25 @@ def make_contour(task: str, rng: np.random.Generator | None = None, options: dic
     if options:  # the defaults are within reach (tested)
         check_extent(contour, "contour_options")
     return contour
+
+
+#: Checked Random specs by their options (a batch draws a contour at every reset from the same options).
+_SPECS: dict[tuple[tuple[str, Any], ...], RandomContourSpec] = {}
+
+
+def _random_spec(options: dict[str, Any]) -> RandomContourSpec:
+    """``RandomContourSpec(**options)``, checked once per distinct hashable (immutable) options."""
+    key = tuple(sorted(options.items()))
+    try:
+        spec = _SPECS.get(key)
+    except TypeError:  # a list or other mutable value: not kept
+        return RandomContourSpec(**options)
+    if spec is None:
+        spec = RandomContourSpec(**options)
+        if len(_SPECS) >= 64:
+            _SPECS.clear()
+        _SPECS[key] = spec
+    return spec
 
 
 def contour_option_names(task: str) -> list[str]:
