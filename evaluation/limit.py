@@ -32,6 +32,8 @@ from edgefollow.envs.config import BACKENDS, MAX_TANGENTIAL_SPEED_M_S
 from edgefollow.evaluation.config import TEST_TASKS, SearchGrid
 from edgefollow.evaluation.provenance import provenance
 
+from edgefollow.atomic import atomic_path
+
 #: Random contours of the limit: the evaluation's seeds (the contour is drawn from the reset seed).
 RANDOM_SEEDS = (0, 1, 2, 3, 4)
 #: (task, reset seed) of every row: the paper's tasks, the test split, Random seeds 0-4.
@@ -220,7 +222,7 @@ def run_limit(tasks: tuple[tuple[str, int], ...], backends: tuple[str, ...], out
               f"{rows[-1]['achieved_model_mm_s']} / pybullet {rows[-1]['achieved_pybullet_mm_s']} mm/s "
               f"({time.perf_counter() - start:.1f} s)", flush=True)  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / LIMIT_FILE, "w", newline="") as handle:
+    with atomic_path(out / LIMIT_FILE) as temporary, open(temporary, "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=COLUMNS)
         writer.writeheader()
         writer.writerows(rows)

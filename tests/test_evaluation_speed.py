@@ -1,7 +1,7 @@
 import pytest
 from edgefollow.evaluation.config import EvaluateConfig, PreviewStudy, SearchGrid
 from edgefollow.evaluation.executors import LocalExecutor
-from edgefollow.evaluation.leaderboard import LEADERBOARD, PREVIEW_STUDY, SWEEP
+from edgefollow.evaluation.leaderboard import LEADERBOARD, PREVIEW_STUDY, SWEEP, with_limits
 from edgefollow.evaluation.metrics import EpisodeMetrics
 from edgefollow.evaluation.provenance import PROVENANCE_COLUMNS
 from edgefollow.evaluation.runner import JobResult
@@ -203,7 +203,7 @@ def test_rows_fill_exactly_their_schemas():
     with LocalExecutor(workers=1, progress=False, function=fake_run_job) as executor:
         results = run_evaluation(config, executor)
     stamp = dict.fromkeys(PROVENANCE_COLUMNS, "x")
-    assert set(leaderboard_rows(results, stamp)[0]) == set(LEADERBOARD.columns)
+    assert set(with_limits(leaderboard_rows(results, stamp), None)[0]) == set(LEADERBOARD.columns)  # limit: on output
     assert set(sweep_rows(results, stamp)[0]) == set(SWEEP.columns)
 
 

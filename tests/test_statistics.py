@@ -4,6 +4,7 @@ import itertools
 
 import numpy as np
 import pytest
+from edgefollow.evaluation import leaderboard
 from edgefollow.evaluation import statistics as st
 from edgefollow.evaluation.config import EvaluateConfig, PreviewStudy
 from edgefollow.evaluation.executors import LocalExecutor
@@ -93,7 +94,7 @@ def test_leaderboard_aggregates_an_agent_over_its_training_seeds(monkeypatch):
     )
     with LocalExecutor(workers=1, progress=False, function=fake_run_job) as executor:
         results = sweep.run_evaluation(config, executor)
-    rows = tables.leaderboard_rows(results, STAMP)
+    rows = leaderboard.with_limits(tables.leaderboard_rows(results, STAMP), None)  # the limit: filled on output
     assert [r["controller"] for r in rows] == ["fdp", "synthetic"]
     fdp, agent = rows
     assert set(agent) == set(LEADERBOARD.columns) and set(fdp) == set(LEADERBOARD.columns)
@@ -102,7 +103,7 @@ def test_leaderboard_aggregates_an_agent_over_its_training_seeds(monkeypatch):
     assert agent["training_seeds"] == "0;1;2" and agent["at_cap"] == "0/3"
     assert (agent["reference"], agent["prob_improvement"], agent["prob_improvement_ci_low"]) == ("fdp", "1.00", "1.00")
     assert fdp["prob_improvement"] == "" and fdp["top_speed_mm_s"] == "46" and fdp["failure_reason"] == "contact_loss"
-    seeds = tables.seed_rows(results, STAMP)
+    seeds = leaderboard.with_limits(tables.seed_rows(results, STAMP), None)
     assert [(r["agent"], r["training_seed"], r["top_speed_mm_s"]) for r in seeds] == [
         ("synthetic", "0", "90"), ("synthetic", "1", "100"), ("synthetic", "2", "110"),
     ]  # fmt: skip
