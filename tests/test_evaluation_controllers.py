@@ -29,8 +29,13 @@ def ppo_zip(tmp_path_factory, env):
     return path
 
 
+#: A bare model.zip is evaluated on raw observations, and says so.
+NO_STATISTICS = r"no observation statistics 'vecnormalize\.pkl' beside it; evaluating it on raw observations"
+
+
 def test_sb3_zip_loads_and_predicts(ppo_zip, env):
-    policy = load_controller(str(ppo_zip), env)
+    with pytest.warns(UserWarning, match=NO_STATISTICS):
+        policy = load_controller(str(ppo_zip), env)
     assert isinstance(policy, SB3Policy) and policy.normalizer is None
     obs, _ = env.reset(seed=0)
     action, state = policy.predict(obs, episode_start=np.array([True]), deterministic=True)
@@ -57,7 +62,8 @@ def test_algorithm_from_the_saved_policy_and_from_a_sidecar(tmp_path, env, ppo_z
     sac = tmp_path / "sac.zip"
     SAC("MlpPolicy", env, policy_kwargs=TINY_NET, buffer_size=10, seed=0, device="cpu").save(sac)
     assert _algorithm_candidates(sac)[0] == "SAC"
-    assert isinstance(load_controller(str(sac), env).model, SAC)
+    with pytest.warns(UserWarning, match=NO_STATISTICS):
+        assert isinstance(load_controller(str(sac), env).model, SAC)
     assert _algorithm_candidates(ppo_zip)[0] == "PPO"
     (tmp_path / "sac.json").write_text(json.dumps({"algorithm": "sac"}))
     assert _algorithm_candidates(sac)[0] == "SAC"
@@ -74,7 +80,8 @@ def test_missing_model_and_unknown_name(env, tmp_path):
 
 
 def test_a_saved_model_runs_as_a_job(ppo_zip):
-    result = run_job(EpisodeJob(Setting(str(ppo_zip), "straight", "model", 5), 0.05, (0,)))
+    with pytest.warns(UserWarning, match=NO_STATISTICS):
+        result = run_job(EpisodeJob(Setting(str(ppo_zip), "straight", "model", 5), 0.05, (0,)))
     assert len(result.episodes) == 1 and result.episodes[0].steps > 0
     assert result.training_budget == "0 env steps"
 
