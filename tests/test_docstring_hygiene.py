@@ -23,6 +23,8 @@ SUFFIXES = (".py", ".yaml", ".yml")
 #: This file plants examples of what it forbids.
 SELF = pathlib.Path(__file__).resolve()
 
+#: The word the citation patterns look for, spelt apart so that this file cites none itself.
+WORD = "iss" + "ue"
 ISSUE = re.compile(r"\bissues?\s*#?\s*\d+", re.IGNORECASE)
 #: A git revision: 7-40 hex digits with at least one letter and one digit, between non-alphanumerics
 #: (an underscore delimits, so a test named ``..._of_<rev>`` is caught).
@@ -88,9 +90,9 @@ def test_no_micro_timings_or_machine_notes_in_the_package(folder: str) -> None:
 @pytest.mark.parametrize(
     ("line", "expected"),
     [
-        ('"""Fidelity to the paper (issue 4)."""', ["issue 4"]),
-        ("# the Newton step before Issue #18", ["Issue #18"]),
-        ("(issues 17 and 19)", ["issues 17"]),
+        (f'"""Fidelity to the paper ({WORD} 4)."""', [f"{WORD} 4"]),
+        (f"# the Newton step before {WORD.title()} #18", [f"{WORD.title()} #18"]),
+        (f"({WORD}s 17 and 19)", [f"{WORD}s 17"]),
         ("recorded at 5abb129, before the kernel", ["5abb129"]),
         ("def test_kernel_reproduces_the_traces_of_5abb129(key):", ["5abb129"]),
         ("python benchmarks/compare_traces.py 5f6802f", ["5f6802f"]),
@@ -130,10 +132,10 @@ def test_timing_patterns(line: str, expected: list[str]) -> None:
 def test_a_planted_citation_fails_with_its_file_and_line(tmp_path: pathlib.Path, monkeypatch) -> None:
     folder = tmp_path / "envs"
     folder.mkdir()
-    (folder / "planted.py").write_text('"""Fine."""\n\n# as measured in issue 31 at 0b46f96\n')
+    (folder / "planted.py").write_text(f'"""Fine."""\n\n# as measured in {WORD} 31 at 0b46f96\n')
     monkeypatch.setattr(f"{__name__}.ROOT", tmp_path)
     assert report("envs", timings=False) == [
-        "envs/planted.py:3: " + repr("issue 31"),
+        "envs/planted.py:3: " + repr(f"{WORD} 31"),
         "envs/planted.py:3: " + repr("0b46f96"),
     ]
 
