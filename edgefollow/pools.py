@@ -64,9 +64,9 @@ def stream_local(
             yield future.result()
 
 
-def stream_ray(ray: Any, remote: Any, jobs: Sequence[Any]) -> Iterator[Any]:
-    """The results of the Ray ``remote`` function on every job, as each finishes."""
-    pending = [remote.remote(job) for job in jobs]
+def stream_ray(ray: Any, remote: Any, jobs: Sequence[Any], *bound: Any) -> Iterator[Any]:
+    """The results of the Ray ``remote`` function on every job (after the ``bound`` arguments), as each finishes."""
+    pending = [remote.remote(*bound, job) for job in jobs]
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)
         yield ray.get(ready[0])
@@ -93,12 +93,7 @@ def map_jobs(
         if started:
             ray.init(address=address, include_dashboard=False, log_to_driver=False)
         try:
-            remote = ray.remote(_call_indexed)
-            pending = [remote.remote(call, item) for item in indexed]
-            while pending:
-                ready, pending = ray.wait(pending, num_returns=1)
-                index, result = ray.get(ready[0])
-                results[index] = result
+            results.update(stream_ray(ray, ray.remote(_call_indexed), indexed, call))
         finally:
             if started:
                 ray.shutdown()

@@ -163,7 +163,7 @@ def run_rows(
         rows: Episodes; every one must be :func:`batchable`.
         factory: ``factory(row.policy, env)``, the controller for a single env of the row's kwargs.
         key_of: Rows whose ``key_of(row.policy)`` and env kwargs (the speed aside) are equal get one controller.
-        cache: (controller, its :func:`fingerprint` when built) by that key, reused and filled (a batch
+        cache: (controller, its ``batch_identity`` when built) by that key, reused and filled (a batch
             starts every env's episode, which resets a reused controller's state for it).
         static: ``factory`` gets the row's :class:`EnvConfig` instead of a single env (controllers that
             read only the static configuration, :func:`reads_config_only`: no env is built for them).
@@ -180,7 +180,7 @@ def run_rows(
                     policy = factory(row.policy, env)
                 finally:
                     env.close()
-            policies[key] = (policy, fingerprint(policy))
+            policies[key] = (policy, batch_identity(policy))
     used = {(key_of(row.policy), _without_speed(row)) for row in rows}
     if any(policies[key][1] is None for key in used):
         return None
@@ -289,15 +289,6 @@ def _metrics(
 
 
 # ------------------------------------------------------------------ helpers
-def fingerprint(policy: Any) -> bytes | None:
-    """Bytes equal for controllers that act alike; None if the controller does not act on batches.
-
-    The controller says so itself (:class:`~edgefollow.baselines.policies.BatchPolicy`): the runner asks
-    nothing else of it.
-    """
-    return batch_identity(policy)
-
-
 def _spec(key: Hashable) -> str:
     """The controller spec of a row's policy key (a job's controller, or the key itself)."""
     return key.setting.controller if isinstance(key, EpisodeJob) else str(key)

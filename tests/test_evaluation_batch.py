@@ -4,9 +4,10 @@ import dataclasses
 
 import numpy as np
 import pytest
+from edgefollow.baselines.policies import batch_identity
 from edgefollow.evaluation import config as cfg
 from edgefollow.evaluation import robustness as rb
-from edgefollow.evaluation.batch import EpisodeRow, fingerprint, run_batch, run_rows
+from edgefollow.evaluation.batch import EpisodeRow, run_batch, run_rows
 from edgefollow.evaluation.executors import LocalExecutor, batch_units
 from edgefollow.evaluation.provenance import PROVENANCE_COLUMNS
 from edgefollow.evaluation.runner import EpisodeJob, Setting, run_job
@@ -79,7 +80,7 @@ def user_batched(env):
 def test_a_user_controller_that_opts_in_runs_batched_with_the_single_env_results():
     speeds = (0.05, 0.06)
     rows = [EpisodeRow("straight", (("backend", "model"), ("tangential_speed", v)), s) for v in speeds for s in (0, 1)]
-    assert fingerprint(UserBatched()) is not None and fingerprint(Unbatched()) is None
+    assert batch_identity(UserBatched()) is not None and batch_identity(Unbatched()) is None
     UserBatched.batch_calls = 0
     assert run_rows(rows, lambda key, env: UserBatched()) is not None
     assert UserBatched.batch_calls > 0  # it was stepped on a batch, not one env at a time
@@ -94,7 +95,7 @@ def test_a_batch_identity_that_is_not_bytes_is_named():
             return "fdp"
 
     with pytest.raises(TypeError, match=r"Wrong.batch_identity\(\): expected bytes .* got str"):
-        fingerprint(Wrong())
+        batch_identity(Wrong())
 
 
 def test_equal_controllers_share_a_predict_and_others_do_not():
@@ -102,8 +103,9 @@ def test_equal_controllers_share_a_predict_and_others_do_not():
     from edgefollow.envs.config import EnvConfig
 
     nominal, biased = EnvConfig(backend="model"), EnvConfig(backend="model", bias_force=8.0)
-    assert fingerprint(make_controller("fep", nominal)) == fingerprint(make_controller("fep", biased))
-    assert fingerprint(make_controller("compliance", nominal)) != fingerprint(make_controller("compliance", biased))
+    assert batch_identity(make_controller("fep", nominal)) == batch_identity(make_controller("fep", biased))
+    compliance = [batch_identity(make_controller("compliance", config)) for config in (nominal, biased)]
+    assert compliance[0] != compliance[1]
 
 
 def test_batch_units_group_a_controller_s_model_jobs_and_keep_others_apart():

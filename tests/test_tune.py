@@ -115,7 +115,7 @@ def test_a_space_file_that_is_not_yaml_or_missing_is_refused_naming_the_file(tmp
 
 # ------------------------------------------------------------------ the objective
 class FullSpeedInto:
-    """A fixed policy: the largest normal velocity command, every period (unbatched: no fingerprint)."""
+    """A fixed policy: the largest normal velocity command, every period (unbatched: no batch identity)."""
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         return np.ones((*np.shape(observation)[:-1], 1), dtype=np.float32), state

@@ -17,12 +17,6 @@ from typing import Any
 
 from edgefollow.arguments import INTERRUPTED, USAGE_ERROR, int_at_least, output_dir
 
-
-def register(subparsers: Any) -> None:
-    """Add the ``tune`` subcommand."""
-    register_tune(subparsers)
-
-
 TUNE_DESCRIPTION = """Tune a training config's hyperparameters with Optuna (TPE, seeded by --seed).
 
 Each trial trains the config with one draw of the space (--space, default configs/tuning/ppo_space.yaml)
@@ -34,7 +28,7 @@ each trial's agent is kept in OUT/trials/<number>/. Needs Optuna: pip install -e
 """
 
 
-def register_tune(subparsers: Any) -> None:
+def register(subparsers: Any) -> None:
     """Add the ``tune`` subcommand."""
     parser = subparsers.add_parser(
         "tune",
