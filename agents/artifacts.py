@@ -224,6 +224,20 @@ def write_json(path: pathlib.Path, data: dict[str, Any]) -> None:
     atomic.write_text(path, json.dumps(data, indent=2) + "\n")
 
 
+def write_csv(path: pathlib.Path, rows: list[dict[str, Any]]) -> None:
+    """A CSV with the keys of the first row as its header (nothing if there are no rows)."""
+    if not rows:
+        return
+    import csv
+    import io
+
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic.write_text(path, text.getvalue())
+
+
 def saved_arrays(directory: pathlib.Path) -> dict[str, Any]:
     """Every tensor an agent folder saves, as NumPy arrays by name (to compare two trainings exactly).
 

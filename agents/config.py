@@ -76,7 +76,11 @@ class TrainConfig:
             logged returns and every evaluation use the env's reward.
         residual: Learn a correction added to the base controller's action (see ``wrappers``).
         residual_scale: The learned action is multiplied by this before it is added (dimensionless).
-        base_controller: The classical controller under a residual agent ("standard").
+        base_controller: The classical controller under a residual agent ("standard", "fdp", ...).
+        privileged_critic: Train with an asymmetric critic that also reads the episode's true physics
+            (``agents/privileged.py``; batched model backend); the actor and the saved agent never do.
+        curriculum: A widening curriculum over the per-episode draws (``agents/curriculum.py``,
+            :class:`~edgefollow.agents.curriculum.CurriculumConfig` fields); empty: off (every range at once).
         vec_env: "auto", "batched" (model backend only), "subproc" or "dummy". "auto" is "batched" on the
             model backend; another backend with ``n_envs > 1`` must say "subproc" (one process per env)
             or "dummy" (all in this process).
@@ -107,6 +111,8 @@ class TrainConfig:
     residual: bool = False
     residual_scale: float = 1.0
     base_controller: str = "standard"
+    privileged_critic: bool = False
+    curriculum: dict[str, Any] = field(default_factory=dict)
     vec_env: str = "auto"
     torch_threads: int = 1
     progress_bar: bool = True
@@ -213,6 +219,8 @@ _FIELD_TYPES: dict[str, tuple[type, ...]] = {
     "residual": (bool,),
     "residual_scale": _NUMBER,
     "base_controller": (str,),
+    "privileged_critic": (bool,),
+    "curriculum": (dict,),
     "vec_env": (str,),
     "torch_threads": _INT,
     "progress_bar": (bool,),
@@ -268,6 +276,24 @@ def _check_values(config: TrainConfig) -> None:
     _check_policy(config.algo, config.policy, config.policy_kwargs)
     _check_env_ids(config)
     _check_env_kwargs(config)
+    _check_training_aids(config)
+
+
+def _check_training_aids(config: TrainConfig) -> None:
+    """The privileged critic and the curriculum: PPO on the batched model backend; the curriculum's fields."""
+    for name in ("privileged_critic", "curriculum"):
+        batched = config.vec_env in ("auto", "batched") and config.env_kwargs["backend"] == "model"
+        if getattr(config, name) and (config.algo != "ppo" or not batched):
+            raise ValueError(
+                f"{name}: expected algo 'ppo' on the batched model backend (vec_env auto or batched), got algo "
+                f"{config.algo!r}, backend {config.env_kwargs['backend']!r}, vec_env {config.vec_env!r}"
+            )
+    if config.privileged_critic and config.policy != "MlpPolicy":
+        raise ValueError(f"privileged_critic: expected policy 'MlpPolicy', got {config.policy!r}")
+    if config.curriculum:
+        from edgefollow.agents.curriculum import CurriculumConfig
+
+        CurriculumConfig.from_dict(config.curriculum, config.env_kwargs)
 
 
 def _check_env_ids(config: TrainConfig) -> None:

@@ -3,7 +3,8 @@
 The model backend uses the NumPy-batched ``EdgeFollowSB3VecEnv`` (hundreds of thousands of steps
 per second); other backends (PyBullet) use SB3's ``make_vec_env`` with subprocesses (``vec_env: subproc``,
 a warning with the memory estimate if they outnumber the CPUs) or in this process (``dummy``). Order of
-wrappers: raw env (with ``VecMonitor`` / ``Monitor``) -> :class:`ResidualVecEnv` (residual agents) -> ``VecNormalize``.
+wrappers: raw env (with ``VecMonitor`` / ``Monitor``) -> the curriculum (training) -> the action-rate penalty ->
+:class:`ResidualVecEnv` (residual agents) -> the privileged critic's columns -> ``VecNormalize``.
 """
 
 from __future__ import annotations
@@ -147,10 +148,14 @@ def close_env(venv: VecEnv, timeout_s: float = CLOSE_TIMEOUT_S) -> None:
 
 
 def wrap(config: TrainConfig, venv: VecEnv, env_kwargs: dict[str, Any], training: bool) -> VecEnv:
-    """Apply the action-rate penalty (training only), the residual wrapper and ``VecNormalize``.
+    """Apply the curriculum and penalty (training only), the residual, the privileged columns and ``VecNormalize``.
 
     ``VecNormalize`` statistics are frozen unless ``training``.
     """
+    if config.curriculum and training:
+        from edgefollow.agents.curriculum import CurriculumConfig, CurriculumVecEnv
+
+        venv = CurriculumVecEnv(venv, CurriculumConfig.from_dict(config.curriculum, env_kwargs), config.seed)
     if config.action_rate_penalty > 0.0:  # weight 0 at evaluation: same wrapper chain for VecNormalize syncing
         venv = ActionRatePenalty(venv, config.action_rate_penalty if training else 0.0)
     if config.residual:
@@ -158,6 +163,10 @@ def wrap(config: TrainConfig, venv: VecEnv, env_kwargs: dict[str, Any], training
 
         env_config = EnvConfig.from_kwargs(single_env_kwargs(env_kwargs))
         venv = ResidualVecEnv(venv, config.base_controller, config.residual_scale, env_config)
+    if config.privileged_critic:
+        from edgefollow.agents.privileged import PrivilegedObservation
+
+        venv = PrivilegedObservation(venv)
     if config.normalize:
         venv = VecNormalize(
             venv,

@@ -3,8 +3,8 @@
 SB3's ``predict`` spends most of a call in torch dispatch for a [64, 64] network, more than an env step of
 the model backend costs; the same network in NumPy is an order of magnitude faster
 (docs/performance.md#design-measurements-behind-the-code). :func:`numpy_actor` reads the actor's
-layers once (PPO: ``mlp_extractor.policy_net`` + ``action_net``; SAC: ``actor.latent_pi`` + ``mu`` and
-the tanh squash) and returns a function of the normalized observation batch with SB3's deterministic
+layers once (PPO: ``mlp_extractor.policy_net`` + ``action_net`` on the actor's columns; SAC:
+``actor.latent_pi`` + ``mu`` and the tanh squash) and returns a function of the normalized observation batch with SB3's deterministic
 post-processing (PPO: the mean action clipped to the action space; SAC: the squashed mean unscaled to
 it). The arithmetic is float32 like torch's, but NumPy's matrix product sums in another order, so an
 action can differ from SB3's in the last bits (tested within 1e-5); it is used only for deterministic
@@ -70,9 +70,10 @@ def _forward(layers: list[Callable[[np.ndarray], np.ndarray]], obs: np.ndarray) 
 
 
 def _flat_features(extractor: Any) -> bool:
+    from edgefollow.agents.privileged import LeadingColumns
     from stable_baselines3.common.torch_layers import FlattenExtractor
 
-    return isinstance(extractor, FlattenExtractor)
+    return isinstance(extractor, FlattenExtractor | LeadingColumns)
 
 
 def numpy_actor(model: Any) -> Forward | None:
@@ -89,8 +90,10 @@ def numpy_actor(model: Any) -> Forward | None:
         if ppo_layers is None:
             return None
 
+        columns = getattr(policy.pi_features_extractor, "columns", None)  # the actor's view (agents/privileged.py)
+
         def ppo(obs: np.ndarray) -> np.ndarray:
-            return np.clip(_forward(ppo_layers, obs), low, high)
+            return np.clip(_forward(ppo_layers, obs if columns is None else obs[:, :columns]), low, high)
 
         return ppo
     if isinstance(model, SAC):

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import yaml
 from edgefollow.agents.config import TrainConfig
+from edgefollow.agents.privileged import PRIVILEGED_FEATURES
 
 MODEL_FILE = "model.zip"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
@@ -100,13 +101,14 @@ def load_normalizer(path: pathlib.Path) -> Any:
     return normalizer
 
 
-def frozen_normalization(normalizer: Any) -> Callable[[np.ndarray], np.ndarray]:
+def frozen_normalization(normalizer: Any, columns: int | None = None) -> Callable[[np.ndarray], np.ndarray]:
     """``normalizer.normalize_obs`` (SB3's ``VecNormalize``, frozen) for an array of observations, bit for bit.
 
     SB3's own copies the observation (``deepcopy``) and recomputes the scale at every call, a large part
     of a batched agent's action (docs/performance.md#design-measurements-behind-the-code); here
     ``sqrt(var + epsilon)`` is computed once (the same operation, so the same bits) and the observation is
-    not modified, so needs no copy.
+    not modified, so needs no copy. ``columns``: normalize only the first ``columns`` entries of the
+    statistics (an agent with a privileged critic: its actor's observation, agents/privileged.py).
     """
     if normalizer is None:
         return lambda obs: obs
@@ -116,6 +118,8 @@ def frozen_normalization(normalizer: Any) -> Callable[[np.ndarray], np.ndarray]:
     if isinstance(rms, dict):  # dict observations: SB3's own
         return normalizer.normalize_obs
     mean, scale, bound = rms.mean, np.sqrt(rms.var + normalizer.epsilon), normalizer.clip_obs
+    if columns is not None:
+        mean, scale = mean[:columns], scale[:columns]
 
     def normalize(obs: np.ndarray) -> np.ndarray:
         return np.clip((obs - mean) / scale, -bound, bound).astype(np.float32)
@@ -214,10 +218,12 @@ class LearnedController:
             self.normalizer = load_normalizer(stats) if self.config.normalize else None
             if _SHARING:
                 _SHARED[key] = (self.model, self.normalizer)
-        self._normalize = frozen_normalization(self.normalizer)
         self.preview_steps, self.history = observation_layout(self.config)
         self.preview_model: str = inference_env_config(self.config).preview_model  # the window it was trained on
         self.size = 2 + self.preview_steps + 2 * self.history
+        # A privileged critic's extra columns (agents/privileged.py) are never read: the actor sees these only.
+        self._normalize = frozen_normalization(self.normalizer, self.size if self.config.privileged_critic else None)
+        self._padding = len(PRIVILEGED_FEATURES) if self.config.privileged_critic else 0
         self.training_budget = f"{int(self.model.num_timesteps)} env steps"
         from edgefollow.agents.inference import numpy_actor
 
@@ -253,8 +259,9 @@ class LearnedController:
         normalized = self._normalize(batch)
         if deterministic and self._forward is not None:  # the actor in NumPy (agents/inference.py)
             actions = self._forward(normalized)
-        else:
-            actions, _ = self.model.predict(normalized, deterministic=deterministic)
+        else:  # SB3's predict: the privileged columns (which the actor does not read) as zeros
+            padded = np.pad(normalized, ((0, 0), (0, self._padding))) if self._padding else normalized
+            actions, _ = self.model.predict(padded, deterministic=deterministic)
         actions = np.clip(np.asarray(actions, dtype=np.float32).reshape(len(batch), -1), -1.0, 1.0)
         if self.base is not None:
             base, _ = self.base.predict(batch, episode_start=episode_start)

@@ -31,11 +31,13 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
 from stable_baselines3.common.logger import HumanOutputFormat, KVWriter, Logger
 from stable_baselines3.common.utils import LinearSchedule
-from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
 from tqdm import tqdm
 
 LOG = logging.getLogger(__name__)
 #: ``policy_kwargs.activation_fn`` names -> torch modules.
+#: Every widening of a curriculum run, and its ranges at the end (agents/curriculum.py).
+CURRICULUM_FILE = "curriculum.csv"
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU, "leaky_relu": torch.nn.LeakyReLU}
 
 
@@ -110,11 +112,19 @@ def use_run_logger(model: BaseAlgorithm, config: TrainConfig) -> BaseAlgorithm:
 
 
 def build_model(config: TrainConfig, venv: VecEnv, out_dir: pathlib.Path) -> BaseAlgorithm:
-    """A fresh algorithm on ``venv`` (CPU, seeded)."""
+    """A fresh algorithm on ``venv`` (CPU, seeded); a privileged critic's policy reads the env's columns only."""
+    policy: Any = config.policy
+    policy_kwargs = resolved_policy_kwargs(config)
+    if config.privileged_critic:
+        from edgefollow.agents.privileged import PRIVILEGED_FEATURES, AsymmetricActorCriticPolicy
+
+        policy = AsymmetricActorCriticPolicy
+        shape = venv.observation_space.shape or (0,)
+        policy_kwargs["actor_inputs"] = int(shape[0]) - len(PRIVILEGED_FEATURES)
     model = algorithm_class(config)(
-        config.policy,
+        policy,
         venv,
-        policy_kwargs=resolved_policy_kwargs(config),
+        policy_kwargs=policy_kwargs,
         seed=config.seed,
         device="cpu",
         verbose=config.verbose,
@@ -138,6 +148,11 @@ def resume_model(
     Returns:
         The algorithm, ready to ``learn`` on the rebuilt training env.
     """
+    if config.curriculum:
+        raise ValueError(
+            "resume: a run with a curriculum cannot resume (its ranges and counts are not in the checkpoint); "
+            "retrain it from the start"
+        )
     files = path if isinstance(path, artifacts.CheckpointFiles) else artifacts.checkpoint_files(path)
     raw = envs.raw_vec_env(config, config.env_id, config.env_kwargs, config.n_envs, config.seed)
     venv = envs.wrap(config, raw, config.env_kwargs, training=True)
@@ -246,6 +261,22 @@ def callbacks(config: TrainConfig, out_dir: pathlib.Path) -> CallbackList:
     return CallbackList(items)
 
 
+def write_curriculum(venv: VecEnv | None, out_dir: pathlib.Path) -> None:
+    """``curriculum.csv``: every widening of a curriculum run (with the ranges at the end), if the run had one."""
+    from edgefollow.agents.curriculum import CurriculumVecEnv
+
+    while isinstance(venv, VecEnvWrapper) and not isinstance(venv, CurriculumVecEnv):
+        venv = venv.venv
+    if not isinstance(venv, CurriculumVecEnv):
+        return
+    rows = list(venv.events)
+    for (axis, side), _ in venv.boundaries.ends.items():
+        value = venv.boundaries.value((axis, side))
+        rows.append({"env_steps": venv.env_steps, "axis": axis, "side": side, "before": value, "after": value,
+                     "success_share": "", "window": "final"})  # fmt: skip
+    artifacts.write_csv(out_dir / CURRICULUM_FILE, rows)
+
+
 def save_agent(model: BaseAlgorithm, out_dir: pathlib.Path) -> None:
     """model.zip and vecnormalize.pkl (what :class:`LearnedController` loads)."""
     artifacts.save_model(model, out_dir / MODEL_FILE, out_dir / VECNORMALIZE_FILE)
@@ -314,6 +345,7 @@ def train(
     timesteps = int(model.num_timesteps)
     artifacts.write_config(out, config, resumed_from=resumed_from, command=command, timesteps=timesteps,
                            wall_time_s=round(wall, 1), interrupted=interrupted)  # fmt: skip
+    write_curriculum(model.get_env(), out)
     envs.close_env(model.get_env())
     if interrupted:
         return TrainResult(out, timesteps, wall, True, {})

@@ -148,6 +148,37 @@ class BatchedEdgeModel:
         self._blocks = np.zeros((n, NOISE_BLOCK if self._noisy else 0))  # per env: its block of noise draws
         self._at = np.full(n, NOISE_BLOCK, dtype=np.int64)  # the next draw in the block (NOISE_BLOCK: none left)
 
+    def set_row_configs(self, rows: np.ndarray, configs: Sequence[EnvConfig]) -> None:
+        """Give rows ``rows`` new configurations from their next reset on (their episode draws' ranges).
+
+        What a training curriculum changes between episodes: the ranges of the per-episode draws. The rows'
+        delay rings and noise blocks were sized for the configs the batch was built with, so a new config may
+        not reach a longer delay, nor sensor noise in a batch built without it; its :data:`SHARED_FIELDS` must
+        be the batch's.
+        """
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        if len(rows) != len(configs):
+            raise ValueError(f"configs: expected one config per row ({len(rows)}), got {len(configs)}")
+        longest = max(c.max_delay for c in self.configs)
+        for i, c in zip(rows, configs, strict=True):
+            for name in SHARED_FIELDS:
+                if getattr(c, name) != getattr(self.config, name):
+                    raise ValueError(
+                        f"configs[{i}].{name}: every row shares the batch's {name} = {getattr(self.config, name)!r}, "
+                        f"got {getattr(c, name)!r}"
+                    )
+            if c.max_delay > longest:
+                raise ValueError(
+                    f"configs[{i}].measurement_delay_range: expected delays of at most {longest} periods (the batch's "
+                    f"delay rings), got up to {c.max_delay}; build the batch with the widest range"
+                )
+            if c.noisy and not self._noisy:
+                raise ValueError(
+                    f"configs[{i}].force_noise_std: the batch was built without sensor noise, got a noisy config; "
+                    "build the batch with the widest force_noise_std_range"
+                )
+            self.configs[i] = c
+
     def _row_pool(self, fixed: list[Contour | None]) -> Any:
         """The pool of ``row_contours`` (slot i is row i's; a drawn row holds a placeholder until its reset)."""
         unique: dict[int, Contour] = {}

@@ -54,7 +54,9 @@ class ArmChannel:
         pc = self.pc0 + self.half_period * (v + self.v_prev)  # Tustin: p_c(k)
         a, b = ARM_FEEDBACK_COEFFICIENTS, ARM_NUMERATOR_COEFFICIENTS  # A1..A3 and (1, B2, B3) of eq. (15)
         pa = (
-            a[0] * self.pa0 + a[1] * self.pa1 + a[2] * self.pa2
+            a[0] * self.pa0
+            + a[1] * self.pa1
+            + a[2] * self.pa2
             + ARM_GAIN * (b[0] * pc + b[1] * self.pc0 + b[2] * self.pc1)
         )  # Yong eq. (15), one-sample delay
         self.pc2, self.pc1, self.pc0 = self.pc1, self.pc0, pc

@@ -103,7 +103,9 @@ def _position_step(channel: ArmChannel, p_c: float) -> float:
     """Drive G(z) with a position command directly (bypassing the Tustin integrator)."""
     a, b = ARM_FEEDBACK_COEFFICIENTS, ARM_NUMERATOR_COEFFICIENTS  # A1..A3 and (1, B2, B3) of eq. (15)
     pa = (
-        a[0] * channel.pa0 + a[1] * channel.pa1 + a[2] * channel.pa2
+        a[0] * channel.pa0
+        + a[1] * channel.pa1
+        + a[2] * channel.pa2
         + ARM_GAIN * (b[0] * p_c + b[1] * channel.pc0 + b[2] * channel.pc1)
     )
     channel.pc1, channel.pc0 = channel.pc0, p_c

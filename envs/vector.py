@@ -18,12 +18,13 @@ or ``infos[i]["terminal_observation"]`` (stable-baselines3).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from edgefollow.envs.batched import BatchedEdgeModel
-from edgefollow.envs.config import EnvConfig, check_no_reset_options
+from edgefollow.envs.config import EnvConfig, EpisodeDraw, check_no_reset_options
 from edgefollow.envs.tasks import TASK_NAMES
 from gymnasium import spaces
 from gymnasium.vector import VectorEnv
@@ -129,9 +130,13 @@ class EdgeFollowSB3VecEnv(VecEnv):
         obs_space, act_space = _spaces(self.model)
         super().__init__(num_envs, obs_space, act_space)
         self._seed, self._actions = seed, np.zeros((num_envs, 1))
+        #: Called with the rows about to reset, before they draw their episodes (a curriculum sets their configs).
+        self.before_reset: Callable[[np.ndarray], None] | None = None
 
     def reset(self) -> np.ndarray:
         """Reset every environment (with the seed given to ``seed()``, once)."""
+        if self.before_reset is not None:
+            self.before_reset(np.arange(self.num_envs))
         self.model.reset(slice(None), seed=self._seed)
         self._seed = None
         return self.model.observe()[0]
@@ -145,15 +150,19 @@ class EdgeFollowSB3VecEnv(VecEnv):
         obs, reward, terminated, truncated, info = self.model.step(self._actions)
         done = terminated | truncated
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        draws = self.model.draws if done.any() else None
         for i in np.flatnonzero(done):
             infos[i] = {
                 "terminal_observation": obs[i].copy(),
                 "TimeLimit.truncated": bool(truncated[i]),
                 "is_success": bool(info["is_success"][i]),
                 "termination_reason": info["termination_reason"][i],
+                "episode_draw": EpisodeDraw(*(values[i].item() for values in draws)),  # type: ignore[union-attr]
             }
         if done.any():
             rows = np.flatnonzero(done)
+            if self.before_reset is not None:
+                self.before_reset(rows)
             self.model.reset(rows)
             obs[rows] = self.model.observe(rows)[0]
         return obs, reward.astype(np.float32), done, infos
