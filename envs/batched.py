@@ -137,7 +137,7 @@ class BatchedEdgeModel:
         self._contours_of_envs = self.pool.pooled(self.cid)  # the kernels' view of the pool and cid
         self.state = np.zeros(n, dtype=lay.STATE)  # per env: the state record of step_kernel
         self.params = _params_of(self.configs)  # per env: the episode's constants
-        delay = max(c.max_delay for c in self.configs)  # every row's delay ring fits the longest
+        self.max_delay = delay = max(c.max_delay for c in self.configs)  # every row's delay ring fits the longest
         self.buffers = np.zeros((n, lay.buffer_layout(config.preview_steps, config.history, delay)[-1]))
         self.obs = np.zeros((n, self.layout.size), dtype=np.float32)
         self._out = np.zeros(n, dtype=lay.STEP_RESULT)
@@ -159,7 +159,7 @@ class BatchedEdgeModel:
         rows = np.asarray(rows, dtype=np.int64).reshape(-1)
         if len(rows) != len(configs):
             raise ValueError(f"configs: expected one config per row ({len(rows)}), got {len(configs)}")
-        longest = max(c.max_delay for c in self.configs)
+        longest = self.max_delay
         for i, c in zip(rows, configs, strict=True):
             for name in SHARED_FIELDS:
                 if getattr(c, name) != getattr(self.config, name):

@@ -292,12 +292,13 @@ def check_saved_model(
     Raises:
         ValueError: the file cannot be loaded (empty or truncated zip, not a model, wrong layout).
     """
-    from edgefollow.evaluation.controllers import is_model_path, load_controller
+    from edgefollow.evaluation.controllers import is_model_path, load_controller, with_agent_options
     from edgefollow.evaluation.runner import Setting, make_env
 
     if not is_model_path(spec):
         return
-    env = make_env(Setting(spec, "straight", "model", preview_steps, env_options, preview_model), TRACE_SPEED_M_S)
+    own = with_agent_options(spec, env_options)
+    env = make_env(Setting(spec, "straight", "model", preview_steps, own, preview_model), TRACE_SPEED_M_S)
     try:
         load_controller(spec, env)
     except Exception as exc:  # noqa: BLE001 - a broken file fails in many ways; all are a bad argument

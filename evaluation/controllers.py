@@ -67,6 +67,41 @@ class SB3Policy:
         return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
 
 
+#: Env arguments a saved agent brings with it (its observation layout), added to its settings' env_options.
+AGENT_OPTIONS = ("history",)
+
+
+def agent_env_options(spec: str) -> tuple[tuple[str, Any], ...]:
+    """A saved agent's own env arguments beyond N_p and the window, for a ``Setting``'s ``env_options``.
+
+    Its ``history`` if not the env's default, as sorted (name, value) pairs; () for the other controllers.
+    Read from the agent's ``config.yaml`` only: loading the network (torch) before the executor starts its
+    worker processes would leave them a copy of torch's OpenMP pool.
+    """
+    from edgefollow.agents.catalogue import ZOO_DIR, agent_dir
+    from edgefollow.agents.config import TrainConfig
+    from edgefollow.agents.policies import CONFIG_FILE, observation_layout
+    from edgefollow.envs.config import EnvConfig
+
+    base = spec.partition("@")[0]
+    if not ((ZOO_DIR / base).is_dir() or pathlib.Path(spec).exists()):
+        return ()
+    config = TrainConfig.from_dict(yaml.safe_load((agent_dir(spec) / CONFIG_FILE).read_text()), CONFIG_FILE)
+    history = observation_layout(config)[1]
+    return () if history == EnvConfig.history else (("history", history),)
+
+
+def with_agent_options(spec: str, options: tuple[tuple[str, Any], ...]) -> tuple[tuple[str, Any], ...]:
+    """``options`` with the agent's own env arguments (:func:`agent_env_options`) added, sorted."""
+    extra = agent_env_options(spec)
+    return tuple(sorted({**dict(options), **dict(extra)}.items())) if extra else options
+
+
+def without_agent_options(options: tuple[tuple[str, Any], ...]) -> tuple[tuple[str, Any], ...]:
+    """``options`` without the agents' own env arguments (:data:`AGENT_OPTIONS`): the condition they ran under."""
+    return tuple((k, v) for k, v in options if k not in AGENT_OPTIONS)
+
+
 def is_model_path(spec: str) -> bool:
     """True if ``spec`` names a saved model: a ``.zip`` or a path (with a separator) that exists."""
     return spec.endswith(".zip") or ("/" in spec and pathlib.Path(spec).exists())

@@ -49,6 +49,7 @@ from edgefollow.evaluation.config import (
     SearchGrid,
     seeded_agents,
 )
+from edgefollow.evaluation.controllers import with_agent_options, without_agent_options
 from edgefollow.evaluation.leaderboard import SETTING_COLUMNS, Row, Schema, fmt
 from edgefollow.evaluation.provenance import PROVENANCE_COLUMNS
 from edgefollow.evaluation.runner import Setting
@@ -206,7 +207,8 @@ def suite_studies(config: RobustnessConfig, seeded: dict[str, tuple[str, ...]]) 
             steps, model = layouts[controller]
             for task in config.tasks:
                 for spec in seeded.get(controller, (controller,)):
-                    out.append(Study(Setting(spec, task, config.backend, steps, options, model), config.seeds))
+                    own = with_agent_options(controller, options)
+                    out.append(Study(Setting(spec, task, config.backend, steps, own, model), config.seeds))
     return tuple(out)
 
 
@@ -256,7 +258,8 @@ def suite_rows(results: EvaluationResults, config: RobustnessConfig, provenance:
     label = {options: (axis, value) for axis, value, options in conditions(config)}
     rows: list[Row] = []
     for options in label:
-        part = dataclasses.replace(results, main=tuple(s for s in results.main if s.setting.env_options == options))
+        ours = tuple(s for s in results.main if without_agent_options(s.setting.env_options) == options)
+        part = dataclasses.replace(results, main=ours)
         for row in leaderboard_rows(part, provenance):
             axis, value = label[options]
             unit = next((a.unit for a in AXES if a.name == axis), "")

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from edgefollow.evaluation.config import EvaluateConfig, seeded_agents
+from edgefollow.evaluation.controllers import with_agent_options
 from edgefollow.evaluation.executors import Executor
 from edgefollow.evaluation.metrics import all_completed
 from edgefollow.evaluation.runner import EpisodeJob, JobResult, Setting
@@ -94,7 +95,8 @@ def studies(
         seeded = seeded_agents(config, (*config.controllers, *config.path_controllers))
 
     def study(controller: str, task: str, preview_steps: int, seeds: tuple[int, ...], model: str) -> Study:
-        return Study(Setting(controller, task, config.backend, preview_steps, options, model), seeds)
+        own = with_agent_options(controller, options)  # an agent's history
+        return Study(Setting(controller, task, config.backend, preview_steps, own, model), seeds)
 
     models = [(c, config.preview_model) for c in config.controllers] + [(c, "path") for c in config.path_controllers]
     main = tuple(

@@ -109,6 +109,10 @@ def test_the_curriculum_is_seeded() -> None:
 
 def test_a_batch_refuses_a_config_its_delay_rings_cannot_hold() -> None:
     raw = EdgeFollowSB3VecEnv(2, "EdgeFollow/Straight-v0", seed=0, backend="model", measurement_delay_range=(0, 1))
+    narrower = EnvConfig.from_kwargs({"backend": "model", "measurement_delay_range": (0, 0)})
+    raw.model.set_row_configs(np.array([0, 1]), [narrower, narrower])
+    back = EnvConfig.from_kwargs({"backend": "model", "measurement_delay_range": (1, 1)})
+    raw.model.set_row_configs(np.array([0]), [back])  # the rings keep the size the batch was built with
     wider = EnvConfig.from_kwargs({"backend": "model", "measurement_delay_range": (0, 3)})
     with pytest.raises(ValueError, match=r"expected delays of at most 1 periods"):
         raw.model.set_row_configs(np.array([0]), [wider])

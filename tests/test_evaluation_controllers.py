@@ -118,3 +118,32 @@ def test_unknown_names_ask_the_agents_to_register(monkeypatch, env):
         assert load_controller("fake_learned", env) == "learned"
     finally:
         registry.CONTROLLERS.pop("fake_learned", None)
+
+
+def test_an_agent_with_a_longer_history_runs_with_its_own(tmp_path) -> None:
+    from edgefollow.agents.config import TrainConfig
+    from edgefollow.agents.train import train
+    from edgefollow.evaluation.controllers import agent_env_options, with_agent_options, without_agent_options
+    from edgefollow.evaluation.runner import EpisodeJob, Setting, run_job
+
+    config = TrainConfig.from_dict(
+        {
+            "env_kwargs": {"backend": "model", "history": 8, "tangential_speed_range": [0.015, 0.05]},
+            "n_envs": 4,
+            "n_timesteps": 128,
+            "policy_kwargs": {"net_arch": [8]},
+            "hyperparams": {"n_steps": 32, "batch_size": 64, "n_epochs": 1},
+            "eval_freq": 0,
+            "checkpoint_freq": 0,
+            "progress_bar": False,
+        }
+    )
+    train(config, tmp_path)
+    spec = str(tmp_path)
+    assert agent_env_options(spec) == (("history", 8),)
+    assert agent_env_options("fdp") == () and agent_env_options("ppo") == ()  # the zoo's ppo has the default 4
+    options = with_agent_options(spec, (("stiffness", 30000.0),))
+    assert options == (("history", 8), ("stiffness", 30000.0))
+    assert without_agent_options(options) == (("stiffness", 30000.0),)
+    result = run_job(EpisodeJob(Setting(spec, "straight", "model", 5, options), 0.02, (0,)))
+    assert len(result.episodes) == 1 and result.training_budget == "128 env steps"

@@ -146,3 +146,16 @@ def test_residual_action_bound(scale: float) -> None:
 def test_privileged_critic_needs_ppo_on_the_batched_backend(changes: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         tiny(**changes)
+
+
+def test_a_run_with_every_training_aid_retrains_bit_for_bit(tmp_path: pathlib.Path) -> None:
+    from edgefollow.agents.artifacts import saved_arrays
+
+    curriculum = {"axes": ["stiffness", "measurement_delay"], "window": 1, "threshold": 0.1, "boundary_share": 1.0}
+    config = tiny(privileged_critic=True, residual=True, base_controller="fdp", curriculum=curriculum)
+    runs = [train(config, tmp_path / name) for name in ("a", "b")]
+    first, second = (saved_arrays(run.out_dir) for run in runs)
+    assert first.keys() == second.keys() and len(first) > 10
+    for name in first:
+        np.testing.assert_array_equal(first[name], second[name], err_msg=name)
+    assert (tmp_path / "a" / "curriculum.csv").read_text() == (tmp_path / "b" / "curriculum.csv").read_text()

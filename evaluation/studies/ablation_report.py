@@ -97,6 +97,7 @@ def _conditions(suite: Any, plan: EvaluationPlan) -> list[tuple[str, Any, tuple[
 
 def _studies(runs: Sequence[Run], plan: EvaluationPlan, suite: Any, chosen: list) -> tuple[dict, tuple]:
     """(nominal study by (controller, task), every study): the plan's tasks, then the perturbed ones."""
+    from edgefollow.evaluation.controllers import with_agent_options
     from edgefollow.evaluation.robustness import agent_layout
     from edgefollow.evaluation.runner import Setting
     from edgefollow.evaluation.sweep import Study
@@ -105,11 +106,13 @@ def _studies(runs: Sequence[Run], plan: EvaluationPlan, suite: Any, chosen: list
     for spec in (_spec(r) for r in runs):
         steps, window = agent_layout(spec, suite.classical_preview_steps)
         for task in plan.tasks:
-            nominal[spec, task] = Study(Setting(spec, task, suite.backend, steps, (), window), plan.seeds)
+            own = with_agent_options(spec, ())
+            nominal[spec, task] = Study(Setting(spec, task, suite.backend, steps, own, window), plan.seeds)
             studies.append(nominal[spec, task])
         for _, _, options in chosen:
             for task in plan.robustness_tasks:
-                studies.append(Study(Setting(spec, task, suite.backend, steps, options, window), plan.seeds))
+                own = with_agent_options(spec, options)
+                studies.append(Study(Setting(spec, task, suite.backend, steps, own, window), plan.seeds))
     return nominal, tuple(dict.fromkeys(studies))
 
 
