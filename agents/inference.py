@@ -7,9 +7,9 @@ layers once (PPO: ``mlp_extractor.policy_net`` + ``action_net`` on the actor's c
 ``actor.latent_pi`` + ``mu`` and the tanh squash) and returns a function of the normalized observation
 batch with SB3's deterministic post-processing (PPO: the mean action clipped to the action space; SAC: the
 squashed mean unscaled to it). The arithmetic is float32 like torch's, but NumPy's matrix product sums in
-another order, so an action can differ from SB3's in the last bits (tested within 1e-5); it is used only for deterministic
-evaluation, never in training. An architecture it does not know returns None (the caller keeps SB3's
-``predict``).
+another order, so an action can differ from SB3's in the last bits (tested within 1e-5); it is used only
+for deterministic evaluation, never in training. An architecture it does not know returns None (the caller
+keeps SB3's ``predict``).
 """
 
 from __future__ import annotations
