@@ -222,19 +222,29 @@ class CurriculumVecEnv(VecEnvWrapper):
         events: One dict per widening: env_steps, axis, side, before, after, success_share, window.
     """
 
-    def __init__(self, venv: VecEnv, rule: CurriculumConfig, seed: int) -> None:
+    def __init__(self, venv: VecEnv, rule: CurriculumConfig, seed: int, active: bool = True) -> None:
         super().__init__(venv)
         raw = venv.unwrapped if isinstance(venv, VecEnvWrapper) else venv
         if not hasattr(raw, "before_reset"):
             raise ValueError(f"curriculum: expected the batched model backend, got {type(raw).__name__}")
+        self.active = active  # off: a pass-through (an evaluation env keeps the training env's wrapper chain)
         self.model: Any = raw.model  # type: ignore[attr-defined]
-        self.boundaries = Boundaries(rule, self.model.config)
+        self.rule = rule
+        self._boundaries = Boundaries(rule, self.model.config) if active else None
         self.rng = np.random.default_rng([int(seed), 0x5EED])
         self.pinned: list[tuple[tuple[str, str], int] | None] = [None] * self.num_envs
         self.finished: list[tuple[tuple[str, str], int] | None] = [None] * self.num_envs
         self.env_steps = 0
         self.events: list[dict[str, Any]] = []
-        raw.before_reset = self._before_reset
+        if active:
+            raw.before_reset = self._before_reset
+
+    @property
+    def boundaries(self) -> Boundaries:
+        """The curriculum's state (an active curriculum only)."""
+        if self._boundaries is None:
+            raise ValueError("curriculum: an inactive curriculum (an evaluation env's) has no boundaries")
+        return self._boundaries
 
     def _before_reset(self, rows: np.ndarray) -> None:
         share = self.boundaries.rule.boundary_share
@@ -256,6 +266,8 @@ class CurriculumVecEnv(VecEnvWrapper):
     def step_wait(self) -> VecEnvStepReturn:
         """Step; count the outcome of every finished pinned episode, widen a boundary that held."""
         obs, rewards, dones, infos = self.venv.step_wait()
+        if not self.active:
+            return obs, rewards, dones, infos
         self.env_steps += self.num_envs
         for i in np.flatnonzero(dones):
             done = self.finished[i]

@@ -152,10 +152,11 @@ def wrap(config: TrainConfig, venv: VecEnv, env_kwargs: dict[str, Any], training
 
     ``VecNormalize`` statistics are frozen unless ``training``.
     """
-    if config.curriculum and training:
+    if config.curriculum:  # inactive at evaluation: the same wrapper chain for VecNormalize syncing
         from edgefollow.agents.curriculum import CurriculumConfig, CurriculumVecEnv
 
-        venv = CurriculumVecEnv(venv, CurriculumConfig.from_dict(config.curriculum, env_kwargs), config.seed)
+        rule = CurriculumConfig.from_dict(config.curriculum, config.env_kwargs)
+        venv = CurriculumVecEnv(venv, rule, config.seed, active=training)
     if config.action_rate_penalty > 0.0:  # weight 0 at evaluation: same wrapper chain for VecNormalize syncing
         venv = ActionRatePenalty(venv, config.action_rate_penalty if training else 0.0)
     if config.residual:

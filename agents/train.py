@@ -267,7 +267,7 @@ def write_curriculum(venv: VecEnv | None, out_dir: pathlib.Path) -> None:
 
     while isinstance(venv, VecEnvWrapper) and not isinstance(venv, CurriculumVecEnv):
         venv = venv.venv
-    if not isinstance(venv, CurriculumVecEnv):
+    if not isinstance(venv, CurriculumVecEnv) or not venv.active:
         return
     rows = list(venv.events)
     for (axis, side), _ in venv.boundaries.ends.items():

@@ -152,7 +152,8 @@ def test_a_run_with_every_training_aid_retrains_bit_for_bit(tmp_path: pathlib.Pa
     from edgefollow.agents.artifacts import saved_arrays
 
     curriculum = {"axes": ["stiffness", "measurement_delay"], "window": 1, "threshold": 0.1, "boundary_share": 1.0}
-    config = tiny(privileged_critic=True, residual=True, base_controller="fdp", curriculum=curriculum)
+    aids = {"privileged_critic": True, "residual": True, "base_controller": "fdp", "curriculum": curriculum}
+    config = tiny(**aids, eval_freq=128)  # the evaluation callback syncs the statistics through the same chain
     runs = [train(config, tmp_path / name) for name in ("a", "b")]
     first, second = (saved_arrays(run.out_dir) for run in runs)
     assert first.keys() == second.keys() and len(first) > 10

@@ -47,8 +47,10 @@ def _without_rich(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def _shrunk(path: pathlib.Path) -> list[str]:
-    algo = yaml.safe_load(path.read_text())["algo"]
-    items = {**SHRINK, **{f"hyperparams.{key}": value for key, value in SHRINK_HYPERPARAMS[algo].items()}}
+    data = yaml.safe_load(path.read_text())
+    items = {**SHRINK, **{f"hyperparams.{key}": value for key, value in SHRINK_HYPERPARAMS[data["algo"]].items()}}
+    if data.get("privileged_critic") or data.get("curriculum"):  # these train on the batched model backend only
+        items["vec_env"] = "batched"
     return [f"{key}={json.dumps(value)}" for key, value in items.items()]
 
 
