@@ -42,6 +42,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "edgefollow.evaluation.limit",
         "each task's clairvoyant speed limit (LP bound) and its replayed certificate",
     ),
+    "frontier": (
+        "edgefollow.evaluation.frontier_report",
+        "the speed-robustness frontier: one point per controller and agent's training seed",
+    ),
     "reproduce": (
         "edgefollow.evaluation.reproduce",
         "retrain a zoo agent's seeds and check them against the shipped ones",

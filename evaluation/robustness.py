@@ -36,6 +36,7 @@ import hashlib
 import json
 import pathlib
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -249,15 +250,55 @@ ROBUSTNESS = Schema(
 )
 
 
+#: The aggregate-only columns (an interval over training seeds) a seed's row leaves out.
+SEED_DROPPED = ("top_speed_ci_low_mm_s", "top_speed_ci_high_mm_s")
+#: One row per training seed of the agents aggregated in ``robustness.csv`` (``agent`` = its zoo name,
+#: ``controller`` the seed's spec, ``ratio_to_nominal`` against that seed's own nominal speed, and what the
+#: scan above the low speeds found, ``search_speed_mm_s``, as in ``leaderboard_seeds.csv``).
+ROBUSTNESS_SEEDS = Schema(
+    "robustness_seeds.csv",
+    (
+        "agent",
+        "training_seed",
+        *(
+            name
+            for c in ROBUSTNESS.columns
+            if c not in SEED_DROPPED
+            for name in ((c, "search_speed_mm_s") if c == "low_speed_failure_mm_s" else (c,))
+        ),
+    ),
+    key=("agent", "training_seed", "perturbation", "value", *SETTING_COLUMNS),
+    numeric=("training_seed", "value", "preview_steps"),
+    legacy=(),
+)
+
+
 def suite_rows(results: EvaluationResults, config: RobustnessConfig, provenance: Row) -> list[Row]:
     """One row per (condition, controller, task): the leaderboard's row (aggregated over training seeds)."""
     from edgefollow.evaluation.tables import leaderboard_rows
 
+    return _condition_rows(results, config, lambda part: leaderboard_rows(part, provenance))
+
+
+def suite_seed_rows(results: EvaluationResults, config: RobustnessConfig, provenance: Row) -> list[Row]:
+    """One row per (condition, agent, training seed, task) of the agents run over training seeds.
+
+    The per-seed rows that :func:`suite_rows` aggregates, each with its ratio to the same seed's nominal speed.
+    """
+    from edgefollow.evaluation.tables import seed_rows
+
+    return _condition_rows(results, config, lambda part: seed_rows(part, provenance))
+
+
+def _condition_rows(
+    results: EvaluationResults, config: RobustnessConfig, make_rows: Callable[[EvaluationResults], list[Row]]
+) -> list[Row]:
+    """``make_rows`` of each condition's studies, labelled with the condition and their ratio to nominal."""
     label = {options: (axis, value) for axis, value, options in conditions(config)}
     rows: list[Row] = []
     for options in label:
         part = dataclasses.replace(results, main=tuple(s for s in results.main if s.setting.env_options == options))
-        for row in leaderboard_rows(part, provenance):
+        for row in make_rows(part):
             axis, value = label[options]
             unit = next((a.unit for a in AXES if a.name == axis), "")
             rows.append({**row, "perturbation": axis, "value": fmt(value) if value != "" else "", "unit": unit})

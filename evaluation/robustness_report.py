@@ -1,9 +1,11 @@
 """``edgefollow robustness``: the robustness suite (``evaluation/robustness.py``) into ``results/``.
 
 Writes ``robustness.csv`` (one row per perturbation, controller and task; merged by key with earlier
-runs), ``robustness.md`` ("where each controller breaks", "against the standard controller", then the
-full table), ``robustness_config.json`` and ``figures/robustness.png``. An interrupted run keeps its
-finished jobs (``.robustness_jobs.jsonl``) and the same command resumes from them.
+runs), ``robustness_seeds.csv`` (the training seeds of the agents aggregated there, one row per seed and
+perturbation, as ``leaderboard_seeds.csv`` is for the leaderboard), ``robustness.md`` ("where each
+controller breaks", "against the standard controller", then the full table), ``robustness_config.json``
+and ``figures/robustness.png``. An interrupted run keeps its finished jobs (``.robustness_jobs.jsonl``)
+and the same command resumes from them.
 
 Examples::
 
@@ -158,8 +160,12 @@ def write(config: RobustnessConfig, out: pathlib.Path, execution: Execution) -> 
     ) as ex:
         results = robustness.run_suite(config, ex)
     elapsed = time.perf_counter() - start
-    rows = robustness.suite_rows(results, config, provenance(digest))
+    stamp = provenance(digest)
+    rows = robustness.suite_rows(results, config, stamp)
     merged = upsert(out / robustness.ROBUSTNESS.name, robustness.ROBUSTNESS, rows)
+    seeds = robustness.suite_seed_rows(results, config, stamp)
+    if seeds:
+        upsert(out / robustness.ROBUSTNESS_SEEDS.name, robustness.ROBUSTNESS_SEEDS, seeds)
     atomic.write_text(out / CONFIG_FILE, json.dumps(config.to_dict(), indent=2, sort_keys=True, default=repr) + "\n")
     text = markdown(merged)
     atomic.write_text(out / MARKDOWN_FILE, text)
