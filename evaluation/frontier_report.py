@@ -203,37 +203,40 @@ def figure(points: Sequence[fr.FrontierPoint], path: pathlib.Path) -> pathlib.Pa
     """Every point's y against its x, a colour and marker per agent (hollow: ``y_search``), the frontier line."""
     from edgefollow.evaluation.figures import TITLE_FONT_SIZE, plt, save_figure, series_colour
 
-    fig, ax = plt.subplots(figsize=(8.0, 5.6))
+    fig, ax = plt.subplots(figsize=(8.4, 5.6))
+    for p in (p for p in points if not p.training_seed):
+        marker = REFERENCE_MARKERS.get(p.agent, "x")
+        _draw(ax, [p], marker, "black" if p.agent in REFERENCE_MARKERS else "grey", None)
+        ax.annotate(p.agent, (p.x, p.y_tolerable), textcoords="offset points", xytext=(5, 4), fontsize=7)
     agents = list(dict.fromkeys(p.agent for p in points if p.training_seed))
-    for p in points:
-        if not p.training_seed:
-            marker = REFERENCE_MARKERS.get(p.agent, "x")
-            colour = "black" if p.agent in REFERENCE_MARKERS else "grey"
-            ax.plot(p.x, p.y_tolerable, marker, color=colour, ms=11 if marker == "*" else 7, zorder=3)
-            ax.annotate(p.agent, (p.x, p.y_tolerable), textcoords="offset points", xytext=(5, 4), fontsize=7)
     for k, agent in enumerate(agents):
         mine = [p for p in points if p.agent == agent and p.training_seed]
-        colour, marker = series_colour(k), AGENT_MARKERS[k % len(AGENT_MARKERS)]
-        ax.plot([p.x for p in mine], [p.y_tolerable for p in mine], marker, color=colour, ms=6, ls="", label=agent)
-        for p in mine:
-            if p.y_search != p.y_tolerable:
-                ax.plot([p.x, p.x], [p.y_tolerable, p.y_search], ":", color=colour, lw=0.8)
-                ax.plot(p.x, p.y_search, marker, mfc="none", color=colour, ms=6)
+        _draw(ax, mine, AGENT_MARKERS[k % len(AGENT_MARKERS)], series_colour(k), agent)
     front = sorted((p for p, on in zip(points, fr.on_frontier(points), strict=True) if on), key=lambda p: p.x)
     ax.plot([p.x for p in front], [p.y_tolerable for p in front], "-", color="black", lw=1, label="frontier")
     ax.axhline(1.0, color="grey", lw=0.6, ls="--")
     ax.set_xlim(-0.05, 1.08)
-    ax.set_ylim(bottom=0.0)
+    ax.set_ylim(bottom=-0.05)
     ax.set_xlabel(
         "robustness x: share of the standard-held points held at ≥ 0.5× own nominal speed\n"
         "(robustness suite, Curved and Step, model backend; the standard holds them by definition)"
     )
     ax.set_ylabel("speed y: geometric mean over tasks of\ntolerable speed ÷ FDP's (PyBullet leaderboard)")
     ax.set_title(
-        "Speed-robustness frontier: one point per training seed (filled: tolerable speed, 0 after a\n"
-        "failed low-speed check; hollow: the search's speed above the low speeds); black: references",
+        "Speed-robustness frontier: one point per training seed (filled: tolerable speed, 0 after a failed\n"
+        "low-speed check; hollow: the search's speed above the low speeds); black: FDP and the standard",
         fontsize=TITLE_FONT_SIZE,
     )
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     return save_figure(fig, path)
+
+
+def _draw(ax: Any, points: Sequence[fr.FrontierPoint], marker: str, colour: Any, label: str | None) -> None:
+    """``points`` filled at ``y_tolerable`` and, where it differs, hollow at ``y_search`` joined by a dotted line."""
+    size = 11 if marker == "*" else 6
+    ax.plot([p.x for p in points], [p.y_tolerable for p in points], marker, color=colour, ms=size, ls="", label=label)
+    for p in points:
+        if p.y_search != p.y_tolerable:
+            ax.plot([p.x, p.x], [p.y_tolerable, p.y_search], ":", color=colour, lw=0.8)
+            ax.plot(p.x, p.y_search, marker, mfc="none", color=colour, ms=size)
