@@ -194,9 +194,11 @@ def summary(rows: Sequence[Row]) -> str:
     return "\n".join(lines)
 
 
-#: Marker of each agent in turn (colours from the figures' series), and of the reference controllers.
+#: Marker of each agent in turn (colours from the figures' series), of the reference controllers (black) and
+#: of the other classical controllers in turn (grey).
 AGENT_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "h", "<", ">")
 REFERENCE_MARKERS = {fr.REFERENCE_CONTROLLER: "*", "standard": "s"}
+CLASSICAL_MARKERS = ("x", "+", "1", "2", "3", "4")
 
 
 def figure(points: Sequence[fr.FrontierPoint], path: pathlib.Path) -> pathlib.Path:
@@ -204,10 +206,13 @@ def figure(points: Sequence[fr.FrontierPoint], path: pathlib.Path) -> pathlib.Pa
     from edgefollow.evaluation.figures import TITLE_FONT_SIZE, plt, save_figure, series_colour
 
     fig, ax = plt.subplots(figsize=(8.4, 5.6))
+    others = iter(CLASSICAL_MARKERS * len(points))
     for p in (p for p in points if not p.training_seed):
-        marker = REFERENCE_MARKERS.get(p.agent, "x")
-        _draw(ax, [p], marker, "black" if p.agent in REFERENCE_MARKERS else "grey", None)
-        ax.annotate(p.agent, (p.x, p.y_tolerable), textcoords="offset points", xytext=(5, 4), fontsize=7)
+        if p.agent in REFERENCE_MARKERS:
+            _draw(ax, [p], REFERENCE_MARKERS[p.agent], "black", p.agent)
+            ax.annotate(p.agent, (p.x, p.y_tolerable), textcoords="offset points", xytext=(5, 5), fontsize=7)
+        else:  # the other classical controllers: in the legend, their labels would overlap the references'
+            _draw(ax, [p], next(others), "dimgrey", p.agent)
     agents = list(dict.fromkeys(p.agent for p in points if p.training_seed))
     for k, agent in enumerate(agents):
         mine = [p for p in points if p.agent == agent and p.training_seed]

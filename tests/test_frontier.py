@@ -173,7 +173,8 @@ def test_the_frontier_is_the_non_dominated_points():
 @pytest.mark.parametrize(
     ("damage", "message"),
     [
-        (lambda r: (r / "robustness.csv").unlink(), r"results/robustness.csv: expected the file .*; not found"),
+        (lambda r: (r / "robustness.csv").unlink(),
+         r"results/robustness.csv: expected the classical controllers. rows there; not found"),
         (lambda r: (r / "robustness_seeds.csv").write_bytes(b"\x89PNG\r\n\x1a\n\x00\xff\xfe"),
          r"results/robustness_seeds.csv: expected a CSV file with columns agent, training_seed, perturbation"),
         (lambda r: (r / "leaderboard.csv").write_text("controller,task\nfdp,straight\n"),
