@@ -181,7 +181,10 @@ def speed_rows(rows: Iterable[Row], source: str) -> dict[str, Row]:
 
 
 def ratios(rows: dict[str, Row], fdp: dict[str, float]) -> tuple[dict[str, float], dict[str, float]]:
-    """(task -> tolerable speed / FDP's, task -> search speed / FDP's tolerable speed), in task order."""
+    """(task -> tolerable speed / FDP's, task -> search speed / FDP's tolerable speed), in task order.
+
+    A row without a search speed (an empty cell) counts its tolerable speed there.
+    """
     tasks = [t for t in SPEED_TASKS if t in rows]
     tolerable = {t: float(rows[t]["top_speed_mm_s"]) / fdp[t] for t in tasks}
     search = {t: float(rows[t]["search_speed_mm_s"] or rows[t]["top_speed_mm_s"]) / fdp[t] for t in tasks}
@@ -222,12 +225,8 @@ def frontier_points(inputs: FrontierInputs) -> tuple[list[FrontierPoint], list[s
     """Every point (classical controllers, then agents by name and seed), and notes on what was skipped and why."""
     fdp = fdp_speeds(inputs.leaderboard, _files(inputs.leaderboard, "leaderboard.csv"))
     reference = standard_held(standard_rows(inputs.robustness, _files(inputs.robustness, "robustness.csv")))
-    speeds = _grouped(inputs.leaderboard_seeds, classical=[
-        r for r in inputs.leaderboard if r["preview_model"] == DEFAULT_PREVIEW_MODEL
-    ])  # fmt: skip
-    robust = _grouped(inputs.robustness_seeds, classical=[
-        r for r in inputs.robustness if r["preview_model"] == DEFAULT_PREVIEW_MODEL
-    ])  # fmt: skip
+    speeds = _grouped(inputs.leaderboard_seeds, inputs.leaderboard)
+    robust = _grouped(inputs.robustness_seeds, inputs.robustness)
     points: list[FrontierPoint] = []
     skipped: dict[tuple[str, str], list[str]] = {}  # (agent, why) -> its training seeds skipped for that reason
     for who in sorted(set(speeds) | set(robust), key=_order):
@@ -266,12 +265,12 @@ def _seeds(seeds: list[str]) -> str:
 
 
 def _grouped(seed_rows: Sequence[Row], classical: Sequence[Row]) -> dict[tuple[str, str], list[Row]]:
-    """(agent, training seed) -> its rows; a classical controller's rows under (name, "")."""
+    """(agent, training seed) -> its rows; a classical controller's rows (geometry window) under (name, "")."""
     out: dict[tuple[str, str], list[Row]] = {}
     for row in seed_rows:
         out.setdefault((row["agent"], row["training_seed"]), []).append(row)
     for row in classical:
-        if row["controller"] in CLASSICAL_CONTROLLERS:
+        if row["controller"] in CLASSICAL_CONTROLLERS and row["preview_model"] == DEFAULT_PREVIEW_MODEL:
             out.setdefault((row["controller"], ""), []).append(row)
     return out
 
