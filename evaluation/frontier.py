@@ -24,6 +24,7 @@ from __future__ import annotations
 import csv
 import math
 import pathlib
+import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -195,6 +196,37 @@ def on_frontier(points: Sequence[FrontierPoint]) -> list[bool]:
     """Whether each point is non-dominated in (x, ``y_tolerable``), both to be maximised."""
     coordinates = [(p.x, p.y_tolerable) for p in points]
     return [not any(x2 >= x and y2 >= y and (x2, y2) != (x, y) for x2, y2 in coordinates) for x, y in coordinates]
+
+
+#: A run folder's name that carries its training seed: ``.../<recipe>/seed<k>`` or ``.../<recipe>_seed<k>``.
+RUN_SEED = re.compile(r"^(?:(?P<name>.+)_)?seed(?P<seed>\d+)$")
+
+
+def recipe_of_run(path: str) -> tuple[str, str]:
+    """(recipe, training seed) of a run folder: ``runs/no_curriculum/seed1`` -> ("no_curriculum", "1").
+
+    ``runs/ppo_seed3`` (``edgefollow train --seeds``) -> ("ppo", "3"); another folder name is the recipe, seed "".
+    """
+    folder = pathlib.PurePath(path)
+    match = RUN_SEED.match(folder.name)
+    if match is None:
+        return folder.name, ""
+    return (match["name"] or folder.parent.name), match["seed"]
+
+
+def recipe_seed_rows(rows: Iterable[Row]) -> list[Row]:
+    """The rows of run-folder controllers (a path: "/" in the spec) as per-seed rows of their recipe.
+
+    What ``edgefollow evaluate`` and ``edgefollow robustness`` write for ``--controllers RUN ...`` (one run per
+    training seed of a recipe tried in development), labelled as the zoo's per-seed rows are (``agent``,
+    ``training_seed``), so that the recipes tried get their points beside the zoo's.
+    """
+    out = []
+    for row in rows:
+        if "/" in row["controller"]:
+            agent, seed = recipe_of_run(row["controller"].rstrip("/"))
+            out.append({**row, "agent": agent, "training_seed": seed})
+    return out
 
 
 #: The key a row read by :func:`tagged` carries its file in.

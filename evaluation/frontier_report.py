@@ -77,6 +77,15 @@ def register(subparsers: Any) -> None:
         metavar="DIR",
         help="more folders with leaderboard_seeds.csv and robustness_seeds.csv (recipes tried)",
     )
+    p.add_argument(
+        "--recipes",
+        nargs="+",
+        default=[],
+        type=pathlib.Path,
+        metavar="DIR",
+        help="folders where edgefollow evaluate and robustness ran run folders (--controllers RUN ...): each run "
+        "is a training seed of its recipe (RECIPE/seed<k> or RECIPE_seed<k>)",
+    )
     p.add_argument("--out", type=output_dir, default=None, metavar="DIR", help="output folder (default results/)")
     p.set_defaults(func=run)
 
@@ -85,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     """Read the inputs, write ``frontier.csv`` and the figure; return the exit code."""
     out = args.out if args.out is not None else DEFAULT_RESULTS
     try:
-        inputs, files = read_inputs(DEFAULT_RESULTS, list(args.results))
+        inputs, files = read_inputs(DEFAULT_RESULTS, list(args.results), list(args.recipes))
         points, notes = fr.frontier_points(inputs)
     except fr.FrontierInputError as exc:
         print(f"edgefollow frontier: {exc}", file=sys.stderr)
@@ -100,8 +109,13 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def read_inputs(base: pathlib.Path, extra: Sequence[pathlib.Path]) -> tuple[fr.FrontierInputs, list[pathlib.Path]]:
-    """The frontier's rows from ``base``, ``base/agents/*`` and ``extra``, and every file read.
+def read_inputs(
+    base: pathlib.Path, extra: Sequence[pathlib.Path], recipes: Sequence[pathlib.Path] = ()
+) -> tuple[fr.FrontierInputs, list[pathlib.Path]]:
+    """The frontier's rows from ``base``, ``base/agents/*``, ``extra`` and ``recipes``, and every file read.
+
+    ``recipes``: folders with the ``leaderboard.csv`` and ``robustness.csv`` of run-folder controllers
+    (:func:`~edgefollow.evaluation.frontier.recipe_seed_rows`).
 
     Raises:
         FrontierInputError: ``base`` lacks ``leaderboard.csv`` or ``robustness.csv``; a folder of ``extra``
@@ -129,11 +143,23 @@ def read_inputs(base: pathlib.Path, extra: Sequence[pathlib.Path]) -> tuple[fr.F
                 rows += fr.tagged(fr.read_table(path, columns), path)
         return rows
 
+    def tried(name: str, columns: Sequence[str]) -> list[Row]:
+        rows: list[Row] = []
+        for folder in recipes:
+            path = _shown(folder / name)
+            if not path.is_file():
+                raise fr.FrontierInputError(f"{path}: expected the recipes' {name} there (--recipes); not found")
+            files.append(path)
+            rows += fr.tagged(fr.recipe_seed_rows(fr.read_table(path, columns)), path)
+        return rows
+
     inputs = fr.FrontierInputs(
         leaderboard=fr.tagged(fr.read_table(files[0], fr.LEADERBOARD_COLUMNS), files[0]),
         robustness=fr.tagged(fr.read_table(files[1], fr.ROBUSTNESS_COLUMNS), files[1]),
-        leaderboard_seeds=read(LEADERBOARD_SEEDS_FILE, (*fr.SEED_COLUMNS, *fr.LEADERBOARD_COLUMNS)),
-        robustness_seeds=read(ROBUSTNESS_SEEDS_FILE, (*fr.SEED_COLUMNS, *fr.ROBUSTNESS_COLUMNS)),
+        leaderboard_seeds=read(LEADERBOARD_SEEDS_FILE, (*fr.SEED_COLUMNS, *fr.LEADERBOARD_COLUMNS))
+        + tried(LEADERBOARD_FILE, fr.LEADERBOARD_COLUMNS),
+        robustness_seeds=read(ROBUSTNESS_SEEDS_FILE, (*fr.SEED_COLUMNS, *fr.ROBUSTNESS_COLUMNS))
+        + tried(ROBUSTNESS_FILE, fr.ROBUSTNESS_COLUMNS),
     )
     return inputs, files
 

@@ -241,6 +241,36 @@ def test_the_command_writes_the_csv_and_the_figure(tmp_path, monkeypatch, capsys
     assert "| ppo | 0 | 0.6667 | 2 / 3 |" in captured.out
 
 
+@pytest.mark.parametrize(
+    ("path", "expected"),
+    [
+        ("runs/ablation/no_curriculum/seed1", ("no_curriculum", "1")),
+        ("/abs/runs/ppo_adaptive_seed3", ("ppo_adaptive", "3")),
+        ("runs/pilot_c", ("pilot_c", "")),
+    ],
+)
+def test_a_run_folder_names_its_recipe_and_training_seed(path, expected):
+    assert fr.recipe_of_run(path) == expected
+
+
+def test_recipes_tried_get_points_from_their_run_folders_rows(tmp_path, monkeypatch, capsys):
+    from edgefollow.cli import main
+
+    make_results(tmp_path)
+    tried = tmp_path / "tried"
+    runs = ["runs/wide/seed0", "runs/wide/seed1"]
+    speeds = [_speed(run, t, v * (k + 1)) for k, run in enumerate(runs) for t, v in FDP.items()]
+    _write(tried / "leaderboard.csv", speeds + [_speed("fdp", t, v) for t, v in FDP.items()])
+    _write(tried / "robustness.csv", _robust(runs[0], {p: "0.50" for p in HELD}) + _robust(runs[1], {}))
+    monkeypatch.chdir(tmp_path)
+    assert main(["frontier", "--recipes", "tried", "--out", "out"]) == 0
+    got = {(r["agent"], r["training_seed"]): r for r in read_rows(tmp_path / "out" / "frontier.csv")}
+    assert got["wide", "0"]["x"] == "1.0000" and got["wide", "0"]["y_tolerable"] == "1.0000"
+    assert ("wide", "1") not in got and "wide (training seed 1)" in capsys.readouterr().err  # no robustness points
+    assert main(["frontier", "--recipes", "nowhere", "--out", "out"]) == 2
+    assert "nowhere/leaderboard.csv: expected the recipes' leaderboard.csv there" in capsys.readouterr().err
+
+
 # ---------------------------------------------------------------- the suite's per-seed rows
 def seed_dependent_job(job):
     """Completes below 40 mm/s (ppo@1: 20), times 0.3 above 50,000 N/m and 0.5 for seed 1 at any delay."""
