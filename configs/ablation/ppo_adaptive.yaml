@@ -6,7 +6,7 @@ base: configs/agents/ppo_adaptive.yaml
 seeds: [0, 1, 2]
 overrides:
   - progress_bar=false
-  - n_timesteps=6029312  # ppo_adaptive's own budget, so that `full` is the same recipe
+  - n_timesteps=3014656  # ppo_adaptive's own budget, so that `full` is the same recipe
 variants:
   full:
     zoo: ppo_adaptive

@@ -5,7 +5,7 @@ base: configs/agents/ppo_adaptive.yaml
 seeds: [0]  # one seed per scale (the budget of this machine); the parts ablation has three
 overrides:
   - progress_bar=false
-  - n_timesteps=6029312
+  - n_timesteps=3014656
 variants:
   full:  # alpha = 0.5
     zoo: ppo_adaptive

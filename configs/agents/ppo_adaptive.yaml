@@ -25,7 +25,7 @@ env_kwargs:
   bias_force_range: [8.0, 16.0]  # N
   measurement_delay_range: [0, 3]  # periods
 n_envs: 128
-n_timesteps: 6029312  # 736 rollouts of 128 x 64
+n_timesteps: 3014656  # 368 rollouts of 128 x 64, ppo_robust's budget (6.0 M widened further but held less: docs/results.md)
 seed: 0
 policy: MlpPolicy
 policy_kwargs:

@@ -1,6 +1,6 @@
 # `edgefollow evaluate` defaults (evaluation/config.py: EvaluateConfig()); a test keeps the two equal.
 # SI units: speeds in m/s. Write floats with a decimal point (PyYAML reads 3e-4 as a string).
-controllers: [standard, fep, fdp, fep_nopreview, fdp_nopreview, compliance, mpc, mpc_long, ppo, ppo_robust]  # agents over 5 training seeds
+controllers: [standard, fep, fdp, compliance, mpc, ppo, ppo_robust, ppo_adaptive]  # agents over 5 training seeds
 tasks: [straight, step, curved, random]
 backend: pybullet         # the PUMA 560 in PyBullet; "model" for the planar model
 preview_steps: 5          # N_p of the leaderboard runs (Yong §4.2)
