@@ -23,7 +23,7 @@ from edgefollow import atomic
 from edgefollow.atomic import atomic_path
 
 #: Files copied from a run directory into the zoo (checkpoints, logs and evaluations stay behind).
-ZOO_FILES = ("model.zip", "vecnormalize.pkl", "config.yaml", "meta.json", "summary.json")
+ZOO_FILES = ("model.zip", "vecnormalize.pkl", "config.yaml", "meta.json", "summary.json", "curriculum.csv")
 #: Paper tasks and speeds (m/s) of the export summary (``paper_tasks_model_backend`` in summary.json): rms at
 #: 20 mm/s and success at higher speeds, a quick record of the agent beside it. Five of the evaluation's
 #: ten sweep speeds (``edgefollow.evaluation.config.SUMMARY_SPEEDS_M_S``), which measures the leaderboard.

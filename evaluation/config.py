@@ -26,12 +26,18 @@ from edgefollow.validation import is_number, suggest
 #: Classical controllers of the baselines registry: the paper's, Kazerooni's compliance controller, then the
 #: constrained MPC on FDP's model (horizon N_p and 20).
 CLASSICAL_CONTROLLERS = ("standard", "fep", "fdp", "fep_nopreview", "fdp_nopreview", "compliance", "mpc", "mpc_long")
+#: The classical controllers of the default grid: the paper's three, Kazerooni's and the constrained MPC. The
+#: no-preview variants of FEP and FDP are in ``--protocol full`` (the preview study has their N_p = 0 too), and
+#: so is ``mpc_long`` (with the N_p = 20 window its horizon needs; at N_p = 5 it is ``mpc``).
+DEFAULT_CLASSICAL = ("standard", "fep", "fdp", "compliance", "mpc")
 #: Saved learned agents in the default grid, each over its five training seeds: the headline PPO (the
-#: nominal recipe) and ``ppo_robust`` (trained on every robustness axis and 2-500 mm/s): the pair shows
-#: what the randomization buys and costs. The others (``ppo_residual``, ``sac``, ``ppo_stiffness``,
-#: ``ppo_np10``, ``ppo_nopreview``, ``ppo_path``) are in ``--protocol full`` (or ``--controllers ...``):
-#: five training seeds x 2 and 5 mm/s of every one would take the main command past its budget on PyBullet.
-DEFAULT_LEARNED = ("ppo", "ppo_robust")
+#: nominal recipe), ``ppo_robust`` (trained on every robustness axis and 2-500 mm/s) and ``ppo_adaptive``
+#: (a residual on FDP with a long memory, a privileged critic and a widening curriculum): what the
+#: randomization buys and costs, and what adaptation adds. The others (``ppo_residual``, ``sac``,
+#: ``ppo_stiffness``, ``ppo_np10``, ``ppo_nopreview``, ``ppo_path``) are in ``--protocol full`` (or
+#: ``--controllers ...``): five training seeds x 2 and 5 mm/s of every one would take the main command past
+#: its budget on PyBullet.
+DEFAULT_LEARNED = ("ppo", "ppo_robust", "ppo_adaptive")
 #: Also evaluated with the path preview window (docs/design.md §2), beside the default geometry window.
 PATH_CONTROLLERS = ("fep", "fdp")
 #: Zoo agents trained on the path window: ``--controllers`` runs them with that window only.
@@ -116,7 +122,7 @@ class EvaluateConfig:
         reference_controller: The controller the probability of improvement is taken against ("fdp").
     """
 
-    controllers: tuple[str, ...] = CLASSICAL_CONTROLLERS + DEFAULT_LEARNED
+    controllers: tuple[str, ...] = DEFAULT_CLASSICAL + DEFAULT_LEARNED
     tasks: tuple[str, ...] = TASK_NAMES
     backend: str = "pybullet"
     preview_steps: int = 5
@@ -264,6 +270,7 @@ TEST_SPLIT_CONTROLLERS = (
     "mpc_long",
     "ppo",
     "ppo_robust",
+    "ppo_adaptive",
     "ppo_residual",
     "sac",
     "ppo_stiffness",
@@ -286,7 +293,7 @@ def full_protocol() -> tuple[Stage, ...]:
     1. the leaderboard (the default grid, PyBullet) into the output folder itself;
     2. every other zoo agent on the paper's tasks at its own preview length (PyBullet), one folder each
        under ``agents/`` (N_p = 0, 10, the other PPO agents at N_p = 5, SAC; their Random speeds are in
-       the test-split stage);
+       the test-split stage), and FEP and FDP designed without preview on the four tasks, into ``classical/``;
     3. ``mpc_long`` on the paper's tasks with a window of N_p = 20, its horizon (PyBullet), into ``mpc_np20/``;
     4. the generalization study: Random (the train split) beside every test-split contour, into
        ``test_split/`` (model backend, seeds 0-2 like the preview study: 7 contours x 3 seeds per speed).
@@ -306,6 +313,12 @@ def full_protocol() -> tuple[Stage, ...]:
         agents("N_p = 10", "np10", ("ppo_np10",), (), 10),
         agents("N_p = 5", "np5", ("ppo_residual", "ppo_stiffness"), ("ppo_path",), 5),
         agents("SAC", "sac", ("sac",), (), 5),
+        Stage(  # FEP and FDP designed with N_p = 0 (LQ + Kalman only), beside the leaderboard's rows
+            "classical, no preview",
+            EvaluateConfig(controllers=("fep_nopreview", "fdp_nopreview"), path_controllers=(), preview_study=off),
+            "classical",
+            figures=False,
+        ),
         Stage(  # the constrained MPC with the window its horizon needs (the default grid's is N_p = 5)
             "mpc_long, N_p = 20",
             EvaluateConfig(controllers=("mpc_long",), path_controllers=(), tasks=("straight", "step", "curved"),

@@ -91,8 +91,13 @@ AXES = (
 AXIS_NAMES = tuple(a.name for a in AXES)
 #: The learned agents of the suite (each with the preview length and window it was trained for); the
 #: default controllers leave out those the zoo does not hold (:func:`default_controllers`).
-LEARNED = ("ppo", "ppo_robust", "ppo_residual", "sac", "ppo_stiffness", "ppo_np10", "ppo_nopreview", "ppo_path")
-CONTROLLERS = (*CLASSICAL_CONTROLLERS, *LEARNED)
+LEARNED = (
+    "ppo", "ppo_robust", "ppo_adaptive", "ppo_residual", "sac", "ppo_stiffness", "ppo_np10", "ppo_nopreview", "ppo_path"
+)  # fmt: skip
+#: The constrained MPCs solve a QP per env and period, far slower in a batch than the suite's other
+#: controllers (their 80,000 episodes alone take longer than the rest together): ``--controllers mpc`` runs them.
+SLOW_CONTROLLERS = ("mpc", "mpc_long")
+CONTROLLERS = (*(c for c in CLASSICAL_CONTROLLERS if c not in SLOW_CONTROLLERS), *LEARNED)
 #: The controller the others are held against (``against_the_standard``): Yong's standard LQ preview loop.
 STANDARD = "standard"
 #: Below this fraction of its nominal tolerable speed a controller counts as broken by a perturbation.

@@ -23,7 +23,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 CONFIG_DIR = pathlib.Path(__file__).resolve().parents[1] / "configs" / "agents"
 ZOO_SPEED_M_S = 0.015
 #: The zoo's agents (configs/agents/ and agents/zoo/): the tests that list them read this one set.
-ZOO_AGENTS = {"ppo", "ppo_robust", "ppo_np10", "ppo_nopreview", "ppo_residual", "sac", "ppo_stiffness", "ppo_path"}
+ZOO_AGENTS = {
+    "ppo", "ppo_robust", "ppo_adaptive", "ppo_np10", "ppo_nopreview", "ppo_residual", "sac", "ppo_stiffness", "ppo_path"
+}  # fmt: skip
 
 TINY = {
     "env_id": "EdgeFollow/Random-v0",
@@ -333,7 +335,8 @@ def test_zoo_agent_rejects_a_different_window(name: str) -> None:
 def test_zoo_agent_rejects_the_other_preview_window(name: str) -> None:
     probe = load_agent(name)
     other = "path" if probe.preview_model == "geometry" else "geometry"
-    env = gym.make("EdgeFollow/Straight-v0", backend="model", preview_steps=probe.preview_steps, preview_model=other)
+    layout = {"preview_steps": probe.preview_steps, "history": probe.history}
+    env = gym.make("EdgeFollow/Straight-v0", backend="model", **layout, preview_model=other)
     with pytest.raises(ValueError, match=f"trained with preview_model='{probe.preview_model}'"):
         load_agent(name, env)
 

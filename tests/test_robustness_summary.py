@@ -56,10 +56,11 @@ def test_ppo_robust_is_a_learned_agent_of_the_suite():
 
 def test_default_controllers_drop_absent_zoo_agents_with_a_warning_naming_them(tmp_path, monkeypatch):
     monkeypatch.setattr(catalogue, "ZOO_DIR", _fake_zoo(tmp_path, ("ppo", "sac")))
-    with pytest.warns(UserWarning, match="has no ppo_robust, ppo_residual, ppo_stiffness, ppo_np10") as caught:
+    with pytest.warns(UserWarning, match="has no ppo_robust, ppo_adaptive, ppo_residual, ppo_stiffness") as caught:
         controllers = rb.RobustnessConfig().controllers
     assert len(caught) == 1 and "\n" not in str(caught[0].message)
-    assert controllers == (*rb.CLASSICAL_CONTROLLERS, "ppo", "sac")
+    classical = tuple(c for c in rb.CLASSICAL_CONTROLLERS if c not in rb.SLOW_CONTROLLERS)
+    assert controllers == (*classical, "ppo", "sac") and "mpc" not in controllers
 
 
 def test_default_controllers_keep_every_zoo_agent_present_without_a_warning(tmp_path, monkeypatch):
