@@ -260,14 +260,13 @@ LONG_PREVIEW_STEPS = 20
 #: ``edgefollow evaluate --protocol``: the main command's grid, or everything below.
 PROTOCOLS = ("default", "full")
 #: The test split's evaluation: the planar model (7 contours + Random x 19 agents would take hours on
-#: PyBullet), every classical controller and the N_p = 5 agents, over their training seeds.
+#: PyBullet), the classical controllers and the N_p = 5 agents, over their training seeds. The constrained
+#: MPCs are left out: their QP per env and period costs more than the rest of the study (``--controllers mpc``).
 TEST_SPLIT_CONTROLLERS = (
     "standard",
     "fep",
     "fdp",
     "compliance",
-    "mpc",
-    "mpc_long",
     "ppo",
     "ppo_robust",
     "ppo_adaptive",

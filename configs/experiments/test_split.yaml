@@ -2,7 +2,7 @@
 # full_protocol()); a test keeps the two equal. `edgefollow evaluate --config configs/experiments/test_split.yaml
 # --out results/test_split` runs it alone. Random is the agents' train split; the test split's contours
 # (EdgeFollow/Test-v0, envs/test_split.py) are outside its support.
-controllers: [standard, fep, fdp, compliance, mpc, mpc_long, ppo, ppo_robust, ppo_adaptive, ppo_residual, sac, ppo_stiffness]  # agents over 5 training seeds
+controllers: [standard, fep, fdp, compliance, ppo, ppo_robust, ppo_adaptive, ppo_residual, sac, ppo_stiffness]  # agents over 5 training seeds
 tasks: [random, "test:sharp_convex", "test:sharp_concave", "test:small_radius", "test:wave", "test:zigzag",
         "test:castellated", "test:mixed"]
 backend: model            # 7 contours + Random x 30 agent-settings would take hours on PyBullet
