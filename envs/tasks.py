@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import inspect
 import math
 from collections.abc import Callable
@@ -12,7 +13,6 @@ import numpy as np
 from edgefollow.envs.contours import (
     LENGTH_TOL_M,
     MAX_CONTOUR_EXTENT_M,
-    ChainBuilder,
     Contour,
     Line,
     check_extent,
@@ -95,17 +95,24 @@ def random_contour(rng: np.random.Generator, spec: RandomContourSpec | None = No
     """A seeded smooth contour of straight runs, arcs and sharp corners, convex and concave.
 
     The draw is repeated (from the same generator) until the contour does not intersect itself and stays
-    inside ``spec.workspace``.
+    inside ``spec.workspace``. Compiled (:mod:`edgefollow.envs.random_draw`): a chain of pieces whose kind
+    (``piece_probabilities``), turn sign and size (``Generator.uniform`` within the spec's ranges) are drawn
+    piece by piece, ending with the exit run once the length reaches ``total_length - exit_length``.
     """
+    from edgefollow.envs import random_draw  # numba is imported with the first contour, not with edgefollow
+
     spec = spec or RandomContourSpec()
-    for _ in range(spec.max_attempts):
-        contour = _draw_random(rng, spec)
-        points = contour.polyline(2e-3)
-        if not (_polyline_self_intersects(points) or _leaves(points, spec.workspace)):
-            return contour
-    raise RuntimeError(
-        f"random_contour: no contour inside the workspace without self-intersection in {spec.max_attempts} draws"
-    )
+    return random_draw.draw_contour(rng, spec, _spec_values(spec))
+
+
+@functools.lru_cache(maxsize=64)
+def _spec_values(spec: RandomContourSpec) -> np.ndarray:
+    """The compiled draw's array of ``spec`` (checked specs are immutable: kept by value)."""
+    from edgefollow.envs import random_draw
+
+    values = random_draw.spec_values(spec, _choice_cdf(spec.piece_probabilities))
+    values.setflags(write=False)
+    return values
 
 
 def _leaves(points: np.ndarray, annulus: tuple[float, float, float, float] | None) -> bool:
@@ -115,26 +122,6 @@ def _leaves(points: np.ndarray, annulus: tuple[float, float, float, float] | Non
     cx, cy, r_min, r_max = annulus
     r = np.hypot(points[:, 0] - cx, points[:, 1] - cy)
     return bool(r.min() < r_min or r.max() > r_max)
-
-
-def _draw_random(rng: np.random.Generator, spec: RandomContourSpec) -> Contour:
-    builder = ChainBuilder().line(spec.lead_in)
-    length, counted = spec.lead_in, 1  # the sum of the lengths of the pieces so far (the lead-in's)
-    cdf = _choice_cdf(spec.piece_probabilities)
-    while length < spec.total_length - spec.exit_length:
-        kind = int(cdf.searchsorted(rng.random(), side="right"))  # rng.choice(3, p=spec.piece_probabilities)
-        sign = 1.0 if rng.random() < 0.5 else -1.0
-        if kind == 1:
-            radius = rng.uniform(*spec.radius_range)
-            builder.arc(radius, sign * rng.uniform(*spec.arc_sweep_range))
-        else:
-            if kind == 2:
-                builder.corner(sign * rng.uniform(*spec.corner_range))
-            builder.line(rng.uniform(*spec.straight_range))
-        for piece in builder.pieces[counted:]:  # sum(p.length for p in builder.pieces), in the same order
-            length += piece.length
-        counted = len(builder.pieces)
-    return builder.line(spec.exit_length).build("random")
 
 
 def _choice_cdf(p: tuple[float, ...]) -> np.ndarray:

@@ -12,7 +12,8 @@ import math
 
 import numpy as np
 import pytest
-from edgefollow.envs.contours import Arc, Contour, Line
+from edgefollow.envs import tasks
+from edgefollow.envs.contours import Arc, ChainBuilder, Contour, Line
 from edgefollow.envs.tasks import RandomContourSpec, make_contour, random_contour
 from gymnasium.utils import seeding
 
@@ -51,6 +52,47 @@ def stream_digest(seeds: range, options: dict) -> str:
 def test_random_contours_of_the_seeds_are_unchanged(name):
     seeds, options = (range(300), {}) if name == "default" else (range(100), SPECS[name])
     assert stream_digest(seeds, options) == DIGESTS[name]
+
+
+def python_random_contour(rng: np.random.Generator, spec: RandomContourSpec) -> Contour:
+    """The Python reference of the compiled draw: ``ChainBuilder`` driven by the generator, then the checks."""
+    cdf = tasks._choice_cdf(spec.piece_probabilities)
+    for _ in range(spec.max_attempts):
+        builder = ChainBuilder().line(spec.lead_in)
+        length, counted = spec.lead_in, 1
+        while length < spec.total_length - spec.exit_length:
+            kind = int(cdf.searchsorted(rng.random(), side="right"))  # rng.choice(3, p=spec.piece_probabilities)
+            sign = 1.0 if rng.random() < 0.5 else -1.0
+            if kind == 1:
+                radius = rng.uniform(*spec.radius_range)
+                builder.arc(radius, sign * rng.uniform(*spec.arc_sweep_range))
+            else:
+                if kind == 2:
+                    builder.corner(sign * rng.uniform(*spec.corner_range))
+                builder.line(rng.uniform(*spec.straight_range))
+            for piece in builder.pieces[counted:]:
+                length += piece.length
+            counted = len(builder.pieces)
+        contour = builder.line(spec.exit_length).build("random")
+        points = contour.polyline(2e-3)
+        if not (tasks._polyline_self_intersects(points) or tasks._leaves(points, spec.workspace)):
+            return contour
+    raise RuntimeError(f"no contour in {spec.max_attempts} draws")
+
+
+@pytest.mark.parametrize("name", ["default", *sorted(SPECS)])
+def test_the_compiled_draw_equals_the_python_chain_builder(name):
+    spec = RandomContourSpec(**({} if name == "default" else SPECS[name]))
+    for seed in range(300, 700):
+        compiled, reference = np.random.default_rng(seed), np.random.default_rng(seed)
+        if seed % 2:  # a 32-bit draw before: the generator holds half a 64-bit output, which the draw keeps
+            assert compiled.integers(7, dtype=np.uint32) == reference.integers(7, dtype=np.uint32)
+        ours, theirs = random_contour(compiled, spec), python_random_contour(reference, spec)
+        assert [_piece_values(p) for p in ours.pieces] == [_piece_values(p) for p in theirs.pieces], seed
+        assert [type(p.turn) for p in ours.pieces if isinstance(p, Arc)] == [int] * sum(
+            isinstance(p, Arc) for p in ours.pieces
+        )
+        assert compiled.bit_generator.state == reference.bit_generator.state, seed
 
 
 def test_a_random_contour_continues_the_stream_of_its_generator():
