@@ -33,11 +33,11 @@ from __future__ import annotations
 import dataclasses
 import numbers
 from collections import OrderedDict
-from collections.abc import Callable, Hashable, Sequence
-from typing import Any
+from collections.abc import Callable, Hashable, Iterator, Sequence
+from typing import Any, TypeAlias
 
 import numpy as np
-from edgefollow.envs import episode
+from edgefollow.envs import episode, random_draw
 from edgefollow.envs import step_layout as lay
 from edgefollow.envs.config import EnvConfig, EpisodeDraw
 from edgefollow.envs.contours import Contour
@@ -45,7 +45,7 @@ from edgefollow.envs.edge_env import NOISE_BLOCK
 from edgefollow.envs.episode import START_OFFSET_M
 from edgefollow.envs.observation import ObservationLayout
 from edgefollow.envs.step_layout import StepResult, Work
-from edgefollow.envs.tasks import make_contour, user_contour
+from edgefollow.envs.tasks import RandomContourSpec, _spec_values, make_contour, user_contour
 from gymnasium.utils import seeding
 
 #: Seed of the Random pool (``random_pool_size``) when none is given.
@@ -58,9 +58,11 @@ SHARED_FIELDS = ("backend", "preview_steps", "history", "period", "tool_radius",
 SERIAL_BELOW = 128
 #: The two draws of one sensor reading, as offsets in a row's noise block.
 _PAIR = np.arange(2)
+#: A row's contour: a :class:`Contour`, or a drawn Random contour's pieces table (built when asked for).
+Drawn: TypeAlias = Contour | np.ndarray
 #: Random contours of seeded resets kept (seed and options -> contour and the generator after it).
 CONTOUR_CACHE_SIZE = 256
-_CONTOURS: OrderedDict[tuple[int, str], tuple[Contour, Any]] = OrderedDict()
+_CONTOURS: OrderedDict[tuple[int, str], tuple[Drawn, Any]] = OrderedDict()
 
 
 class BatchedEdgeModel:
@@ -127,13 +129,15 @@ class BatchedEdgeModel:
         self.per_row_contours = fixed is not None or drawn
         self.cid = np.arange(n, dtype=np.int64) if self.per_row_contours else np.zeros(n, dtype=np.int64)
         pool_seed = RANDOM_POOL_SEED if seed is None else seed
-        self._row_contours: list[Contour] = []
+        self._row_contours: list[Drawn] = []
         if fixed is None:
             self.pool = kernels.ContourPool.of(
                 self._contours(task, contour, random_pool_size, pool_seed), START_OFFSET_M
             )
         else:
             self.pool = self._row_pool(fixed)
+        if self._redraws.any():  # drawn rows keep their pieces' tables: a Contour is built when asked for
+            self.pool = dataclasses.replace(self.pool, contours=DrawnContours(self._row_contours))
         self._contours_of_envs = self.pool.pooled(self.cid)  # the kernels' view of the pool and cid
         self.state = np.zeros(n, dtype=lay.STATE)  # per env: the state record of step_kernel
         self.params = _params_of(self.configs)  # per env: the episode's constants
@@ -158,13 +162,14 @@ class BatchedEdgeModel:
                 travel[id(c)] = max(travel.get(id(c), 0.0), config.max_speed * config.period)
         checked = {key: user_contour(c, self.config.tool_radius, travel[key]) for key, c in unique.items()}
         placeholder = make_contour("straight", None, {})
-        self._row_contours = [placeholder if c is None else checked[id(c)] for c in fixed]
-        distinct = {id(c): c for c in self._row_contours}  # each contour once, in row order
+        rows = [placeholder if c is None else checked[id(c)] for c in fixed]
+        self._row_contours = list(rows)
+        distinct = {id(c): c for c in rows}  # each contour once, in row order
         pool = self._kernels.ContourPool.of(list(distinct.values()), START_OFFSET_M)
         slot = {key: k for k, key in enumerate(distinct)}
-        at = np.array([slot[id(c)] for c in self._row_contours], dtype=np.int64)
+        at = np.array([slot[id(c)] for c in rows], dtype=np.int64)
         arrays = {name: getattr(pool, name)[at] for name in _POOL_ARRAYS}
-        return dataclasses.replace(pool, contours=tuple(self._row_contours), **arrays)
+        return dataclasses.replace(pool, contours=tuple(rows), **arrays)
 
     def _contours(self, task: str, contour: Any, pool: int | None, pool_seed: int) -> list[Contour]:
         config = self.config
@@ -175,7 +180,7 @@ class BatchedEdgeModel:
             return [make_contour(task, None, config.contour_options)]
         if pool is None:  # placeholders until each row's first reset draws its own
             self._row_contours = [make_contour("straight", None, {})] * self.n
-            return self._row_contours
+            return [self._row_contours[0]] * self.n
         pool_rng = np.random.default_rng(pool_seed)
         return [make_contour("random", pool_rng, config.contour_options) for _ in range(pool)]
 
@@ -192,7 +197,7 @@ class BatchedEdgeModel:
         if m == 0:
             return
         episode_draws: list[EpisodeDraw] = []
-        contours: list[Contour] = []
+        contours: list[Drawn] = []
         for r, i in enumerate(index):
             row_seed = None if seeds is None else seeds[r]
             if row_seed is not None or self.rngs[i] is None:
@@ -206,7 +211,7 @@ class BatchedEdgeModel:
         self._at[index] = NOISE_BLOCK  # the first reading draws a new block, as the single env's
         self._start(index, EpisodeDraw(*(np.array(values) for values in zip(*episode_draws, strict=True))))
 
-    def _draw_episode(self, i: int, seed: int | None) -> tuple[EpisodeDraw, Contour | None]:
+    def _draw_episode(self, i: int, seed: int | None) -> tuple[EpisodeDraw, Drawn | None]:
         """Row i's episode draws, in the single env's order: the new contour, then :meth:`EnvConfig.draw`."""
         config, rng = self.configs[i], self.rngs[i]
         assert rng is not None  # set by reset
@@ -217,20 +222,27 @@ class BatchedEdgeModel:
             self.cid[i] = rng.integers(len(self.pool.contours))
         return config.draw(rng), contour
 
-    def _place_contours(self, index: np.ndarray, contours: list[Contour]) -> None:
+    def _place_contours(self, index: np.ndarray, contours: list[Drawn]) -> None:
         """Put the new contours of rows ``index`` into their slots of the pool (slot ``cid[i]`` is row i's)."""
         for i, contour in zip(index, contours, strict=True):
-            self._row_contours[self.cid[i]] = contour
-        pool, new = self.pool, self._kernels.ContourPool.of(contours, START_OFFSET_M)
-        if new.pieces.shape[1] > pool.pieces.shape[1]:  # wider than the pool: rebuild it
-            self._set_pool(self._kernels.ContourPool.of(self._row_contours, START_OFFSET_M))
-            return
-        slots, width = self.cid[index], new.pieces.shape[1]
-        for name, extra in (("pieces", 0), ("vertices", 1), ("ends", 0), ("starts", 1)):
-            getattr(pool, name)[slots, : width + extra] = getattr(new, name)
-        for name in ("count", "total", "start_hint", "start_point", "start_normal"):
-            getattr(pool, name)[slots] = getattr(new, name)
-        self.pool = dataclasses.replace(pool, contours=tuple(self._row_contours))
+            slot = self.cid[i]
+            self._row_contours[slot] = contour
+            table = contour if isinstance(contour, np.ndarray) else self._kernels.ContourArrays.of(contour).pieces
+            if len(table) > self.pool.pieces.shape[1]:  # wider than the pool: widen it (zero-padded)
+                self._widen(len(table))
+            pool = self.pool
+            arrays = tuple(getattr(pool, name) for name in _POOL_ARRAYS)
+            random_draw.place_drawn(arrays, slot, table, START_OFFSET_M)
+
+    def _widen(self, width: int) -> None:
+        """Pad the pool's piece axis to ``width`` pieces (the kernels read a contour's own pieces only)."""
+        pool = self.pool
+        grown = {}
+        for name in ("pieces", "vertices", "ends", "starts"):
+            array = getattr(pool, name)
+            extra = width + (name in ("vertices", "starts")) - array.shape[1]
+            grown[name] = np.pad(array, [(0, 0), (0, extra)] + [(0, 0)] * (array.ndim - 2))
+        self._set_pool(dataclasses.replace(pool, **grown))
 
     def _set_pool(self, pool: Any) -> None:
         """Use ``pool`` (a ``ContourPool``) and refresh the kernels' view of it."""
@@ -463,18 +475,52 @@ def _is_seed(value: Any) -> bool:
     return isinstance(value, numbers.Integral) and not isinstance(value, bool) and int(value) >= 0
 
 
-def _random_contour(rng: np.random.Generator, seed: int | None, options: dict[str, Any]) -> Contour:
-    """The Random contour ``rng`` draws (the single env's); a fresh seed's is cached with the generator after it."""
+def _random_contour(rng: np.random.Generator, seed: int | None, options: dict[str, Any]) -> Drawn:
+    """The Random contour ``rng`` draws (the single env's); a fresh seed's is cached with the generator after it.
+
+    With the default options, its pieces' table (:func:`random_draw.draw_table`), else the checked contour.
+    """
     if seed is None:
-        return make_contour("random", rng, options)
+        return _draw(rng, options)
     key = (seed, repr(sorted(options.items())))
     if key in _CONTOURS:
         _CONTOURS.move_to_end(key)
         contour, after = _CONTOURS[key]
         rng.bit_generator.state = after
         return contour
-    contour = make_contour("random", rng, options)
+    contour = _draw(rng, options)
     _CONTOURS[key] = (contour, rng.bit_generator.state)
     while len(_CONTOURS) > CONTOUR_CACHE_SIZE:
         _CONTOURS.popitem(last=False)
     return contour
+
+
+def _draw(rng: np.random.Generator, options: dict[str, Any]) -> Drawn:
+    """``make_contour("random", rng, options)``; with the default options as its table (the same draws)."""
+    if options:  # checked as make_contour checks them (names, reach)
+        return make_contour("random", rng, options)
+    return random_draw.draw_table(rng, _DEFAULT_SPEC, _spec_values(_DEFAULT_SPEC))
+
+
+_DEFAULT_SPEC = RandomContourSpec()
+
+
+class DrawnContours(Sequence[Contour]):
+    """The pool's contours where drawn rows hold their pieces' tables: each is built at its first access."""
+
+    def __init__(self, entries: list[Drawn]) -> None:
+        self._entries = entries
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def __getitem__(self, k: Any) -> Any:
+        if isinstance(k, slice):
+            return tuple(self[j] for j in range(*k.indices(len(self))))
+        entry = self._entries[k]
+        if isinstance(entry, np.ndarray):
+            entry = self._entries[k] = random_draw.contour_of(entry)
+        return entry
+
+    def __iter__(self) -> Iterator[Contour]:
+        return (self[j] for j in range(len(self)))

@@ -30,6 +30,7 @@ Compilation. Every kernel is ``@numba.njit(cache=True)``: compiled on its first 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -495,7 +496,7 @@ class ContourPool:
         start_hint, start_point, start_normal: the piece, point and outward normal at arc length ``start``.
     """
 
-    contours: tuple[Contour, ...]
+    contours: Sequence[Contour]
     count: np.ndarray
     total: np.ndarray
     pieces: np.ndarray

@@ -17,9 +17,9 @@ import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from edgefollow.envs.contours import Arc, Contour, Line
+from edgefollow.envs.contours import SMOOTH_TURN_RAD, Arc, Contour, Line
 from edgefollow.envs.jit import njit
-from edgefollow.envs.kernels import LENGTH, RADIUS, SWEEP, THETA0, TURN, TX, TY, self_intersects
+from edgefollow.envs.kernels import LENGTH, RADIUS, SWEEP, THETA0, TURN, TX, TY, py_max, py_min, self_intersects
 
 if TYPE_CHECKING:
     from edgefollow.envs.tasks import RandomContourSpec
@@ -34,6 +34,11 @@ CHECK_SPACING_M = 2e-3
 
 def draw_contour(rng: np.random.Generator, spec: RandomContourSpec, values: np.ndarray) -> Contour:
     """The Random contour ``rng`` draws for ``spec`` (``values``: :func:`spec_values` of it)."""
+    return contour_of(draw_table(rng, spec, values))
+
+
+def draw_table(rng: np.random.Generator, spec: RandomContourSpec, values: np.ndarray) -> np.ndarray:
+    """:func:`draw_contour` as its pieces' table (:class:`~edgefollow.envs.kernels.ContourArrays` layout)."""
     bits = rng.bit_generator
     saved, size = bits.state, BLOCK
     status, used, table = draw_chain(rng.random(size), values)
@@ -46,6 +51,11 @@ def draw_contour(rng: np.random.Generator, spec: RandomContourSpec, values: np.n
         raise RuntimeError(
             f"random_contour: no contour inside the workspace without self-intersection in {spec.max_attempts} draws"
         )
+    return table
+
+
+def contour_of(table: np.ndarray) -> Contour:
+    """The :class:`Contour` of a drawn pieces' table."""
     return Contour([_piece(row) for row in table.tolist()], "random")
 
 
@@ -191,3 +201,94 @@ def _leaves(points: np.ndarray, spec: np.ndarray) -> bool:
         r = np.hypot(points[m, 0] - spec[16], points[m, 1] - spec[17])
         lo, hi = min(lo, r), max(hi, r)
     return lo < spec[18] or hi > spec[19]
+
+
+# ------------------------------------------------------------ the pool's rows of a drawn contour
+@njit
+def pool_rows(table: np.ndarray, start: float) -> tuple:
+    """What ``ContourPool.of([contour_of(table)], start)`` holds of the contour, computed from its table.
+
+    ``(vertices, ends, starts, hint, point, normal)``: the :class:`~edgefollow.envs.kernels.ContourArrays`
+    rows and the piece, point and outward normal at arc length ``start``, with the arithmetic of
+    :class:`Contour` (``vertex``, ``vertex_turns``, ``ends``, ``index``, ``point``, ``normal``).
+    """
+    n = table.shape[0]
+    starts, ends, vertices = np.zeros(n + 1), np.empty((n, 8)), np.empty((n + 1, 3))
+    for i in range(n):
+        starts[i + 1] = starts[i] + table[i, LENGTH]  # np.cumsum's order
+        ends[i, 0], ends[i, 1] = _point(table, i, 0.0)
+        ends[i, 2], ends[i, 3] = _tangent(table, i, 0.0)
+        ends[i, 4], ends[i, 5] = _point(table, i, table[i, LENGTH])
+        ends[i, 6], ends[i, 7] = _tangent(table, i, table[i, LENGTH])
+        vertices[i, 0], vertices[i, 1] = ends[i, 0], ends[i, 1]
+    vertices[n, 0], vertices[n, 1] = ends[n - 1, 4], ends[n - 1, 5]
+    vertices[0, 2], vertices[n, 2] = 0.0, 0.0  # free ends: convex (+pi)
+    for j in range(1, n):
+        ax, ay, bx, by = ends[j - 1, 6], ends[j - 1, 7], ends[j, 2], ends[j, 3]
+        turn = math.atan2(ax * by - ay * bx, ax * bx + ay * by)
+        vertices[j, 2] = 1.0 if turn < -SMOOTH_TURN_RAD else 0.0
+    hint = _index(starts, start)
+    u, length = start - starts[hint], table[hint, LENGTH]
+    if 0.0 <= u <= length:
+        px, py = _point(table, hint, u)
+    else:
+        end_u = 0.0 if u < 0.0 else length
+        (ex, ey), (tx, ty) = _point(table, hint, end_u), _tangent(table, hint, end_u)
+        px, py = ex + (u - end_u) * tx, ey + (u - end_u) * ty
+    tx, ty = _tangent(table, hint, py_min(py_max(start - starts[hint], 0.0), length))
+    return vertices, ends, starts, hint, np.array([px, py]), np.array([ty, -tx])
+
+
+@njit
+def _index(starts: np.ndarray, s: float) -> int:
+    """``Contour.index``: the piece that contains arc length ``s`` (clamped)."""
+    lo, hi = 0, starts.shape[0] - 2
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if starts[mid] <= s:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
+
+
+@njit
+def _point(table: np.ndarray, i: int, u: float) -> tuple[float, float]:
+    """``Line.point`` / ``Arc.point`` of piece i at ``u``."""
+    if table[i, 0]:
+        r = table[i, RADIUS]
+        th = table[i, THETA0] + int(table[i, TURN]) * u / r
+        return table[i, 1] + r * math.cos(th), table[i, 2] + r * math.sin(th)
+    return table[i, 1] + u * table[i, TX], table[i, 2] + u * table[i, TY]
+
+
+@njit
+def _tangent(table: np.ndarray, i: int, u: float) -> tuple[float, float]:
+    """``Line.tangent_at`` / ``Arc.tangent_at`` of piece i at ``u``."""
+    if table[i, 0]:
+        turn = int(table[i, TURN])
+        th = table[i, THETA0] + turn * u / table[i, RADIUS]
+        return -turn * math.sin(th), turn * math.cos(th)
+    return table[i, TX], table[i, TY]
+
+
+@njit
+def place_drawn(pool: tuple, slot: int, table: np.ndarray, start: float) -> None:
+    """Write a drawn contour (its pieces ``table``) into slot ``slot`` of a pool's arrays, zero-padded.
+
+    ``pool``: the :class:`~edgefollow.envs.kernels.ContourPool` arrays ``(count, total, pieces, vertices,
+    ends, starts, start_hint, start_point, start_normal)``, the slot at least ``len(table)`` pieces wide;
+    the rows are :func:`pool_rows`, as ``ContourPool.of`` would hold them.
+    """
+    count, total, pieces, vertices, ends, starts, hints, points, normals = pool
+    vertex_rows, end_rows, start_rows, hint, point, normal = pool_rows(table, start)
+    n = table.shape[0]
+    pieces[slot], vertices[slot], ends[slot], starts[slot] = 0.0, 0.0, 0.0, 0.0
+    pieces[slot, :n], vertices[slot, : n + 1], ends[slot, :n], starts[slot, : n + 1] = (
+        table,
+        vertex_rows,
+        end_rows,
+        start_rows,
+    )
+    count[slot], total[slot], hints[slot] = n, start_rows[n], hint
+    points[slot], normals[slot] = point, normal

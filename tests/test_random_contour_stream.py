@@ -116,3 +116,22 @@ if __name__ == "__main__":
     for key in sorted(DIGESTS):
         seeds, options = (range(300), {}) if key == "default" else (range(100), SPECS[key])
         print(f'    "{key}": "{stream_digest(seeds, options)}",')
+
+
+@pytest.mark.parametrize("start", [0.01, 0.0, -0.002, 0.5])
+def test_the_pool_rows_of_a_drawn_table_equal_the_pool_of_its_contour(start):
+    """``random_draw.pool_rows`` (compiled) against ``ContourPool.of`` of the contour built from the same table."""
+    from edgefollow.envs import random_draw
+    from edgefollow.envs.kernels import ContourPool
+
+    spec = RandomContourSpec(**SPECS["short"]) if start == 0.5 else RandomContourSpec()
+    values = tasks._spec_values(spec)
+    for seed in range(60):
+        table = random_draw.draw_table(np.random.default_rng(seed), spec, values)
+        pool = ContourPool.of([random_draw.contour_of(table)], start)
+        vertices, ends, starts, hint, point, normal = random_draw.pool_rows(table, start)
+        np.testing.assert_array_equal(pool.pieces[0], table)
+        for ours, theirs in ((vertices, pool.vertices), (ends, pool.ends), (starts, pool.starts)):
+            assert ours.tobytes() == theirs[0].tobytes(), seed  # signed zeros included
+        assert (hint, starts[-1]) == (pool.start_hint[0], pool.total[0])
+        assert point.tobytes() == pool.start_point[0].tobytes() and normal.tobytes() == pool.start_normal[0].tobytes()
