@@ -2,8 +2,13 @@
 
 Each revision's package is exported (``git archive``) into an import tree in a temporary directory, the
 old one under the import root ``edgefollow_old`` (its imports rewritten), so that both are imported into
-this one process. Short samples then alternate between the two (ABBA order), so both see the same phases of
-the shared machine, and the reported ratio is the median of the samples' paired ratios (new / old).
+one process. Short samples then alternate between the two (ABBA order), so both see the same phases of
+the shared machine, and a ratio is the median of the samples' paired ratios (new / old). In one process the
+revision whose envs are built first runs faster (in batched mode a revision against itself read 0.65 with
+the first built as ``old``, 1.6 as ``new``; swapping which was built first swapped the bias, and so did
+building a throwaway env of one revision before both), so the measurement runs twice, in a process that
+builds the old revision's envs first and in one that builds the new one's first, and the reported ratio is
+the geometric mean of the two medians.
 
 Modes: ``single`` (one env, model backend), ``batched`` (the batched VectorEnv, 1,024 envs) and ``bullet``
 (one env, PyBullet backend), each driven by the lead compensator of Yong eq. (17) along the task at
@@ -17,6 +22,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
+import math
 import pathlib
 import re
 import statistics
@@ -25,7 +32,7 @@ import sys
 import tarfile
 import tempfile
 import time
-from types import ModuleType
+from typing import Any
 
 import numpy as np
 
@@ -39,6 +46,8 @@ TASKS = ("straight", "step", "curved", "random")
 MODES = {"single": ("model", 400), "batched": ("model", 10), "bullet": ("pybullet", 40)}  # backend, steps/sample
 NUM_ENVS = 1024
 OLD_ROOT = "edgefollow_old"
+#: Which revision's envs a measuring process builds (and so loads and runs) first: one process each.
+FIRSTS = ("old", "new")
 IMPORT = re.compile(r"\bedgefollow(?=[.\s:])")  # the import root in imports and entry-point strings
 
 
@@ -134,49 +143,81 @@ class LeadLoop:
 
 
 def main() -> None:
+    args = parse_args()
+    if args.trees:  # a child process: measure with the trees exported by the parent
+        measure(args)
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in ("old", "new"):
+            export(getattr(args, name), pathlib.Path(tmp) / name)
+            if name == "old":
+                rename_root(pathlib.Path(tmp) / name / "tree")
+        runs = {first: child(args, tmp, first) for first in FIRSTS}
+    print(f"{args.mode}: {args.old} (old) vs {args.new} (new); {args.samples} alternated samples per revision")
+    print("ratio = median of the paired ratios new/old, in a process that builds old's envs first and in one that")
+    print("builds new's first (the first revision built runs faster), combined as their geometric mean")
+    for task in args.tasks.split(","):
+        medians = {first: statistics.median(runs[first][task]["ratios"]) for first in FIRSTS}
+        speeds = {name: statistics.median(runs[first][task][name] for first in FIRSTS) for name in ("old", "new")}
+        ranges = "  ".join(
+            f"{first} first {medians[first]:.3f} (IQR {q[0]:.3f}-{q[1]:.3f})"
+            for first in FIRSTS
+            for q in [np.percentile(runs[first][task]["ratios"], [25, 75])]
+        )
+        print(
+            f"{task:9s} old {speeds['old']:11,.0f}  new {speeds['new']:11,.0f} steps/s  "
+            f"new/old {math.sqrt(medians['old'] * medians['new']):5.3f}  [{ranges}]"
+        )
+
+
+def parse_args() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("old", help="git revision measured against (e.g. the previous release)")
     parser.add_argument("new", help="git revision compared with it (e.g. HEAD)")
     parser.add_argument("--samples", type=int, default=60, help="samples per revision and task")
     parser.add_argument("--mode", choices=sorted(MODES), default="single")
     parser.add_argument("--tasks", default=",".join(TASKS), help="comma-separated subset of " + ",".join(TASKS))
+    parser.add_argument("--trees", help=argparse.SUPPRESS)  # a child: the exported trees' folder
+    parser.add_argument("--first", choices=FIRSTS, default="old", help=argparse.SUPPRESS)  # a child: built first
     args = parser.parse_args()
-    tasks = args.tasks.split(",")
-    unknown = sorted(set(tasks) - set(TASKS))
+    unknown = sorted(set(args.tasks.split(",")) - set(TASKS))
     if unknown:
         parser.error(f"--tasks: expected names among {', '.join(TASKS)}, got {', '.join(unknown)}")
     if args.samples < 2:
         parser.error(f"--samples: expected an integer >= 2, got {args.samples}")
-    with tempfile.TemporaryDirectory() as tmp:
-        roots = {}
-        for name, root in (("old", OLD_ROOT), ("new", "edgefollow")):
-            export(getattr(args, name), pathlib.Path(tmp) / name)
-            tree = pathlib.Path(tmp) / name / "tree"
-            if name == "old":
-                rename_root(tree)
-            sys.path.insert(0, str(tree))  # ahead of the installed (editable) package
-            roots[name] = root
-        for name in ("edgefollow", OLD_ROOT):
-            if name in sys.modules:
-                raise SystemExit(f"compare_revisions: {name} was imported before the trees were exported")
-        modules: list[ModuleType] = [importlib.import_module(root) for root in roots.values()]
-        print(f"{args.mode}: {args.old} (old, {modules[0].__file__}) vs {args.new} (new, {modules[1].__file__})")
-        print(f"medians of {args.samples} alternated samples per revision; ratio = median of paired ratios new/old")
-        for task in tasks:
-            loops = {name: LeadLoop(root, args.mode, task) for name, root in roots.items()}
-            times: dict[str, list[float]] = {"old": [], "new": []}
-            for k in range(args.samples):
-                for name in ("old", "new") if k % 2 == 0 else ("new", "old"):
-                    times[name].append(loops[name].sample())
-            ratios = [o / n for o, n in zip(times["old"], times["new"], strict=True)]  # throughput new / old
-            old, new = (1.0 / statistics.median(times[name]) for name in ("old", "new"))
-            q1, q3 = np.percentile(ratios, [25, 75])
-            print(
-                f"{task:9s} old {old:11,.0f}  new {new:11,.0f} steps/s  new/old {statistics.median(ratios):5.3f}"
-                f"  (IQR {q1:.3f}-{q3:.3f})"
-            )
-            for loop in loops.values():
-                loop.env.close()
+    return args
+
+
+def child(args: argparse.Namespace, trees: str, first: str) -> dict[str, dict[str, Any]]:
+    """Run :func:`measure` in a new process that builds ``first``'s envs first; its results by task."""
+    command = [sys.executable, __file__, args.old, args.new, "--mode", args.mode, "--samples", str(args.samples)]
+    command += ["--tasks", args.tasks, "--trees", trees, "--first", first]
+    out = subprocess.run(command, capture_output=True, text=True, check=False)
+    if out.returncode:
+        raise SystemExit(f"compare_revisions: the measuring process failed:\n{out.stderr.strip()}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def measure(args: argparse.Namespace) -> None:
+    """Import both trees, then per task alternate samples (ABBA); print the results as one JSON line."""
+    roots = {"old": OLD_ROOT, "new": "edgefollow"}
+    for name in ("old", "new"):
+        sys.path.insert(0, str(pathlib.Path(args.trees) / name / "tree"))  # ahead of the installed package
+    for name in roots.values():
+        importlib.import_module(name)
+    order = ("old", "new") if args.first == "old" else ("new", "old")
+    results = {}
+    for task in args.tasks.split(","):
+        loops = {name: LeadLoop(roots[name], args.mode, task) for name in order}
+        times: dict[str, list[float]] = {"old": [], "new": []}
+        for k in range(args.samples):
+            for name in ("old", "new") if k % 2 == 0 else ("new", "old"):
+                times[name].append(loops[name].sample())
+        ratios = [o / n for o, n in zip(times["old"], times["new"], strict=True)]  # throughput new / old
+        results[task] = {"ratios": ratios, **{name: 1.0 / statistics.median(times[name]) for name in times}}
+        for loop in loops.values():
+            loop.env.close()
+    print(json.dumps(results))
 
 
 if __name__ == "__main__":
