@@ -318,7 +318,7 @@ class BatchedEdgeModel:
             i = rows[r]
             rng = self.rngs[i]
             if self.configs[i].noisy and rng is not None:  # a noiseless row draws nothing
-                self._blocks[i] = rng.standard_normal(NOISE_BLOCK)
+                rng.standard_normal(out=self._blocks[i])  # NOISE_BLOCK draws, written in place
             at[r] = 0
         self._at[rows] = at + 2
         first = rows * NOISE_BLOCK + at  # in the flat blocks (each row's block is contiguous)
