@@ -1,14 +1,12 @@
-"""Throughput of two git revisions, measured side by side in one process (samples alternated).
+"""Throughput of two git revisions, measured side by side in one process (samples alternated), twice.
 
 Each revision's package is exported (``git archive``) into an import tree in a temporary directory, the
 old one under the import root ``edgefollow_old`` (its imports rewritten), so that both are imported into
 one process. Short samples then alternate between the two (ABBA order), so both see the same phases of
 the shared machine, and a ratio is the median of the samples' paired ratios (new / old). In one process the
-revision whose envs are built first runs faster (in batched mode a revision against itself read 0.65 with
-the first built as ``old``, 1.6 as ``new``; swapping which was built first swapped the bias, and so did
-building a throwaway env of one revision before both), so the measurement runs twice, in a process that
-builds the old revision's envs first and in one that builds the new one's first, and the reported ratio is
-the geometric mean of the two medians.
+revision whose envs are built first runs faster (docs/performance.md, "The batched Random auto-reset"), so
+the measurement runs in two processes, one building the old revision's envs first and one the new one's,
+and the reported ratio is the geometric mean of the two medians.
 
 Modes: ``single`` (one env, model backend), ``batched`` (the batched VectorEnv, 1,024 envs) and ``bullet``
 (one env, PyBullet backend), each driven by the lead compensator of Yong eq. (17) along the task at
