@@ -33,11 +33,11 @@ from __future__ import annotations
 import dataclasses
 import numbers
 from collections import OrderedDict
-from collections.abc import Callable, Hashable, Iterator, Sequence
-from typing import Any, TypeAlias
+from collections.abc import Callable, Hashable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from edgefollow.envs import episode, random_draw
+from edgefollow.envs import episode
 from edgefollow.envs import step_layout as lay
 from edgefollow.envs.config import EnvConfig, EpisodeDraw
 from edgefollow.envs.contours import Contour
@@ -47,6 +47,9 @@ from edgefollow.envs.observation import ObservationLayout
 from edgefollow.envs.step_layout import StepResult, Work
 from edgefollow.envs.tasks import RandomContourSpec, _spec_values, make_contour, user_contour
 from gymnasium.utils import seeding
+
+if TYPE_CHECKING:
+    from edgefollow.envs.random_draw import Drawn
 
 #: Seed of the Random pool (``random_pool_size``) when none is given.
 RANDOM_POOL_SEED = 20260101
@@ -58,8 +61,6 @@ SHARED_FIELDS = ("backend", "preview_steps", "history", "period", "tool_radius",
 SERIAL_BELOW = 128
 #: The two draws of one sensor reading, as offsets in a row's noise block.
 _PAIR = np.arange(2)
-#: A row's contour: a :class:`Contour`, or a drawn Random contour's pieces table (built when asked for).
-Drawn: TypeAlias = Contour | np.ndarray
 #: Random contours of seeded resets kept (seed and options -> contour and the generator after it).
 CONTOUR_CACHE_SIZE = 256
 _CONTOURS: OrderedDict[tuple[int, str], tuple[Drawn, Any]] = OrderedDict()
@@ -110,7 +111,7 @@ class BatchedEdgeModel:
         if random_pool_size is not None and not (isinstance(random_pool_size, int) and random_pool_size >= 1):
             raise ValueError(f"random_pool_size: expected None or a positive integer, got {random_pool_size!r}")
         import numba  # imported with the first batched env, not with edgefollow
-        from edgefollow.envs import kernels, step_kernel
+        from edgefollow.envs import kernels, random_draw, step_kernel
 
         most = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
         if num_threads is not None and not (isinstance(num_threads, int) and 1 <= num_threads <= most):
@@ -118,7 +119,7 @@ class BatchedEdgeModel:
         self.n, self.task, self.config = num_envs, task, config
         self.configs = _row_configs(num_envs, config, row_configs)
         self.num_threads = most if num_threads is None else num_threads
-        self._numba, self._step, self._kernels = numba, step_kernel, kernels
+        self._numba, self._step, self._kernels, self._draw = numba, step_kernel, kernels, random_draw
         self.layout = ObservationLayout(config.preview_steps, config.history)
         self.rngs: list[np.random.Generator | None] = [None] * num_envs
         n = num_envs
@@ -137,7 +138,7 @@ class BatchedEdgeModel:
         else:
             self.pool = self._row_pool(fixed)
         if self._redraws.any():  # drawn rows keep their pieces' tables: a Contour is built when asked for
-            self.pool = dataclasses.replace(self.pool, contours=DrawnContours(self._row_contours))
+            self.pool = dataclasses.replace(self.pool, contours=random_draw.DrawnContours(self._row_contours))
         self._contours_of_envs = self.pool.pooled(self.cid)  # the kernels' view of the pool and cid
         self.state = np.zeros(n, dtype=lay.STATE)  # per env: the state record of step_kernel
         self.params = _params_of(self.configs)  # per env: the episode's constants
@@ -232,7 +233,7 @@ class BatchedEdgeModel:
                 self._widen(len(table))
             pool = self.pool
             arrays = tuple(getattr(pool, name) for name in _POOL_ARRAYS)
-            random_draw.place_drawn(arrays, slot, table, START_OFFSET_M)
+            self._draw.place_drawn(arrays, slot, table, START_OFFSET_M)
 
     def _widen(self, width: int) -> None:
         """Pad the pool's piece axis to ``width`` pieces (the kernels read a contour's own pieces only)."""
@@ -497,30 +498,11 @@ def _random_contour(rng: np.random.Generator, seed: int | None, options: dict[st
 
 def _draw(rng: np.random.Generator, options: dict[str, Any]) -> Drawn:
     """``make_contour("random", rng, options)``; with the default options as its table (the same draws)."""
+    from edgefollow.envs import random_draw  # (imported with the batched env, as numba)
+
     if options:  # checked as make_contour checks them (names, reach)
         return make_contour("random", rng, options)
     return random_draw.draw_table(rng, _DEFAULT_SPEC, _spec_values(_DEFAULT_SPEC))
 
 
 _DEFAULT_SPEC = RandomContourSpec()
-
-
-class DrawnContours(Sequence[Contour]):
-    """The pool's contours where drawn rows hold their pieces' tables: each is built at its first access."""
-
-    def __init__(self, entries: list[Drawn]) -> None:
-        self._entries = entries
-
-    def __len__(self) -> int:
-        return len(self._entries)
-
-    def __getitem__(self, k: Any) -> Any:
-        if isinstance(k, slice):
-            return tuple(self[j] for j in range(*k.indices(len(self))))
-        entry = self._entries[k]
-        if isinstance(entry, np.ndarray):
-            entry = self._entries[k] = random_draw.contour_of(entry)
-        return entry
-
-    def __iter__(self) -> Iterator[Contour]:
-        return (self[j] for j in range(len(self)))

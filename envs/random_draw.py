@@ -14,7 +14,8 @@ it ends where the Python draw left it, bit for bit (``tests/test_random_contour_
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from collections.abc import Iterator, Sequence
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
 from edgefollow.envs.contours import SMOOTH_TURN_RAD, Arc, Contour, Line
@@ -30,6 +31,9 @@ BLOCK = 128
 FOUND, FAILED, SHORT = 0, 1, 2
 #: The polyline spacing of the self-intersection and workspace checks (m).
 CHECK_SPACING_M = 2e-3
+
+#: A batched row's contour: a :class:`Contour`, or a drawn contour's pieces table (built when asked for).
+Drawn: TypeAlias = Contour | np.ndarray
 
 
 def draw_contour(rng: np.random.Generator, spec: RandomContourSpec, values: np.ndarray) -> Contour:
@@ -292,3 +296,24 @@ def place_drawn(pool: tuple, slot: int, table: np.ndarray, start: float) -> None
     )
     count[slot], total[slot], hints[slot] = n, start_rows[n], hint
     points[slot], normals[slot] = point, normal
+
+
+class DrawnContours(Sequence[Contour]):
+    """The pool's contours where drawn rows hold their pieces' tables: each is built at its first access."""
+
+    def __init__(self, entries: list[Drawn]) -> None:
+        self._entries = entries
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def __getitem__(self, k: Any) -> Any:
+        if isinstance(k, slice):
+            return tuple(self[j] for j in range(*k.indices(len(self))))
+        entry = self._entries[k]
+        if isinstance(entry, np.ndarray):
+            entry = self._entries[k] = contour_of(entry)
+        return entry
+
+    def __iter__(self) -> Iterator[Contour]:
+        return (self[j] for j in range(len(self)))
