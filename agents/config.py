@@ -79,6 +79,9 @@ class TrainConfig:
         base_controller: The classical controller under a residual agent ("standard", "fdp", ...).
         privileged_critic: Train with an asymmetric critic that also reads the episode's true physics
             (``agents/privileged.py``; batched model backend); the actor and the saved agent never do.
+        privileged_actor: Train a *teacher*: a plain ``MlpPolicy`` whose actor also reads the privileged
+            columns (batched model backend; exclusive with ``privileged_critic``). A teacher is not a benchmark
+            agent (``LearnedController`` refuses it); ``edgefollow distill`` makes a deployable student of it.
         curriculum: A widening curriculum over the per-episode draws (``agents/curriculum.py``,
             :class:`~edgefollow.agents.curriculum.CurriculumConfig` fields); empty: off (every range at once).
         vec_env: "auto", "batched" (model backend only), "subproc" or "dummy". "auto" is "batched" on the
@@ -112,6 +115,7 @@ class TrainConfig:
     residual_scale: float = 1.0
     base_controller: str = "standard"
     privileged_critic: bool = False
+    privileged_actor: bool = False
     curriculum: dict[str, Any] = field(default_factory=dict)
     vec_env: str = "auto"
     torch_threads: int = 1
@@ -220,6 +224,7 @@ _FIELD_TYPES: dict[str, tuple[type, ...]] = {
     "residual_scale": _NUMBER,
     "base_controller": (str,),
     "privileged_critic": (bool,),
+    "privileged_actor": (bool,),
     "curriculum": (dict,),
     "vec_env": (str,),
     "torch_threads": _INT,
@@ -280,16 +285,22 @@ def _check_values(config: TrainConfig) -> None:
 
 
 def _check_training_aids(config: TrainConfig) -> None:
-    """The privileged critic and the curriculum: PPO on the batched model backend; the curriculum's fields."""
-    for name in ("privileged_critic", "curriculum"):
+    """The privileged critic or actor and the curriculum: PPO on the batched model backend; the curriculum's fields."""
+    for name in ("privileged_critic", "privileged_actor", "curriculum"):
         batched = config.vec_env in ("auto", "batched") and config.env_kwargs["backend"] == "model"
         if getattr(config, name) and (config.algo != "ppo" or not batched):
             raise ValueError(
                 f"{name}: expected algo 'ppo' on the batched model backend (vec_env auto or batched), got algo "
                 f"{config.algo!r}, backend {config.env_kwargs['backend']!r}, vec_env {config.vec_env!r}"
             )
-    if config.privileged_critic and config.policy != "MlpPolicy":
-        raise ValueError(f"privileged_critic: expected policy 'MlpPolicy', got {config.policy!r}")
+    for name in ("privileged_critic", "privileged_actor"):
+        if getattr(config, name) and config.policy != "MlpPolicy":
+            raise ValueError(f"{name}: expected policy 'MlpPolicy', got {config.policy!r}")
+    if config.privileged_critic and config.privileged_actor:
+        raise ValueError(
+            "privileged_actor: expected privileged_critic false (a teacher's actor and critic both read the "
+            "privileged columns already), got both true"
+        )
     if config.curriculum:
         from edgefollow.agents.curriculum import CurriculumConfig
 

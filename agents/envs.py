@@ -4,7 +4,7 @@ The model backend uses the NumPy-batched ``EdgeFollowSB3VecEnv`` (hundreds of th
 per second); other backends (PyBullet) use SB3's ``make_vec_env`` with subprocesses (``vec_env: subproc``,
 a warning with the memory estimate if they outnumber the CPUs) or in this process (``dummy``). Order of
 wrappers: raw env (with ``VecMonitor`` / ``Monitor``) -> the curriculum (training) -> the action-rate penalty ->
-:class:`ResidualVecEnv` (residual agents) -> the privileged critic's columns -> ``VecNormalize``.
+:class:`ResidualVecEnv` (residual agents) -> the privileged columns (critic or teacher) -> ``VecNormalize``.
 """
 
 from __future__ import annotations
@@ -163,7 +163,7 @@ def wrap(config: TrainConfig, venv: VecEnv, env_kwargs: dict[str, Any], training
 
         env_config = EnvConfig.from_kwargs(single_env_kwargs(env_kwargs))
         venv = ResidualVecEnv(venv, config.base_controller, config.residual_scale, env_config)
-    if config.privileged_critic:
+    if config.privileged_critic or config.privileged_actor:
         from edgefollow.agents.privileged import PrivilegedObservation
 
         venv = PrivilegedObservation(venv)

@@ -178,6 +178,9 @@ class LearnedController:
         training_budget: "<timesteps> env steps" (read by the evaluation's leaderboard).
     """
 
+    #: A teacher (``privileged_actor``) is refused: only :class:`~edgefollow.agents.teacher.TeacherController` sets this.
+    reads_privileged_columns = False
+
     def __init__(
         self, model_dir: str | pathlib.Path, env_config: Any = None, model_file: str | pathlib.Path | None = None
     ) -> None:
@@ -203,6 +206,13 @@ class LearnedController:
             if not path.is_file():
                 raise FileNotFoundError(f"model_dir: expected {path} (a run folder written by edgefollow train)")
         self.config = _train_config(directory / CONFIG_FILE)
+        if self.config.privileged_actor and not self.reads_privileged_columns:
+            raise ValueError(
+                f"model_dir {str(directory)!r}: expected a benchmark agent, got a teacher (privileged_actor: true): "
+                "its actor reads the episode's true physics, which no benchmark controller has, so it is not "
+                "deployable. Distill a student from it (edgefollow distill --teacher DIR --out STUDENT) and "
+                "evaluate the student; agents/teacher.py runs a teacher on known physics"
+            )
         algo = getattr(stable_baselines3, self.config.algo_class_name)
         stats = normalizer_file(model_path)
         if self.config.normalize and not stats.is_file():
@@ -256,17 +266,21 @@ class LearnedController:
                 f"observation: expected shape ({self.size},) or (n_envs, {self.size}) (the agent was trained "
                 f"with preview_steps={self.preview_steps}, history={self.history}), got {obs.shape}"
             )
+        actions = self.learned_actions(batch, deterministic)
+        if self.base is not None:
+            base, _ = self.base.predict(batch, episode_start=episode_start)
+            actions = residual_action(np.reshape(base, actions.shape), actions, self.config.residual_scale)
+        return (actions[0] if single else actions), state
+
+    def learned_actions(self, batch: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        """The network's actions in [-1, 1] (n, 1) for raw observations (n, obs_dim), before any base controller."""
         normalized = self._normalize(batch)
         if deterministic and self._forward is not None:  # the actor in NumPy (agents/inference.py)
             actions = self._forward(normalized)
         else:  # SB3's predict: the privileged columns (which the actor does not read) as zeros
             padded = np.pad(normalized, ((0, 0), (0, self._padding))) if self._padding else normalized
             actions, _ = self.model.predict(padded, deterministic=deterministic)
-        actions = np.clip(np.asarray(actions, dtype=np.float32).reshape(len(batch), -1), -1.0, 1.0)
-        if self.base is not None:
-            base, _ = self.base.predict(batch, episode_start=episode_start)
-            actions = residual_action(np.reshape(base, actions.shape), actions, self.config.residual_scale)
-        return (actions[0] if single else actions), state
+        return np.clip(np.asarray(actions, dtype=np.float32).reshape(len(batch), -1), -1.0, 1.0)
 
     @property
     def acts_on_batches(self) -> bool:

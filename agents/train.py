@@ -288,7 +288,14 @@ def final_summary(config: TrainConfig, out_dir: pathlib.Path, timesteps: int, wa
     from edgefollow.agents.rollouts import evaluate
 
     kwargs = dict(envs.single_env_kwargs(envs.eval_env_kwargs(config)), backend="model")
-    controller = LearnedController(out_dir)
+    if config.privileged_actor:  # a teacher is no benchmark agent: it is told the held-out task's physics
+        from edgefollow.agents.policies import config_of_env_kwargs
+        from edgefollow.agents.teacher import TeacherController, fixed_physics
+
+        kwargs = fixed_physics(kwargs)
+        controller: Any = TeacherController(out_dir, config_of_env_kwargs(kwargs))
+    else:
+        controller = LearnedController(out_dir)
     result = evaluate(controller, config.eval_env_id, kwargs, config.n_eval_episodes, config.seed)
     summary = {"timesteps": timesteps, "wall_time_s": round(wall_time_s, 1), "seed": config.seed}
     summary["final_evaluation"] = result.to_dict()
