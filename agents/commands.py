@@ -1,4 +1,4 @@
-"""The ``edgefollow train`` subcommand.
+"""The ``edgefollow train`` and ``edgefollow distill`` subcommands.
 
 Usage::
 
@@ -17,6 +17,10 @@ checkpoint (periodic, Ctrl-C or the final model.zip, whichever has trained the m
 local processes (default: one per CPU) or as Ray tasks (``--executor ray``: a local Ray, or the cluster at
 ``--ray-address``; ``pip install -e ".[ray]"``). A seed that fails is reported and the others go on (exit
 code 1 if any failed). The same config and seed give the same agent whatever the executor.
+
+``edgefollow distill --teacher DIR --out DIR [--iterations N] [--steps-per-iteration M] [--seed S]`` distils a
+deployable student from a teacher (``privileged_actor: true``) by DAgger on the student's own rollouts
+(agents/distill.py); the student is a normal run folder (``edgefollow evaluate --controllers DIR``).
 """
 
 from __future__ import annotations
@@ -36,6 +40,8 @@ from edgefollow.arguments import INTERRUPTED, RUN_FAILED, USAGE_ERROR, int_at_le
 RUNS_DIR = pathlib.Path("runs")
 #: Options that only apply with ``--seeds``.
 SEEDS_ONLY = ("executor", "workers", "ray_address")
+#: ``edgefollow distill``'s one-line help (also in edgefollow/cli.py's COMMANDS).
+DISTILL_HELP = "distil a deployable student from a privileged teacher"
 
 
 def register(subparsers: Any) -> None:
@@ -64,6 +70,51 @@ def register(subparsers: Any) -> None:
         "--out-root", type=output_dir, help="run folders OUT_ROOT/<config>/seed<k> (default: runs/<config>_seed<k>)"
     )
     parser.set_defaults(func=run)
+    register_distill(subparsers)
+
+
+def register_distill(subparsers: Any) -> None:
+    """Add the ``distill`` subcommand."""
+    parser = subparsers.add_parser(
+        "distill",
+        help=DISTILL_HELP,
+        description=DISTILL_HELP + " (DAgger on the student's own rollouts, RMA phase 2; agents/distill.py)",
+    )
+    parser.add_argument("--teacher", required=True, type=pathlib.Path, help="run folder of a privileged_actor teacher")
+    parser.add_argument("--out", required=True, type=output_dir, help="the student's run folder")
+    parser.add_argument("--iterations", type=int_at_least(1, "iteration count"), default=8, help="DAgger iterations")
+    parser.add_argument(
+        "--steps-per-iteration", type=int_at_least(1, "step count"), default=65536,
+        help="env steps per iteration, summed over the envs (default 65536)",
+    )  # fmt: skip
+    parser.add_argument("--seed", type=int_at_least(0, "seed"), default=0, help="the student's seed (default 0)")
+    parser.add_argument("--n-envs", type=int_at_least(1, "env count"), default=128, help="rollout envs (default 128)")
+    parser.add_argument(
+        "--teacher-share", type=float, default=1.0,
+        help="share of the first iteration's steps that take the teacher's action (0..1, default 1)",
+    )  # fmt: skip
+    parser.set_defaults(func=run_distill)
+
+
+def run_distill(args: argparse.Namespace) -> int:
+    """Distil the student; print its summary; returns the exit code."""
+    from edgefollow.agents.distill import DistillConfig, distill, load_teacher
+
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        config = DistillConfig(args.iterations, args.steps_per_iteration, args.seed, args.n_envs,
+                               teacher_share=args.teacher_share)  # fmt: skip
+        load_teacher(args.teacher)  # checked before any rollout
+    except ValueError as exc:
+        print(f"edgefollow distill: {exc}", file=sys.stderr)
+        return USAGE_ERROR
+    argv = ["edgefollow", "distill", "--teacher", str(args.teacher), "--out", str(args.out), "--iterations",
+            str(args.iterations), "--steps-per-iteration", str(args.steps_per_iteration), "--seed", str(args.seed),
+            "--n-envs", str(args.n_envs), "--teacher-share", str(args.teacher_share)]  # fmt: skip
+    summary = distill(args.teacher, args.out, config, command=shlex.join(argv))
+    print(json.dumps(summary, indent=2))
+    print(f"saved the student to {args.out}")
+    return 0
 
 
 def _seeds(text: str) -> tuple[int, ...]:

@@ -48,6 +48,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "render": ("edgefollow.evaluation.render", "render an episode of a controller to a GIF"),
     "train": ("edgefollow.agents.commands", "train a PPO/SAC agent from a YAML config"),
+    "distill": ("edgefollow.agents.commands", "distil a deployable student from a privileged teacher"),
     "tune": ("edgefollow.evaluation.studies.commands", "tune a training config's hyperparameters with Optuna"),
     "ablation": (
         "edgefollow.evaluation.studies.ablation",
