@@ -35,6 +35,7 @@ from edgefollow.agents.config import TrainConfig, load_config
 from edgefollow.agents.inference import numpy_actor
 from edgefollow.agents.policies import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE, frozen_normalization, load_normalizer
 from edgefollow.agents.privileged import PRIVILEGED_FEATURES
+
 from edgefollow.atomic import atomic_path
 
 #: Per-iteration record of a distillation, in the student's run folder.
@@ -98,13 +99,15 @@ class Teacher:
 
 
 def load_teacher(teacher_dir: str | pathlib.Path) -> Teacher:
-    """The teacher of ``teacher_dir`` (a run folder of ``privileged_actor: true``), or a ``ValueError`` saying why not."""
+    """The teacher of ``teacher_dir`` (a ``privileged_actor: true`` run folder), or a ``ValueError`` saying why not."""
     from stable_baselines3 import PPO
 
     directory = pathlib.Path(teacher_dir)
     path = directory / CONFIG_FILE
     if not path.is_file() or not (directory / MODEL_FILE).is_file():
-        raise ValueError(f"--teacher: expected a run folder with {CONFIG_FILE} and {MODEL_FILE}, got {str(directory)!r}")
+        raise ValueError(
+            f"--teacher: expected a run folder with {CONFIG_FILE} and {MODEL_FILE}, got {str(directory)!r}"
+        )
     config = load_config(path)
     if not config.privileged_actor:
         raise ValueError(
@@ -119,7 +122,7 @@ def load_teacher(teacher_dir: str | pathlib.Path) -> Teacher:
 
 
 def student_config(teacher: TrainConfig, seed: int) -> TrainConfig:
-    """The student's run config: the teacher's env, network and base controller, no privileged input, no curriculum."""
+    """The student's config: the teacher's env, network and base controller; no privileged input, no curriculum."""
     return dataclasses.replace(teacher, privileged_actor=False, curriculum={}, seed=seed)
 
 
@@ -132,9 +135,8 @@ def rollout_env(teacher: TrainConfig, n_envs: int, seed: int) -> Any:
 
 def build_student(config: TrainConfig) -> Any:
     """A fresh, seeded SB3 PPO with ``MlpPolicy`` on the env's observation space (the teacher's network shape)."""
-    from stable_baselines3 import PPO
-
     from edgefollow.agents.train import resolved_hyperparams, resolved_policy_kwargs
+    from stable_baselines3 import PPO
 
     spaces_env = envs.raw_vec_env(config, config.env_id, config.env_kwargs, 1, config.seed)
     with warnings.catch_warnings():
@@ -155,7 +157,7 @@ def collect(
     venv: Any, obs: np.ndarray, teacher: Teacher, student: Any, columns: int, steps: int, share: float,
     rng: np.random.Generator,
 ) -> tuple[np.ndarray, np.ndarray, dict[str, float], np.ndarray]:  # fmt: skip
-    """Roll ``steps`` steps of every env: the student's (normalized) inputs, the teacher's labels, statistics, last obs."""
+    """``steps`` steps of every env: the student's (normalized) inputs, the teacher's labels, statistics, last obs."""
     normalize = frozen_normalization(teacher.normalizer, columns)
     forward = numpy_actor(student)
     assert forward is not None
@@ -213,9 +215,9 @@ def student_normalizer(teacher: Teacher, config: TrainConfig, columns: int) -> A
     spaces_env = envs.raw_vec_env(config, config.env_id, config.env_kwargs, 1, config.seed)
     normalizer = VecNormalize(spaces_env, training=False, norm_obs=True, norm_reward=False, clip_obs=source.clip_obs,
                               gamma=source.gamma, epsilon=source.epsilon)  # fmt: skip
-    normalizer.obs_rms.mean = np.array(source.obs_rms.mean[:columns])
-    normalizer.obs_rms.var = np.array(source.obs_rms.var[:columns])
-    normalizer.obs_rms.count = source.obs_rms.count
+    rms: Any = normalizer.obs_rms  # one RunningMeanStd (a Box observation)
+    rms.mean, rms.var = np.array(source.obs_rms.mean[:columns]), np.array(source.obs_rms.var[:columns])
+    rms.count = source.obs_rms.count
     spaces_env.close()
     return normalizer
 

@@ -178,7 +178,7 @@ class LearnedController:
         training_budget: "<timesteps> env steps" (read by the evaluation's leaderboard).
     """
 
-    #: A teacher (``privileged_actor``) is refused: only :class:`~edgefollow.agents.teacher.TeacherController` sets this.
+    #: A teacher (``privileged_actor``) is refused; :class:`~edgefollow.agents.teacher.TeacherController` accepts it.
     reads_privileged_columns = False
 
     def __init__(
