@@ -25,7 +25,6 @@ from typing import Any
 import numpy as np
 import yaml
 from edgefollow.agents.config import TrainConfig
-from edgefollow.agents.privileged import PRIVILEGED_FEATURES
 
 MODEL_FILE = "model.zip"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
@@ -233,6 +232,8 @@ class LearnedController:
         self.size = 2 + self.preview_steps + 2 * self.history
         # A privileged critic's extra columns (agents/privileged.py) are never read: the actor sees these only.
         self._normalize = frozen_normalization(self.normalizer, self.size if self.config.privileged_critic else None)
+        from edgefollow.agents.privileged import PRIVILEGED_FEATURES  # torch: not imported by the CLI's parsing
+
         self._padding = len(PRIVILEGED_FEATURES) if self.config.privileged_critic else 0
         self.training_budget = f"{int(self.model.num_timesteps)} env steps"
         from edgefollow.agents.inference import numpy_actor
