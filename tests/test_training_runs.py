@@ -49,7 +49,7 @@ def _without_rich(monkeypatch: pytest.MonkeyPatch) -> None:
 def _shrunk(path: pathlib.Path) -> list[str]:
     data = yaml.safe_load(path.read_text())
     items = {**SHRINK, **{f"hyperparams.{key}": value for key, value in SHRINK_HYPERPARAMS[data["algo"]].items()}}
-    if data.get("privileged_critic") or data.get("curriculum"):  # these train on the batched model backend only
+    if data.get("privileged_critic") or data.get("privileged_actor") or data.get("curriculum"):  # batched backend only
         items["vec_env"] = "batched"
     return [f"{key}={json.dumps(value)}" for key, value in items.items()]
 
