@@ -42,6 +42,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "edgefollow.evaluation.limit",
         "each task's clairvoyant speed limit (LP bound) and its replayed certificate",
     ),
+    "identify": (
+        "edgefollow.evaluation.identifiability_report",
+        "which history length tells the sensor delay and 5x stiffness apart (probes)",
+    ),
     "reproduce": (
         "edgefollow.evaluation.reproduce",
         "retrain a zoo agent's seeds and check them against the shipped ones",
