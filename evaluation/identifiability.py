@@ -47,6 +47,8 @@ WITHIN_LOG10 = 0.5 * math.log10(STIFFNESS_RATIO)
 SPEED_RANGES: dict[str, tuple[float, float]] = {"2-500": (0.002, 0.5), "15-120": (0.015, 0.120)}
 #: Observations from this period on count as "settled" (past the start transient).
 SETTLED_PERIOD = 40
+#: N/m, bands of K_t scored apart (window "K <low>-<high>"): soft, around the nominal 13,850, stiff.
+STIFFNESS_BANDS = ((1000.0, 10000.0), (10000.0, 40000.0), (40000.0, 200000.0))
 
 
 @dataclass(frozen=True)
@@ -261,7 +263,7 @@ def score(
 
 
 def probe_history(train: Dataset, test: Dataset, history: int, config: StudyConfig) -> dict[str, dict[str, Any]]:
-    """Fit on ``train`` with history h, score on ``test``: {"all": ..., "settled": ...} (periods >= SETTLED_PERIOD)."""
+    """Fit on ``train`` with history h and score on ``test``, per window (:func:`windows`)."""
     x = features(train.obs, train.layout, history)
     probe = fit_probe(
         x,
@@ -273,7 +275,16 @@ def probe_history(train: Dataset, test: Dataset, history: int, config: StudyConf
     delay_hat, log10_hat = probe.predict(features(test.obs, test.layout, history))
     truth = (test.delay[test.episode], np.log10(test.stiffness[test.episode]))
     out = {}
-    for window, rows in (("all", np.ones(len(test.episode), dtype=bool)), ("settled", test.period >= SETTLED_PERIOD)):
+    for window, rows in windows(test).items():
         scores = score(delay_hat[rows], log10_hat[rows], truth[0][rows], truth[1][rows], test.episode[rows])
         out[window] = {**scores, "episodes": len(np.unique(test.episode[rows])), "observations": int(rows.sum())}
     return out
+
+
+def windows(data: Dataset) -> dict[str, np.ndarray]:
+    """Row masks: "all", "settled" (periods >= SETTLED_PERIOD) and every K_t band [low, high) of STIFFNESS_BANDS."""
+    stiffness = data.stiffness[data.episode]
+    masks = {"all": np.ones(len(data.episode), dtype=bool), "settled": data.period >= SETTLED_PERIOD}
+    for low, high in STIFFNESS_BANDS:
+        masks[f"K {low:.0f}-{high:.0f}"] = (stiffness >= low) & (stiffness < high)
+    return masks

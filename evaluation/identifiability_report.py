@@ -3,10 +3,10 @@
 For every speed draw of :data:`~edgefollow.evaluation.identifiability.SPEED_RANGES` (default both) and every
 history h of :data:`~edgefollow.evaluation.identifiability.HISTORIES`, the probes of
 :mod:`edgefollow.evaluation.identifiability` are fitted on training episodes and scored on held-out
-episodes. One row per (speed range, h, window) in ``results/identifiability.csv`` (window ``all``: every
-recorded period; ``settled``: periods >= ``SETTLED_PERIOD``), with the provenance columns, and the figure
-``results/figures/identifiability.png``. ``--quick`` (fewer episodes and epochs, h = 1 and 8) writes to
-``results/quick/``, never over ``results/``.
+episodes. One row per (speed range, h, window) in ``results/identifiability.csv``, with the provenance
+columns; the windows are ``all`` (every recorded period), ``settled`` (periods >= ``SETTLED_PERIOD``) and
+each K_t band of ``STIFFNESS_BANDS`` (every period). The figure is ``results/figures/identifiability.png``.
+``--quick`` (fewer episodes and epochs, h = 1 and 8) writes to ``results/quick/``, never over ``results/``.
 """
 
 from __future__ import annotations
@@ -61,13 +61,14 @@ def run_study(
               f"({time.perf_counter() - start:.1f} s)", flush=True)  # fmt: skip
         for history in histories:
             start = time.perf_counter()
-            for window, scores in ident.probe_history(train, test, history, config).items():
+            scored = ident.probe_history(train, test, history, config)
+            for window, scores in scored.items():
                 rows.append({
                     "speed_range_mm_s": label, "history": history, "window": window, **scores,
                     "train_episodes": config.train_episodes, "train_observations": len(train.obs),
                     "exploration_std": config.exploration_std, **stamp,
                 })  # fmt: skip
-            print(f"  h = {history}: {_summary(rows[-2])} ({time.perf_counter() - start:.1f} s)", flush=True)
+            print(f"  h = {history}: {_summary(scored['all'])} ({time.perf_counter() - start:.1f} s)", flush=True)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / RESULT_FILE, rows)
     figure(rows, out / FIGURE)
@@ -99,6 +100,31 @@ def smallest_sufficient(rows: Sequence[dict[str, Any]], label: str, window: str 
         if float(row["delay_accuracy"]) >= TARGETS[0] and float(row["stiffness_within_factor"]) >= TARGETS[1]:
             return int(row["history"])
     return None
+
+
+def read_csv(path: pathlib.Path) -> list[dict[str, str]]:
+    """The rows of an ``identifiability.csv``."""
+    import csv
+
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def markdown_table(rows: Sequence[dict[str, Any]], label: str) -> str:
+    """One speed range's table as in docs/results.md: per h, the held-out scores of "all" and "settled"."""
+    lines = [
+        "| h | delay accuracy, all / settled | K_t within sqrt(5), all / settled | rms log10 K_t, all / settled |",
+        "|---|---|---|---|",
+    ]
+    cell: dict[tuple[int, str], dict[str, Any]] = {
+        (int(r["history"]), r["window"]): r for r in rows if r["speed_range_mm_s"] == label
+    }
+    for h in sorted({h for h, _ in cell}):
+        a, s = cell[(h, "all")], cell[(h, "settled")]
+        pct = [f"{100 * float(a[n]):.1f} / {100 * float(s[n]):.1f} %" for n in SCORES[:2]]
+        rms = f"{float(a[SCORES[2]]):.3f} / {float(s[SCORES[2]]):.3f}"
+        lines.append(f"| {h} | {pct[0]} | {pct[1]} | {rms} |")
+    return "\n".join(lines)
 
 
 def figure(rows: Sequence[dict[str, Any]], path: pathlib.Path) -> pathlib.Path:
