@@ -10,8 +10,8 @@ and how many periods of history ``h`` does it need? The study measures it with p
    straight run), every episode drawing its delay, stiffness and tangential speed (log-uniform); the other
    axes are nominal. The env keeps ``history = max(HISTORIES)``; the observation of an env with history h
    is the same vector with each history block cut to its first h entries (:func:`features`), because the
-   history is a shift register and FDP does not read it. Observations are recorded every
-   ``record_every`` periods while the episode runs, with the episode's true delay and K_t.
+   history is a shift register and FDP does not read it. Observations are recorded at
+   periods ``record_from + j record_every`` while the episode runs, with the episode's true delay and K_t.
 2. **Probe** (:func:`fit_probe`): a small MLP (two hidden tanh layers, a 4-way delay head and a log10 K_t
    head, trained together with Adam on the cross-entropy plus the squared error of the standardized log10
    K_t, each episode weighted equally), fitted on training episodes and scored on held-out episodes of
@@ -58,14 +58,15 @@ class StudyConfig:
     speed_range_m_s: tuple[float, float] = SPEED_RANGES["2-500"]
     exploration_std: float = 0.05  # std of the Gaussian added to FDP's action a in [-1, 1] (x 0.1 m/s)
     periods: int = 160  # control periods simulated per episode (4.5 s)
-    record_every: int = 4  # record the observation every this many periods
+    record_from: int = 4  # first period at which the observation is recorded ...
+    record_every: int = 8  # ... and then every this many periods (consecutive ones repeat each other)
     train_episodes: int = 8192
     test_episodes: int = 1024
     train_seed: int = 0  # reset seeds of the training episodes: train_seed + i
     test_seed: int = 1_000_000  # of the held-out ones (disjoint from the training seeds)
     contour_pool: int = 128  # Random contours per split (the pools of the two splits are disjoint)
-    hidden: int = 64  # units of each of the probe's two hidden layers
-    epochs: int = 15
+    hidden: int = 128  # units of each of the probe's two hidden layers
+    epochs: int = 30
     batch_size: int = 256
     learning_rate: float = 3.0e-3
     probe_seed: int = 0
@@ -134,11 +135,11 @@ def collect(config: StudyConfig, episodes: int, seed: int, pool_seed: int) -> Da
         action = np.where(alive[:, None], np.clip(action, -1.0, 1.0), 0.0)  # finished rows idle
         obs, _, terminated, truncated, _ = model.step(action)
         alive &= ~(terminated | truncated)
-        if k % config.record_every == 0 and alive.any():
+        if k >= config.record_from and (k - config.record_from) % config.record_every == 0 and alive.any():
             at = np.flatnonzero(alive)
             rows.append((obs[at], at, k))
     if not rows:
-        raise ValueError(f"periods: no episode ran {config.record_every} periods; nothing was recorded")
+        raise ValueError(f"periods: no episode ran {config.record_from} periods; nothing was recorded")
     return Dataset(
         obs=np.concatenate([r[0] for r in rows]).astype(np.float32),
         episode=np.concatenate([r[1] for r in rows]),

@@ -12,7 +12,9 @@ from edgefollow.evaluation import identifiability as ident
 from edgefollow.evaluation import identifiability_report as report
 
 #: A study small enough for a unit test (the data's properties do not depend on its size).
-TINY = ident.StudyConfig(periods=12, record_every=4, contour_pool=2, epochs=40, batch_size=128)
+TINY = ident.StudyConfig(
+    periods=12, record_from=4, record_every=4, contour_pool=2, hidden=64, epochs=40, batch_size=128
+)
 LONGEST = max(ident.HISTORIES)
 
 
@@ -69,7 +71,7 @@ def test_collection_draws_the_study_ranges() -> None:
     low, high = ident.STIFFNESS_RANGE_N_M
     assert low <= data.stiffness.min() and data.stiffness.max() <= high
     assert data.obs.shape[1] == 2 + 5 + 2 * LONGEST
-    assert set(np.unique(data.period)) <= {4, 8, 12}
+    assert set(np.unique(data.period)) == {4, 8, 12}
 
 
 def test_history_32_env_observation_size() -> None:
