@@ -21,7 +21,7 @@ from typing import Any
 from edgefollow.evaluation import identifiability as ident
 from edgefollow.evaluation.provenance import PROVENANCE_COLUMNS, provenance
 
-from edgefollow.arguments import output_dir
+from edgefollow.arguments import int_at_least, output_dir
 
 DEFAULT_OUT = pathlib.Path("results")
 QUICK_OUT = DEFAULT_OUT / "quick"
@@ -172,19 +172,26 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--speed-ranges", nargs="+", choices=tuple(ident.SPEED_RANGES), default=list(ident.SPEED_RANGES),
                    help="speed draws (mm/s, log-uniform; default: all)")  # fmt: skip
-    p.add_argument("--histories", nargs="+", type=int, default=None, metavar="H",
+    p.add_argument("--histories", nargs="+", type=_history, default=None, metavar="H",
                    help=f"history lengths (default {' '.join(map(str, ident.HISTORIES))})")  # fmt: skip
     p.add_argument("--quick", action="store_true", help="a small smoke run into results/quick/")
     p.add_argument("--out", type=output_dir, default=None, help="output folder (default results/)")
     p.set_defaults(func=_main)
 
 
+def _history(text: str) -> int:
+    """An argparse type: a history length in 1..max(HISTORIES) (the study's env keeps the longest)."""
+    longest = max(ident.HISTORIES)
+    value = int_at_least(1, "history")(text)
+    if value > longest:
+        raise argparse.ArgumentTypeError(
+            f"expected a history of at most {longest} periods (the study's env), got {value}"
+        )
+    return value
+
+
 def _main(args: argparse.Namespace) -> int:
     histories = tuple(args.histories or (QUICK_HISTORIES if args.quick else ident.HISTORIES))
-    longest = max(ident.HISTORIES)
-    for h in histories:
-        if not 1 <= h <= longest:
-            raise SystemExit(f"edgefollow identify: --histories: expected integers in 1..{longest}, got {h}")
     out = pathlib.Path(args.out) if args.out is not None else (QUICK_OUT if args.quick else DEFAULT_OUT)
     start = time.process_time()
     rows = run_study(study_configs(args.speed_ranges, args.quick), histories, out)

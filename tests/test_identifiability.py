@@ -120,11 +120,20 @@ def test_features_reject_bad_histories(history, match) -> None:
         ident.features(np.zeros((1, layout.size)), layout, history)
 
 
-def test_command_rejects_histories_beyond_the_env() -> None:
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        (str(LONGEST + 1), f"expected a history of at most {LONGEST} periods (the study's env), got {LONGEST + 1}"),
+        ("0", "expected an integer history >= 1, got 0"),
+        ("x", "expected an integer history >= 1, got 'x'"),
+    ],
+)
+def test_command_rejects_bad_histories_as_usage_errors(value, message, capsys) -> None:
     from edgefollow.cli import main
 
-    with pytest.raises(SystemExit, match=rf"--histories: expected integers in 1..{LONGEST}, got {LONGEST + 1}"):
-        main(["identify", "--histories", str(LONGEST + 1)])
+    with pytest.raises(SystemExit) as exit_info:
+        main(["identify", "--histories", value])
+    assert exit_info.value.code == 2 and message in capsys.readouterr().err
 
 
 def test_smallest_sufficient_history() -> None:
