@@ -205,7 +205,7 @@ def fit_probe(
     t_mean, t_scale = float(log10_stiffness.mean()), float(log10_stiffness.std() or 1.0)
     generator = torch.Generator().manual_seed(config.probe_seed)
     threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # bit-for-bit repeatable, and one core of a shared machine
+    torch.set_num_threads(1)  # bit-for-bit repeatable (several threads may sum in another order)
     try:
         torch.manual_seed(config.probe_seed)
         net = torch.nn.Sequential(
