@@ -46,6 +46,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "edgefollow.evaluation.frontier_report",
         "the speed-robustness frontier: one point per controller and agent's training seed",
     ),
+    "identify": (
+        "edgefollow.evaluation.identifiability_report",
+        "which history length tells the sensor delay and 5x stiffness apart (probes)",
+    ),
     "reproduce": (
         "edgefollow.evaluation.reproduce",
         "retrain a zoo agent's seeds and check them against the shipped ones",
