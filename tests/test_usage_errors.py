@@ -64,7 +64,7 @@ def _ppo_checkpoint_without_statistics(tmp: pathlib.Path) -> str:
         ),
         (
             ["evaluate", "--seeds", "0-100000"],
-            r"20 controller runs x 4 tasks x 100001 seeds = 8,000,080 episodes per speed point(.|\n)*pass --yes",
+            r"22 controller runs x 4 tasks x 100001 seeds = 8,800,088 episodes per speed point(.|\n)*pass --yes",
         ),
         (["evaluate", "--seeds", ""], r"--seeds: expected at least one seed"),
         (["evaluate", "--preview-steps", "1000"], r"preview_steps: expected at most 50 periods"),
