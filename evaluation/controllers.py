@@ -86,7 +86,13 @@ def agent_env_options(spec: str) -> tuple[tuple[str, Any], ...]:
     base = spec.partition("@")[0]
     if not ((ZOO_DIR / base).is_dir() or pathlib.Path(spec).exists()):
         return ()
-    config = TrainConfig.from_dict(yaml.safe_load((agent_dir(spec) / CONFIG_FILE).read_text()), CONFIG_FILE)
+    try:
+        path = agent_dir(spec) / CONFIG_FILE
+    except (FileNotFoundError, ValueError):  # not an agent: the controller's own loading names the problem
+        return ()
+    if not path.is_file():  # a bare SB3 .zip, or not a model at all
+        return ()
+    config = TrainConfig.from_dict(yaml.safe_load(path.read_text()), CONFIG_FILE)
     history = observation_layout(config)[1]
     return () if history == EnvConfig.history else (("history", history),)
 

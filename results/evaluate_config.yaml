@@ -42,13 +42,11 @@ experiment:
   - standard
   - fep
   - fdp
-  - fep_nopreview
-  - fdp_nopreview
   - compliance
   - mpc
-  - mpc_long
   - ppo
   - ppo_robust
+  - ppo_adaptive
   env_options: {}
   path_controllers:
   - fep
