@@ -163,7 +163,7 @@ def test_readme_results_summary_matches_the_leaderboard():
     summary = (ROOT / "README.md").read_text(encoding="utf-8").split("## Results")[1].split("\n## ")[0]
     header, *rows = _table_rows(summary)
     controllers = [c.lower() for c in _cells(header)[1:-1]]
-    assert controllers == ["standard", "fep", "fdp", "compliance", "mpc", "ppo", "ppo_robust"]
+    assert controllers == ["standard", "fep", "fdp", "compliance", "mpc", "ppo", "ppo_robust", "ppo_adaptive"]
     for row in rows:
         task, *speeds, yong = _cells(row)
         for controller, shown in zip(controllers, speeds, strict=True):

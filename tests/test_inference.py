@@ -11,10 +11,12 @@ from edgefollow.agents.inference import numpy_actor
 def test_numpy_actor_equals_sb3_predict(name):
     agent = load_agent(name)
     assert agent._forward is not None  # every zoo architecture is known
-    obs = np.random.default_rng(0).normal(scale=3.0, size=(256, agent.size)).astype(np.float32)
+    width = agent.model.observation_space.shape[0]  # a privileged critic's model also has the physics columns
+    obs = np.random.default_rng(0).normal(scale=3.0, size=(256, width)).astype(np.float32)
     normalized = agent.normalizer.normalize_obs(obs)
     expected, _ = agent.model.predict(normalized, deterministic=True)
     np.testing.assert_allclose(agent._forward(normalized), expected, rtol=0, atol=1e-5)
+    obs = obs[:, : agent.size]
     single, _ = agent.predict(obs[0])
     assert single.shape == (1,) and -1.0 <= single[0] <= 1.0
 
@@ -22,10 +24,12 @@ def test_numpy_actor_equals_sb3_predict(name):
 @pytest.mark.parametrize("name", zoo_agents())
 def test_the_frozen_normalization_is_vecnormalize_s_bit_for_bit(name):
     agent = load_agent(name)
-    obs = np.random.default_rng(1).normal(scale=40.0, size=(512, agent.size)).astype(np.float32)  # clipped too
+    width = agent.model.observation_space.shape[0]  # a privileged critic's statistics cover its physics columns too
+    full = np.random.default_rng(1).normal(scale=40.0, size=(512, width)).astype(np.float32)  # clipped too
+    obs = full[:, : agent.size].copy()
     before = obs.copy()
     normalized = agent._normalize(obs)
-    expected = obs if agent.normalizer is None else agent.normalizer.normalize_obs(obs)
+    expected = obs if agent.normalizer is None else agent.normalizer.normalize_obs(full)[:, : agent.size]
     assert normalized.dtype == expected.dtype and np.array_equal(normalized, expected)
     assert np.array_equal(obs, before)  # the observation is not modified
     if agent.normalizer is not None:
