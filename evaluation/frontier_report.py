@@ -33,6 +33,8 @@ from edgefollow.arguments import USAGE_ERROR, output_dir
 
 DEFAULT_RESULTS = pathlib.Path("results")
 AGENTS_DIR = "agents"
+#: The full protocol's folder of the classical controllers outside the default grid (FEP and FDP without preview).
+CLASSICAL_DIR = "classical"
 FIGURE = pathlib.Path("figures") / "frontier.png"
 LEADERBOARD_FILE, LEADERBOARD_SEEDS_FILE = "leaderboard.csv", "leaderboard_seeds.csv"
 ROBUSTNESS_FILE, ROBUSTNESS_SEEDS_FILE = "robustness.csv", "robustness_seeds.csv"
@@ -114,6 +116,7 @@ def read_inputs(
 ) -> tuple[fr.FrontierInputs, list[pathlib.Path]]:
     """The frontier's rows from ``base``, ``base/agents/*``, ``extra`` and ``recipes``, and every file read.
 
+    ``base/classical/leaderboard.csv`` (the full protocol's other classical rows) is read too, if present.
     ``recipes``: folders with the ``leaderboard.csv`` and ``robustness.csv`` of run-folder controllers
     (:func:`~edgefollow.evaluation.frontier.recipe_seed_rows`).
 
@@ -153,8 +156,13 @@ def read_inputs(
             rows += fr.tagged(fr.recipe_seed_rows(fr.read_table(path, columns)), path)
         return rows
 
+    leaderboard = fr.tagged(fr.read_table(files[0], fr.LEADERBOARD_COLUMNS), files[0])
+    variants = _shown(base / CLASSICAL_DIR / LEADERBOARD_FILE)  # the full protocol's other classical rows
+    if variants.is_file():
+        files.append(variants)
+        leaderboard += fr.tagged(fr.read_table(variants, fr.LEADERBOARD_COLUMNS), variants)
     inputs = fr.FrontierInputs(
-        leaderboard=fr.tagged(fr.read_table(files[0], fr.LEADERBOARD_COLUMNS), files[0]),
+        leaderboard=leaderboard,
         robustness=fr.tagged(fr.read_table(files[1], fr.ROBUSTNESS_COLUMNS), files[1]),
         leaderboard_seeds=read(LEADERBOARD_SEEDS_FILE, (*fr.SEED_COLUMNS, *fr.LEADERBOARD_COLUMNS))
         + tried(LEADERBOARD_FILE, fr.LEADERBOARD_COLUMNS),

@@ -35,7 +35,7 @@ env:
 execution:
   executor: local
   ray_address: null
-  workers: 2
+  workers: null
 experiment:
   backend: model
   controllers:
@@ -45,6 +45,7 @@ experiment:
   - compliance
   - ppo
   - ppo_robust
+  - ppo_adaptive
   - ppo_residual
   - sac
   - ppo_stiffness
