@@ -20,7 +20,19 @@ from typing import TYPE_CHECKING, Any, TypeAlias
 import numpy as np
 from edgefollow.envs.contours import SMOOTH_TURN_RAD, Arc, Contour, Line
 from edgefollow.envs.jit import njit
-from edgefollow.envs.kernels import LENGTH, RADIUS, SWEEP, THETA0, TURN, TX, TY, py_max, py_min, self_intersects
+from edgefollow.envs.kernels import (
+    LENGTH,
+    RADIUS,
+    SWEEP,
+    THETA0,
+    TURN,
+    TX,
+    TY,
+    index,
+    py_max,
+    py_min,
+    self_intersects,
+)  # fmt: skip
 
 if TYPE_CHECKING:
     from edgefollow.envs.tasks import RandomContourSpec
@@ -231,7 +243,7 @@ def pool_rows(table: np.ndarray, start: float) -> tuple:
         ax, ay, bx, by = ends[j - 1, 6], ends[j - 1, 7], ends[j, 2], ends[j, 3]
         turn = math.atan2(ax * by - ay * bx, ax * bx + ay * by)
         vertices[j, 2] = 1.0 if turn < -SMOOTH_TURN_RAD else 0.0
-    hint = _index(starts, start)
+    hint = index(starts, start)
     u, length = start - starts[hint], table[hint, LENGTH]
     if 0.0 <= u <= length:
         px, py = _point(table, hint, u)
@@ -241,19 +253,6 @@ def pool_rows(table: np.ndarray, start: float) -> tuple:
         px, py = ex + (u - end_u) * tx, ey + (u - end_u) * ty
     tx, ty = _tangent(table, hint, py_min(py_max(start - starts[hint], 0.0), length))
     return vertices, ends, starts, hint, np.array([px, py]), np.array([ty, -tx])
-
-
-@njit
-def _index(starts: np.ndarray, s: float) -> int:
-    """``Contour.index``: the piece that contains arc length ``s`` (clamped)."""
-    lo, hi = 0, starts.shape[0] - 2
-    while lo < hi:
-        mid = (lo + hi + 1) // 2
-        if starts[mid] <= s:
-            lo = mid
-        else:
-            hi = mid - 1
-    return lo
 
 
 @njit
