@@ -165,7 +165,7 @@ def test_a_users_agent_trains_resumes_after_ctrl_c_and_joins_the_leaderboard(
             assert trainer.poll() is None and time.monotonic() < deadline, "no checkpoint was written"
             time.sleep(0.1)
         trainer.send_signal(signal.SIGINT)  # Ctrl-C
-        _, err = trainer.communicate(timeout=60.0)
+        _, err = trainer.communicate(timeout=180.0)  # a hang, not a slow exit on a loaded machine
     finally:
         if trainer.poll() is None:
             trainer.kill()

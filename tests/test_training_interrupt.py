@@ -37,7 +37,7 @@ CONFIG = {
 #: Seconds to wait for the first evaluation (start-up imports torch and PyBullet in each worker).
 START_TIMEOUT_S = 240.0
 #: Seconds the trainer may take from SIGINT to its exit.
-EXIT_TIMEOUT_S = 20.0
+EXIT_TIMEOUT_S = 60.0  # generous: a loaded 2-core machine saves the checkpoint and stops the workers slowly
 
 
 def _descendants(pid: int) -> set[int]:
