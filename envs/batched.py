@@ -59,8 +59,6 @@ SHARED_FIELDS = ("backend", "preview_steps", "history", "period", "tool_radius",
 #: costs as much as many periods of one env, and a time slice when the cores are busy:
 #: docs/performance.md#design-measurements-behind-the-code).
 SERIAL_BELOW = 128
-#: The two draws of one sensor reading, as offsets in a row's noise block.
-_PAIR = np.arange(2)
 #: Random contours of seeded resets kept (seed and options -> contour and the generator after it).
 CONTOUR_CACHE_SIZE = 256
 _CONTOURS: OrderedDict[tuple[int, str], tuple[Drawn, Any]] = OrderedDict()
@@ -85,7 +83,7 @@ class BatchedEdgeModel:
 
     #: Attributes with a leading row axis (what :meth:`keep` subsets).
     ROW_ARRAYS = (
-        "cid", "_redraws", "state", "params", "buffers", "obs", "_out", "_quiet", "_scratch", "_blocks", "_at"
+        "cid", "_redraws", "state", "params", "buffers", "obs", "_out", "_quiet", "_scratch", "_row_noisy"
     )  # fmt: skip
     ROW_LISTS = ("rngs", "configs")
 
@@ -111,7 +109,7 @@ class BatchedEdgeModel:
         if random_pool_size is not None and not (isinstance(random_pool_size, int) and random_pool_size >= 1):
             raise ValueError(f"random_pool_size: expected None or a positive integer, got {random_pool_size!r}")
         import numba  # imported with the first batched env, not with edgefollow
-        from edgefollow.envs import kernels, random_draw, step_kernel
+        from edgefollow.envs import kernels, noise, random_draw, step_kernel
 
         most = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
         if num_threads is not None and not (isinstance(num_threads, int) and 1 <= num_threads <= most):
@@ -149,17 +147,15 @@ class BatchedEdgeModel:
         self._quiet = np.zeros((n, 2))  # the noise draws when there is no sensor noise
         self._all = np.arange(n)
         self._scratch = np.empty((n, kernels.SCRATCH_ROWS, 3))  # per env: its contact queries' work rows
-        self._noisy = any(c.noisy for c in self.configs)
-        self._blocks = np.zeros((n, NOISE_BLOCK if self._noisy else 0))  # per env: its block of noise draws
-        self._at = np.full(n, NOISE_BLOCK, dtype=np.int64)  # the next draw in the block (NOISE_BLOCK: none left)
+        self._row_noisy = np.array([c.noisy for c in self.configs])  # per env: whether its episode has sensor noise
+        self._streams = noise.NoiseStreams(n, NOISE_BLOCK)  # per env: its noise stream
 
     def set_row_configs(self, rows: np.ndarray, configs: Sequence[EnvConfig]) -> None:
         """Give rows ``rows`` new configurations from their next reset on (their episode draws' ranges).
 
         What a training curriculum changes between episodes: the ranges of the per-episode draws. The rows'
-        delay rings and noise blocks were sized for the configs the batch was built with, so a new config may
-        not reach a longer delay, nor sensor noise in a batch built without it; its :data:`SHARED_FIELDS` must
-        be the batch's.
+        delay rings were sized for the configs the batch was built with, so a new config may not reach a
+        longer delay; its :data:`SHARED_FIELDS` must be the batch's.
         """
         rows = np.asarray(rows, dtype=np.int64).reshape(-1)
         if len(rows) != len(configs):
@@ -176,11 +172,6 @@ class BatchedEdgeModel:
                 raise ValueError(
                     f"configs[{i}].measurement_delay_range: expected delays of at most {longest} periods (the batch's "
                     f"delay rings), got up to {c.max_delay}; build the batch with the widest range"
-                )
-            if c.noisy and not self._noisy:
-                raise ValueError(
-                    f"configs[{i}].force_noise_std: the batch was built without sensor noise, got a noisy config; "
-                    "build the batch with the widest force_noise_std_range"
                 )
             self.configs[i] = c
 
@@ -228,6 +219,7 @@ class BatchedEdgeModel:
         seeds = _seeds(seed, m)
         if m == 0:
             return
+        self._streams.end(index, self.rngs, continued=seeds is None)  # the generators catch up (or are reseeded)
         episode_draws: list[EpisodeDraw] = []
         contours: list[Drawn] = []
         for r, i in enumerate(index):
@@ -240,7 +232,9 @@ class BatchedEdgeModel:
                 contours.append(new)
         if contours:
             self._place_contours(index[self._redraws[index]], contours)
-        self._at[index] = NOISE_BLOCK  # the first reading draws a new block, as the single env's
+        noisy = np.array([self.configs[i].noisy for i in index], dtype=bool)
+        self._row_noisy[index] = noisy
+        self._streams.start(index[noisy], self.rngs)  # the noisy rows' streams go on from their generators' draws
         self._start(index, EpisodeDraw(*(np.array(values) for values in zip(*episode_draws, strict=True))))
 
     def _draw_episode(self, i: int, seed: int | None) -> tuple[EpisodeDraw, Drawn | None]:
@@ -286,16 +280,23 @@ class BatchedEdgeModel:
         pool, cid = self.pool, self.cid[index]
         start = episode.Start(pool.start_point[cid], pool.start_normal[cid], pool.start_hint[cid], pool.total[cid])
         state, params = np.zeros(len(index), dtype=lay.STATE), self.params[index]
-        for config, at in self._groups(index, _place_key):
-            part = episode.Start(*(values[at] for values in start))
-            placed, row_params = state[at], params[at]
-            episode.place(config, placed, row_params, part, EpisodeDraw(*(values[at] for values in draw)))
-            state[at], params[at] = placed, row_params
+        groups = self._groups(index, _place_key)
+        if len(groups) == 1:  # one config for all: place them at once
+            episode.place(groups[0][0], state, params, start, draw)
+        else:
+            for config, at in groups:
+                part = episode.Start(*(values[at] for values in start))
+                placed, row_params = state[at], params[at]
+                episode.place(config, placed, row_params, part, EpisodeDraw(*(values[at] for values in draw)))
+                state[at], params[at] = placed, row_params
         self.state[index], self.params[index] = state, params
+        approaching = [(config, at) for config, at in self._groups(index, _approach_key) if config.start == "approach"]
+        if not approaching:  # the reading at rest and the start in one call
+            self._rows(self._step.ROWS_READ_START, index)
+            return
         self._rows(self._step.ROWS_READ, index)
-        for config, at in self._groups(index, _approach_key):
-            if config.start == "approach":
-                episode.approach(config, self.state, index[at], self._approach_period, self._settle)
+        for config, at in approaching:
+            episode.approach(config, self.state, index[at], self._approach_period, self._settle)
         self._rows(self._step.ROWS_START, index, noisy=False)
 
     def _groups(self, index: np.ndarray, key: Callable[[EnvConfig], Hashable]) -> list[tuple[EnvConfig, np.ndarray]]:
@@ -339,22 +340,21 @@ class BatchedEdgeModel:
     def _noise_draws(self, rows: np.ndarray) -> np.ndarray:
         """(m, 2): the next two draws of every row's noise stream for one sensor reading (zeros if noiseless).
 
-        Each row reads its block of ``NOISE_BLOCK`` standard normals drawn from its own generator and draws
-        the next block when it is used up, as the single env does (NumPy's stream does not depend on how
-        it is cut into blocks, but the single env's next episode starts after a whole block).
+        Each row reads the standard normals of its own generator in blocks of ``NOISE_BLOCK``, as the
+        single env does (:class:`edgefollow.envs.noise.NoiseStreams`: the same values, without the blocks).
         """
-        if not self._noisy:
-            return self._quiet[: len(rows)]
-        at = self._at[rows]
-        for r in np.flatnonzero(at >= NOISE_BLOCK):
-            i = rows[r]
-            rng = self.rngs[i]
-            if self.configs[i].noisy and rng is not None:  # a noiseless row draws nothing
-                rng.standard_normal(out=self._blocks[i])  # NOISE_BLOCK draws, written in place
-            at[r] = 0
-        self._at[rows] = at + 2
-        first = rows * NOISE_BLOCK + at  # in the flat blocks (each row's block is contiguous)
-        return self._blocks.reshape(-1)[first[:, None] + _PAIR]
+        m = len(rows)
+        noisy = self._row_noisy[rows]
+        if noisy.all():
+            draws = np.empty((m, 2))
+            self._streams.read(rows, draws)
+            return draws
+        if not noisy.any():
+            return self._quiet[:m]
+        draws, some = np.zeros((m, 2)), np.empty((int(noisy.sum()), 2))
+        self._streams.read(rows[noisy], some)  # a noiseless row draws nothing
+        draws[noisy] = some
+        return draws
 
     def keep(self, rows: np.ndarray) -> None:
         """Keep only the envs ``rows`` (in that order): the batch shrinks to ``len(rows)`` envs."""
@@ -366,6 +366,7 @@ class BatchedEdgeModel:
         for name in self.ROW_LISTS:
             setattr(self, name, [getattr(self, name)[i] for i in rows])
         self.n, self._all = len(rows), np.arange(len(rows))
+        self._streams.keep(rows)
         self._set_pool(self.pool)  # the kernels' view of the new cid
 
     # ----------------------------------------------------------------- step

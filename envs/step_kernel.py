@@ -410,7 +410,7 @@ def backend_finish_row(
 
 # ------------------------------------------------------------------ batched model
 #: The parts :func:`batched_rows` runs.
-ROWS_READ, ROWS_APPROACH, ROWS_FRAME, ROWS_START = range(4)
+ROWS_READ, ROWS_APPROACH, ROWS_FRAME, ROWS_START, ROWS_READ_START = range(5)
 
 
 @njit
@@ -498,12 +498,13 @@ def row_part(
 
     ``what``: :data:`ROWS_READ` the reading at rest where the env was placed; :data:`ROWS_APPROACH` one
     :func:`model_advance` period under ``velocity``; :data:`ROWS_FRAME` :func:`update_frame` from the
-    reading; :data:`ROWS_START` :func:`start` (histories and the first observation).
+    reading; :data:`ROWS_START` :func:`start` (histories and the first observation); :data:`ROWS_READ_START`
+    the reading, then the start (an episode without an approach).
     """
     i = rows[r]
     contour, env, p, w = k.pooled_contour(contours, i), state[i], params[i], env_work(work, i, r)
     env.noise_at = 0
-    if what == ROWS_READ:
+    if what == ROWS_READ or what == ROWS_READ_START:
         x, y = env.tool[0], env.tool[1]
         law = (p.tool_radius, env.stiffness, p.friction)
         fx, fy, _ = k.contact_force(contour, x, y, 0.0, 0.0, env.hint, law, w.scratch)
@@ -512,8 +513,8 @@ def row_part(
         model_advance(contour, env, p, w, velocity[r, 0], velocity[r, 1])
     elif what == ROWS_FRAME:
         update_frame(env, p, env.measured[0], env.measured[1])
-    else:
-        start(contour, env, p, w, obs[i])
+    if what == ROWS_START or what == ROWS_READ_START:
+        start(contour, env, p, w, obs[i])  # (reads no noise)
 
 
 @njit_parallel

@@ -4,6 +4,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from edgefollow.envs import ENV_IDS, TEST_ENV_ID
+from edgefollow.envs.config import EnvConfig
 from edgefollow.envs.edge_env import EdgeFollowEnv
 from edgefollow.envs.tasks import make_contour, random_contour
 from edgefollow.envs.vector import EdgeFollowSB3VecEnv, EdgeFollowVectorEnv
@@ -217,3 +218,14 @@ def test_observing_some_rows_equals_observing_all():
     part = env.model.observe(rows)
     np.testing.assert_array_equal(part[0], full[0][rows])
     np.testing.assert_array_equal(part[1], full[1][rows])
+
+
+def test_a_row_given_sensor_noise_after_the_batch_was_built_draws_the_single_envs_noise():
+    """set_row_configs may give a batch built without sensor noise a noisy row: it reads the single env's noise."""
+    quiet = {"force_noise_std": 0.0, "tangential_speed": 0.02, "start": "contact"}
+    noisy = {**quiet, "force_noise_std": 0.3}
+    vec = EdgeFollowVectorEnv(num_envs=2, task="curved", **quiet)
+    vec.model.set_row_configs(np.array([0]), [EnvConfig.from_kwargs({"backend": "model", **noisy})])
+    singles = [EdgeFollowEnv(backend="model", task="curved", **kwargs) for kwargs in (noisy, quiet)]
+    assert _rollouts_equal(vec, singles, 300) > 50
+    assert vec.model._row_noisy.tolist() == [True, False]
