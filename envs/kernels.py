@@ -580,11 +580,15 @@ def _orientation(ax: float, ay: float, bx: float, by: float, cx: float, cy: floa
 
 
 @njit
-def _segments_cross(pts: np.ndarray, i: int, j: int) -> bool:
-    """``tasks._segments_intersect`` of segments i and j of the polyline ``pts`` (the same arithmetic)."""
+def _segments_cross(pts: np.ndarray, i: int, j: int, o1: float, o2: float) -> bool:
+    """``tasks._segments_intersect`` of segments i and j of the polyline ``pts`` (the same arithmetic).
+
+    ``o1``, ``o2``: the orientations of segment j's ends to segment i (:func:`_orientation`).
+    """
+    if o1 == o2 and o1 != 0.0:  # r and s strictly on one side of pq: no crossing (o3, o4 cannot change that)
+        return False
     px, py, qx, qy = pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1]
     rx, ry, sx, sy = pts[j, 0], pts[j, 1], pts[j + 1, 0], pts[j + 1, 1]
-    o1, o2 = _orientation(px, py, qx, qy, rx, ry), _orientation(px, py, qx, qy, sx, sy)
     o3, o4 = _orientation(rx, ry, sx, sy, px, py), _orientation(rx, ry, sx, sy, qx, qy)
     if o1 == 0.0 and o2 == 0.0 and o3 == 0.0 and o4 == 0.0:  # on one line: do the projections overlap?
         dx, dy = qx - px, qy - py
@@ -598,12 +602,17 @@ def self_intersects(pts: np.ndarray, closed: bool) -> bool:
     """Whether two non-adjacent segments of the polyline ``pts`` (M, 2) cross or touch.
 
     ``closed``: the first and last segments share the closing point, which is not a crossing.
+    Each point's orientation to segment i is computed once (it is an end of two segments j).
     """
     n = pts.shape[0] - 1
+    side = np.empty(n + 1)
     for i in range(n - 2):
+        px, py, qx, qy = pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1]
+        for k in range(i + 2, n + 1):
+            side[k] = _orientation(px, py, qx, qy, pts[k, 0], pts[k, 1])
         for j in range(i + 2, n):
             if closed and i == 0 and j == n - 1:
                 continue
-            if _segments_cross(pts, i, j):
+            if _segments_cross(pts, i, j, side[j], side[j + 1]):
                 return True
     return False

@@ -106,7 +106,7 @@ def draw_chain(u: np.ndarray, spec: np.ndarray) -> tuple[int, int, np.ndarray]:
         if used < 0:
             return SHORT, 0, table
         points = _polyline(table)
-        if not (self_intersects(points, _close(points)) or _leaves(points, spec)):
+        if not (_leaves(points, spec) or self_intersects(points, _close(points))):  # the cheap check first
             return FOUND, used, table
     return FAILED, used, np.zeros((0, 10))
 
