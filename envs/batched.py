@@ -219,7 +219,8 @@ class BatchedEdgeModel:
         seeds = _seeds(seed, m)
         if m == 0:
             return
-        self._streams.end(index, self.rngs, continued=seeds is None)  # the generators catch up (or are reseeded)
+        # the generators catch up with their streams (or are reseeded)
+        self._streams.end(index, self.rngs, continued=seeds is None, parallel=self._parallel(m))
         episode_draws: list[EpisodeDraw] = []
         contours: list[Drawn] = []
         for r, i in enumerate(index):
@@ -321,11 +322,7 @@ class BatchedEdgeModel:
         """:func:`step_kernel.batched_rows` for ``rows``, with their sensor-noise draws (if ``noisy``)."""
         m = len(rows)
         noise = self._noise_draws(rows) if noisy else self._quiet[:m]
-        if self.num_threads == 1 or m < SERIAL_BELOW:  # an auto-reset's few rows: no parallel launch
-            run = self._step.batched_rows_serial
-        else:
-            self._numba.set_num_threads(self.num_threads)
-            run = self._step.batched_rows
+        run = self._step.batched_rows if self._parallel(m) else self._step.batched_rows_serial
         run(
             what,
             self._contours_of_envs,
@@ -392,12 +389,19 @@ class BatchedEdgeModel:
             raise ValueError("actions: expected finite numbers, found NaN or infinity")
         work = Work(self.buffers, self._noise_draws(self._all), self._scratch)
         args = (self._contours_of_envs, self.state, self.params, work, a, self.obs, self._out)
-        if self.num_threads == 1 or self.n < SERIAL_BELOW:  # the whole period of every env (step_kernel.model_step)
-            self._step.batched_step_serial(*args)
-        else:
-            self._numba.set_num_threads(self.num_threads)
-            self._step.batched_step(*args)
+        # the whole period of every env (step_kernel.model_step)
+        (self._step.batched_step if self._parallel(self.n) else self._step.batched_step_serial)(*args)
         return self._out
+
+    def _parallel(self, m: int) -> bool:
+        """Whether ``m`` rows run in the kernels' parallel loops (then on :attr:`num_threads` threads).
+
+        An auto-reset's few rows (under :data:`SERIAL_BELOW`), or one thread, run the serial loops: no launch.
+        """
+        if self.num_threads == 1 or m < SERIAL_BELOW:
+            return False
+        self._numba.set_num_threads(self.num_threads)
+        return True
 
     # ---------------------------------------------------------- observation
     def observe(self, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:

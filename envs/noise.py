@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any, TypeAlias
+from typing import Any, TypeAlias, cast
 
 import numba
 import numpy as np
@@ -47,8 +47,8 @@ SIGNS = np.array([1.0, -1.0])
 _MASK64 = (1 << 64) - 1
 _U = np.uint64
 U64: TypeAlias = np.uint64  # a PCG64 word
-_ZERO, _LOW32, _LOW_BYTE, _MANTISSA = _U(0), _U(0xFFFFFFFF), _U(0xFF), _U(0x000FFFFFFFFFFFFF)
-_ONE, _EIGHT, _NINE, _ELEVEN, _THIRTY_TWO, _FIFTY_EIGHT, _SIXTY_THREE = map(_U, (1, 8, 9, 11, 32, 58, 63))
+_ZERO, _LOW_BYTE, _MANTISSA = _U(0), _U(0xFF), _U(0x000FFFFFFFFFFFFF)
+_ONE, _EIGHT, _NINE, _ELEVEN, _FIFTY_EIGHT, _SIXTY_THREE = map(_U, (1, 8, 9, 11, 58, 63))
 _TO_DOUBLE = 1.0 / 9007199254740992.0  # 2**-53
 #: A row's PCG64 state as four 64-bit words.
 HI, LO, INC_HI, INC_LO = range(4)
@@ -81,7 +81,7 @@ class NoiseStreams:
                 raise TypeError(
                     f"generators[{i}]: expected a numpy Generator on PCG64 (seeding.np_random's), got {name}"
                 )
-            state: dict[str, Any] = dict(generator.bit_generator.state)
+            state = cast(dict[str, Any], generator.bit_generator.state)  # a new dict at each read
             s, inc = state["state"]["state"], state["state"]["inc"]
             self.words[i] = (s >> 64, s & _MASK64, inc >> 64, inc & _MASK64)
             self._states[i] = state
@@ -91,15 +91,22 @@ class NoiseStreams:
         """``out[r]`` = the next two normals of the live row ``rows[r]`` (a used-up block starts the next one)."""
         normal_pairs(self.words, self.left, self.block, rows, out)
 
-    def end(self, rows: np.ndarray, generators: Sequence[np.random.Generator | None], continued: bool) -> None:
+    def end(
+        self,
+        rows: np.ndarray,
+        generators: Sequence[np.random.Generator | None],
+        continued: bool,
+        parallel: bool = False,
+    ) -> None:
         """End the streams of ``rows``.
 
         If their generators are ``continued`` (a reset without a seed), a live row skips the rest of its block
-        and gives its generator its state back; else the streams are dropped.
+        and gives its generator its state back; else the streams are dropped. ``parallel``: skip in numba's
+        parallel loop (many rows), else in one thread (an auto-reset's few rows: a launch costs more).
         """
         live = rows[self.live[rows]]
         if continued and len(live):
-            (skip_normals if len(live) >= PARALLEL_FROM else skip_normals_serial)(self.words, self.left, live)
+            (skip_normals if parallel else skip_normals_serial)(self.words, self.left, live)
             for i, (hi, lo, _, _) in zip(live.tolist(), self.words[live].tolist(), strict=True):
                 state, generator = self._states[i], generators[i]
                 assert state is not None and generator is not None  # set by start
@@ -170,10 +177,6 @@ def skip_normals_serial(words: np.ndarray, left: np.ndarray, rows: np.ndarray) -
     """:func:`skip_normals` in one thread, for the few rows of an auto-reset (a parallel launch costs more)."""
     for r in range(len(rows)):
         skip_row(words[rows[r]], left[rows[r]])
-
-
-#: The rows from which :meth:`NoiseStreams.end` skips in parallel.
-PARALLEL_FROM = 128
 
 
 @njit
