@@ -602,16 +602,25 @@ def self_intersects(pts: np.ndarray, closed: bool) -> bool:
     """Whether two non-adjacent segments of the polyline ``pts`` (M, 2) cross or touch.
 
     ``closed``: the first and last segments share the closing point, which is not a crossing.
-    Each point's orientation to segment i is computed once (it is an end of two segments j).
+    Each point's orientation to segment i is computed once (it is an end of two segments j), in a loop
+    without branches (:func:`_orientation`'s arithmetic, so that it compiles to vector instructions), and
+    only the segments j whose ends are not strictly on one side of segment i are looked at further.
     """
     n = pts.shape[0] - 1
+    xs, ys = pts[:, 0].copy(), pts[:, 1].copy()
     side = np.empty(n + 1)
     for i in range(n - 2):
-        px, py, qx, qy = pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1]
-        for k in range(i + 2, n + 1):
-            side[k] = _orientation(px, py, qx, qy, pts[k, 0], pts[k, 1])
-        for j in range(i + 2, n):
-            if closed and i == 0 and j == n - 1:
+        px, py = xs[i], ys[i]
+        ux, uy = xs[i + 1] - px, ys[i + 1] - py
+        scale = COLLINEAR_TOL_SQUARED * (ux * ux + uy * uy)
+        x, y, o = xs[i + 2 :], ys[i + 2 :], side[i + 2 :]  # views from 0: the loop compiles to vector code
+        for k in range(len(o)):  # _orientation(p, q, pts[i + 2 + k]): 0.0 within rounding of collinear, else +-1
+            vx, vy = x[k] - px, y[k] - py
+            cross = ux * vy - uy * vx
+            sign = np.float64(cross > 0.0) - np.float64(cross < 0.0)
+            o[k] = np.float64(cross * cross > scale * (vx * vx + vy * vy)) * sign + 0.0  # (+ 0.0: never -0.0)
+        for j in range(i + 2, n - 1 if closed and i == 0 else n):  # (closed: not the last segment)
+            if side[j] * side[j + 1] > 0.0:  # both ends strictly on one side: no crossing
                 continue
             if _segments_cross(pts, i, j, side[j], side[j + 1]):
                 return True
