@@ -18,8 +18,10 @@ seed (the auto-reset) continues the row's own stream as the single env's next ``
 Finished environments are reset in the same step (the final observation is kept).
 
 The Random task draws each row's contour from its generator (a draw costs far more than a period; the
-contour of a given reset seed is cached). ``random_pool_size=N`` instead draws contours from a seeded pool of N
-(fast resets for training, the default of the SB3 adapter; the episodes are then not the single env's).
+contour of a given reset seed is cached). The auto-reset of Random rows on a config without per-episode
+ranges runs in one compiled call (:mod:`edgefollow.envs.quick_reset`; the same numbers).
+``random_pool_size=N`` instead draws contours from a seeded pool of N (fast resets for training, the default
+of the SB3 adapter; the episodes are then not the single env's).
 
 Per-row episode options: ``row_configs`` gives every row its own :class:`EnvConfig` (tangential speed,
 physics, sensor noise, sensor delay, ...; the delay rings are sized for the longest) on the shared
@@ -83,7 +85,7 @@ class BatchedEdgeModel:
 
     #: Attributes with a leading row axis (what :meth:`keep` subsets).
     ROW_ARRAYS = (
-        "cid", "_redraws", "state", "params", "buffers", "obs", "_out", "_quiet", "_scratch", "_row_noisy"
+        "cid", "_redraws", "_quick", "state", "params", "buffers", "obs", "_out", "_quiet", "_scratch", "_row_noisy"
     )  # fmt: skip
     ROW_LISTS = ("rngs", "configs")
 
@@ -109,7 +111,7 @@ class BatchedEdgeModel:
         if random_pool_size is not None and not (isinstance(random_pool_size, int) and random_pool_size >= 1):
             raise ValueError(f"random_pool_size: expected None or a positive integer, got {random_pool_size!r}")
         import numba  # imported with the first batched env, not with edgefollow
-        from edgefollow.envs import kernels, noise, random_draw, step_kernel
+        from edgefollow.envs import kernels, noise, quick_reset, random_draw, step_kernel
 
         most = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
         if num_threads is not None and not (isinstance(num_threads, int) and 1 <= num_threads <= most):
@@ -118,6 +120,7 @@ class BatchedEdgeModel:
         self.configs = _row_configs(num_envs, config, row_configs)
         self.num_threads = most if num_threads is None else num_threads
         self._numba, self._step, self._kernels, self._draw = numba, step_kernel, kernels, random_draw
+        self._quick_reset = quick_reset
         self.layout = ObservationLayout(config.preview_steps, config.history)
         self.rngs: list[np.random.Generator | None] = [None] * num_envs
         n = num_envs
@@ -128,7 +131,7 @@ class BatchedEdgeModel:
         self.per_row_contours = fixed is not None or drawn
         self.cid = np.arange(n, dtype=np.int64) if self.per_row_contours else np.zeros(n, dtype=np.int64)
         pool_seed = RANDOM_POOL_SEED if seed is None else seed
-        self._row_contours: list[Drawn] = []
+        self._row_contours: list[Drawn | None] = []
         if fixed is None:
             self.pool = kernels.ContourPool.of(
                 self._contours(task, contour, random_pool_size, pool_seed), START_OFFSET_M
@@ -136,7 +139,8 @@ class BatchedEdgeModel:
         else:
             self.pool = self._row_pool(fixed)
         if self._redraws.any():  # drawn rows keep their pieces' tables: a Contour is built when asked for
-            self.pool = dataclasses.replace(self.pool, contours=random_draw.DrawnContours(self._row_contours))
+            drawn_contours = random_draw.DrawnContours(self._row_contours, self._pool_table)
+            self.pool = dataclasses.replace(self.pool, contours=drawn_contours)
         self._contours_of_envs = self.pool.pooled(self.cid)  # the kernels' view of the pool and cid
         self.state = np.zeros(n, dtype=lay.STATE)  # per env: the state record of step_kernel
         self.params = _params_of(self.configs)  # per env: the episode's constants
@@ -149,6 +153,12 @@ class BatchedEdgeModel:
         self._scratch = np.empty((n, kernels.SCRATCH_ROWS, 3))  # per env: its contact queries' work rows
         self._row_noisy = np.array([c.noisy for c in self.configs])  # per env: whether its episode has sensor noise
         self._streams = noise.NoiseStreams(n, NOISE_BLOCK)  # per env: its noise stream
+        self._quick = np.zeros(n, dtype=bool)  # per env: whether its auto-reset runs in one kernel (_redraw)
+        # the episode values of quick rows (a config without ranges draws nothing from its generator)
+        quick = not config.draws_randomly and not config.contour_options and config.start == "contact"
+        self._quick_values = quick_reset.fixed_values(config, config.draw(np.random.default_rng())) if quick else None
+        self._set_quick(self._all)
+        self._spec = _spec_values(_DEFAULT_SPEC)
 
     def set_row_configs(self, rows: np.ndarray, configs: Sequence[EnvConfig]) -> None:
         """Give rows ``rows`` new configurations from their next reset on (their episode draws' ranges).
@@ -174,6 +184,18 @@ class BatchedEdgeModel:
                     f"delay rings), got up to {c.max_delay}; build the batch with the widest range"
                 )
             self.configs[i] = c
+        self._set_quick(rows)
+
+    def _set_quick(self, rows: np.ndarray) -> None:
+        """Mark which of ``rows`` reset in one kernel call (:meth:`_redraw`).
+
+        Those are the drawn Random rows of the batch's own config, if it has the default contour options,
+        sensor noise and no other draws, and starts in contact.
+        """
+        config = self.config
+        plain = self._quick_values is not None and config.noisy
+        for i in rows.tolist():
+            self._quick[i] = plain and self._redraws[i] and self.configs[i] is config
 
     def _row_pool(self, fixed: list[Contour | None]) -> Any:
         """The pool of ``row_contours`` (slot i is row i's; a drawn row holds a placeholder until its reset)."""
@@ -219,6 +241,9 @@ class BatchedEdgeModel:
         seeds = _seeds(seed, m)
         if m == 0:
             return
+        if seeds is None and self._quick[index].all() and self._streams.live[index].all():
+            self._redraw(index)
+            return
         # the generators catch up with their streams (or are reseeded)
         self._streams.end(index, self.rngs, continued=seeds is None, parallel=self._parallel(m))
         episode_draws: list[EpisodeDraw] = []
@@ -237,6 +262,33 @@ class BatchedEdgeModel:
         self._row_noisy[index] = noisy
         self._streams.start(index[noisy], self.rngs)  # the noisy rows' streams go on from their generators' draws
         self._start(index, EpisodeDraw(*(np.array(values) for values in zip(*episode_draws, strict=True))))
+
+    def _redraw(self, index: np.ndarray) -> None:
+        """The auto-reset of the quick rows ``index`` (:meth:`_set_quick`): what :meth:`reset` does for them.
+
+        Their generators stay in their noise streams (a row's generator object catches up at its next
+        :meth:`reset` that is not quick): one kernel call ends the streams, draws the contours from them and
+        places them (:func:`random_draw.redraw_rows`), and the rows start with the config's fixed draws.
+        """
+        streams, done, work = self._streams, 0, Work(self.buffers, self._quiet, self._scratch)
+        state, state_bytes = self.state, self.state.view(np.uint8)
+        while True:
+            arrays = tuple(getattr(self.pool, name) for name in _POOL_ARRAYS)
+            done, stop = self._quick_reset.restart_rows(
+                done, index, streams.words, streams.left, streams.block, self._spec, arrays, START_OFFSET_M,
+                self._contours_of_envs, state, state_bytes, self.params, work, self.obs, self._quick_values,
+            )  # fmt: skip
+            if stop == self._draw.ALL_PLACED:
+                break
+            if stop == self._draw.NO_CONTOUR:
+                raise self._draw.no_contour(_DEFAULT_SPEC)
+            self._widen(stop)  # a contour wider than the pool's slots
+        for slot in self.cid[index].tolist():
+            self._row_contours[slot] = None  # in the pool (_pool_table)
+
+    def _pool_table(self, slot: int) -> np.ndarray:
+        """The pieces' table of the contour in slot ``slot`` of the pool."""
+        return self.pool.pieces[slot, : self.pool.count[slot]].copy()
 
     def _draw_episode(self, i: int, seed: int | None) -> tuple[EpisodeDraw, Drawn | None]:
         """Row i's episode draws, in the single env's order: the new contour, then :meth:`EnvConfig.draw`."""

@@ -326,6 +326,12 @@ class EnvConfig:
         return EpisodeDraw(*values)
 
     @property
+    def draws_randomly(self) -> bool:
+        """Whether :meth:`draw` draws from its generator (a range is set); else its draws are the fixed values."""
+        ranges = (self.tangential_speed_range, self.stiffness_range, *(getattr(self, r) for r, _ in EPISODE_RANGES))
+        return any(bounds is not None for bounds in ranges)
+
+    @property
     def max_speed(self) -> float:
         """Largest tangential speed an episode can draw (m/s)."""
         return self.tangential_speed_range[1] if self.tangential_speed_range else self.tangential_speed

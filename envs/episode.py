@@ -59,7 +59,24 @@ def period_limit(config: EnvConfig, length_m: np.ndarray, speed_m_s: np.ndarray)
     """The truncation period per env: ``max_episode_steps``, or twice the traversal time plus ``EXTRA_TIME_S``."""
     if config.max_episode_steps:
         return np.full(np.shape(speed_m_s), config.max_episode_steps, dtype=np.int64)
-    return np.ceil((2.0 * length_m / speed_m_s + EXTRA_TIME_S) / config.period).astype(np.int64)
+    return traversal_limit(length_m, speed_m_s, config.period).astype(np.int64)
+
+
+# The start's formulas, on arrays (:func:`place`) or on one env's floats (compiled, the batched quick reset:
+# edgefollow.envs.quick_reset), with the same arithmetic.
+def traversal_limit(length_m: Any, speed_m_s: Any, period_s: float) -> Any:
+    """The periods (rounded up, as floats) of twice the traversal time of ``length_m`` plus ``EXTRA_TIME_S``."""
+    return np.ceil((2.0 * length_m / speed_m_s + EXTRA_TIME_S) / period_s)
+
+
+def contact_gap(bias_force: Any, stiffness: Any) -> Any:
+    """The gap (m, negative) of a start in contact at the bias force: the edge pressed in by f_d / K_t."""
+    return -bias_force / stiffness
+
+
+def start_origin(point: Any, normal: Any, offset: Any) -> Any:
+    """The tool centre (m) ``offset`` (m) off the contour ``point`` along the outward ``normal``."""
+    return point + normal * offset
 
 
 def place(config: EnvConfig, state: np.ndarray, params: np.ndarray, start: Start, draw: EpisodeDraw) -> np.ndarray:
@@ -72,8 +89,8 @@ def place(config: EnvConfig, state: np.ndarray, params: np.ndarray, start: Start
     success arc length and period limit.
     """
     speed, stiffness, bias = draw.tangential_speed, draw.stiffness, draw.bias_force
-    gap = -bias / stiffness if config.start == "contact" else np.full(len(state), config.approach_distance)
-    origin = start.point + start.normal * (config.tool_radius + gap)[:, None]
+    gap = contact_gap(bias, stiffness) if config.start == "contact" else np.full(len(state), config.approach_distance)
+    origin = start_origin(start.point, start.normal, (config.tool_radius + gap)[:, None])
     state[:] = 0
     state["origin"], state["tool"], state["frame"], state["point"] = origin, origin, start.normal, start.point
     state["arc"], state["hint"], state["speed"], state["stiffness"] = START_OFFSET_M, start.hint, speed, stiffness

@@ -59,6 +59,9 @@ class NoiseStreams:
 
     A row's stream is *live* from :meth:`start`, which loads its generator's state into :attr:`words`, to
     :meth:`end`, which gives it back; meanwhile its generator object lags behind and must not be drawn from.
+    (A quick auto-reset, :mod:`edgefollow.envs.quick_reset`, ends and restarts a live stream in compiled
+    code, drawing the row's contour from :attr:`words`: the generator then lags until the row's next
+    :meth:`end`.)
     """
 
     ROW_ARRAYS = ("words", "left", "live")

@@ -14,7 +14,7 @@ it ends where the Python draw left it, bit for bit (``tests/test_random_contour_
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
@@ -33,6 +33,7 @@ from edgefollow.envs.kernels import (
     py_min,
     self_intersects,
 )  # fmt: skip
+from edgefollow.envs.noise import HI, INC_HI, INC_LO, LO, next_double, next_raw, skip_row
 
 if TYPE_CHECKING:
     from edgefollow.envs.tasks import RandomContourSpec
@@ -43,6 +44,9 @@ BLOCK = 128
 FOUND, FAILED, SHORT = 0, 1, 2
 #: The polyline spacing of the self-intersection and workspace checks (m).
 CHECK_SPACING_M = 2e-3
+
+#: :func:`redraw_rows`' outcomes other than a width: every row placed, or no contour in ``max_attempts`` draws.
+ALL_PLACED, NO_CONTOUR = -1, -2
 
 #: A batched row's contour: a :class:`Contour`, or a drawn contour's pieces table (built when asked for).
 Drawn: TypeAlias = Contour | np.ndarray
@@ -64,10 +68,15 @@ def draw_table(rng: np.random.Generator, spec: RandomContourSpec, values: np.nda
     bits.state = saved
     rng.random(used)  # the doubles the draw used: the stream goes on where the builder's draws ended
     if status == FAILED:
-        raise RuntimeError(
-            f"random_contour: no contour inside the workspace without self-intersection in {spec.max_attempts} draws"
-        )
+        raise no_contour(spec)
     return table
+
+
+def no_contour(spec: RandomContourSpec) -> RuntimeError:
+    """The error of a Random draw that found no contour in ``spec.max_attempts`` attempts."""
+    return RuntimeError(
+        f"random_contour: no contour inside the workspace without self-intersection in {spec.max_attempts} draws"
+    )
 
 
 def contour_of(table: np.ndarray) -> Contour:
@@ -297,11 +306,62 @@ def place_drawn(pool: tuple, slot: int, table: np.ndarray, start: float) -> None
     points[slot], normals[slot] = point, normal
 
 
-class DrawnContours(Sequence[Contour]):
-    """The pool's contours where drawn rows hold their pieces' tables: each is built at its first access."""
+@njit
+def redraw_rows(
+    words: np.ndarray, left: np.ndarray, rows: np.ndarray, cid: np.ndarray, spec: np.ndarray, pool: tuple, start: float
+) -> tuple[int, int]:
+    """The auto-reset of drawn rows whose generators live in their noise streams, in one call.
 
-    def __init__(self, entries: list[Drawn]) -> None:
-        self._entries = entries
+    For each row i of ``rows``, in order: its noise stream's end (the rest of its block skipped,
+    :func:`~edgefollow.envs.noise.skip_row`), the Random contour its generator draws next (as
+    :func:`draw_table`, on the doubles of the PCG64 state ``words[i]``), written into its slot ``cid[i]`` of the
+    pool's arrays (:func:`place_drawn`), and its next stream's start (``left[i] = 0``). Returns (rows done, what
+    stopped the next one): :data:`ALL_PLACED`; :data:`NO_CONTOUR`; or a width, when the next row's contour has
+    more pieces than the pool's slots: its state is then where its contour's draw starts (its block already
+    skipped), so widen the pool and call again from that row.
+    """
+    width = pool[2].shape[1]
+    for r in range(len(rows)):
+        i = rows[r]
+        w = words[i]
+        skip_row(w, left[i])
+        left[i] = 0
+        status, used, table = _draw_state(w[HI], w[LO], w[INC_HI], w[INC_LO], spec)
+        if status == FAILED:
+            return r, NO_CONTOUR
+        if table.shape[0] > width:
+            return r, table.shape[0]
+        hi, lo = w[HI], w[LO]
+        for _ in range(used):  # the doubles the draw used
+            hi, lo, _raw = next_raw(hi, lo, w[INC_HI], w[INC_LO])
+        w[HI], w[LO] = hi, lo
+        place_drawn(pool, cid[i], table, start)
+    return len(rows), ALL_PLACED
+
+
+@njit
+def _draw_state(hi: Any, lo: Any, inc_hi: Any, inc_lo: Any, spec: np.ndarray) -> tuple[int, int, np.ndarray]:
+    """:func:`draw_chain` on the doubles of the PCG64 state (hi, lo), a block at first, four times more while short."""
+    size = BLOCK
+    while True:
+        u, h, l_ = np.empty(size), hi, lo
+        for k in range(size):
+            h, l_, u[k] = next_double(h, l_, inc_hi, inc_lo)
+        status, used, table = draw_chain(u, spec)
+        if status != SHORT:
+            return status, used, table
+        size *= 4
+
+
+class DrawnContours(Sequence[Contour]):
+    """The pool's contours where drawn rows hold their pieces' tables: each is built at its first access.
+
+    ``entries[k]``: a :class:`Contour`, a pieces' table, or None: the table is then ``table(k)``, the pool's
+    slot k (a row reset by :func:`redraw_rows` has its contour in the pool only).
+    """
+
+    def __init__(self, entries: list[Drawn | None], table: Callable[[int], np.ndarray]) -> None:
+        self._entries, self._table = entries, table
 
     def __len__(self) -> int:
         return len(self._entries)
@@ -310,6 +370,8 @@ class DrawnContours(Sequence[Contour]):
         if isinstance(k, slice):
             return tuple(self[j] for j in range(*k.indices(len(self))))
         entry = self._entries[k]
+        if entry is None:
+            entry = self._table(k)
         if isinstance(entry, np.ndarray):
             entry = self._entries[k] = contour_of(entry)
         return entry

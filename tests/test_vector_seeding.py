@@ -126,6 +126,46 @@ def test_the_approach_draws_its_noise_from_each_env_s_stream():
     assert len(ends) >= 2
 
 
+def test_quick_random_auto_resets_are_the_single_envs_next_resets(monkeypatch):
+    """Random rows on a config without ranges auto-reset in one compiled call (their generators stay in their
+    noise streams, a contour wider than the pool widens it); a row given a config with ranges afterwards
+    resets the general way, and its generator still goes on where the single env's does."""
+    from edgefollow.envs.batched import BatchedEdgeModel
+    from edgefollow.envs.config import EnvConfig
+    from edgefollow.envs.edge_env import EdgeFollowEnv
+
+    quick_rows, redraw = [], BatchedEdgeModel._redraw
+
+    def spy(self, index):
+        quick_rows.extend(index.tolist())
+        redraw(self, index)
+
+    monkeypatch.setattr(BatchedEdgeModel, "_redraw", spy)
+    kwargs, ranged = {"max_episode_steps": 20}, {"tangential_speed_range": (0.01, 0.03), "max_episode_steps": 20}
+    model = BatchedEdgeModel(3, "random", EnvConfig.from_kwargs({"backend": "model", **kwargs}))
+    singles = [EdgeFollowEnv(backend="model", task="random", **kwargs) for _ in range(3)]
+    model.reset(slice(None), seed=[21, 22, 23])
+    first = np.array([env.reset(seed=21 + i)[0] for i, env in enumerate(singles)])
+    np.testing.assert_array_equal(model.observe()[0], first)
+    width, rng, obs = model.pool.pieces.shape[1], np.random.default_rng(0), model.observe()[0]
+    for period in range(240):
+        if period == 120:  # row 0's next episodes draw their speeds: a new single env on the same generator
+            model.set_row_configs(np.array([0]), [EnvConfig.from_kwargs({"backend": "model", **ranged})])
+            switched = EdgeFollowEnv(backend="model", task="random", **ranged)
+            quick_before = len(quick_rows)
+        obs, terminated, truncated = _step_rows(model, singles, rng.uniform(-0.4, 0.4, (3, 1)))
+        done = np.flatnonzero(terminated | truncated)
+        if len(done):
+            if period >= 120 and 0 in done and singles[0] is not switched:
+                switched.np_random, singles[0] = singles[0].unwrapped.np_random, switched
+            model.reset(done)
+            obs = model.observe()[0]
+            np.testing.assert_array_equal(obs[done], np.array([singles[i].reset()[0] for i in done]))
+    assert len(quick_rows) >= 12 and model.pool.pieces.shape[1] > width  # quick resets ran, and one widened
+    assert singles[0] is switched and 0 not in quick_rows[quick_before:]
+    assert len(set(model.draws.tangential_speed)) > 1
+
+
 def test_rows_of_their_own_configs_are_the_single_envs_of_those_configs():
     """``row_configs``: rows that start, approach, bias and limit their episodes differently in one batch."""
     from edgefollow.envs.batched import BatchedEdgeModel
