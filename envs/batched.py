@@ -393,7 +393,7 @@ class BatchedEdgeModel:
         single env does (:class:`edgefollow.envs.noise.NoiseStreams`: the same values, without the blocks).
         """
         m = len(rows)
-        noisy = self._row_noisy[rows]
+        noisy = self._row_noisy if rows is self._all else self._row_noisy[rows]
         if noisy.all():
             draws = np.empty((m, 2))
             self._streams.read(rows, draws)
@@ -421,8 +421,9 @@ class BatchedEdgeModel:
     # ----------------------------------------------------------------- step
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Step every environment; returns obs, reward, terminated, truncated, info (before auto-reset)."""
-        out = self.advance(actions)
-        p = StepResult._make(out[name].copy() for name in StepResult._fields)
+        # one copy of the records, as bytes (NumPy copies records field by field); the arrays are its fields
+        results = self.advance(actions).view(np.uint8).copy().view(lay.STEP_RESULT)
+        p = StepResult._make(results[name] for name in StepResult._fields)
         rewards = (p.reward_force, p.reward_effort)
         info = episode.info(p.force, p.v_n, p.arc, np.stack((p.x, p.y), -1), p.code, self.draws, *rewards)
         return self.obs.copy(), p.reward_force + p.reward_effort, p.code > 0, p.truncated, info
