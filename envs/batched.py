@@ -155,10 +155,9 @@ class BatchedEdgeModel:
         self._streams = noise.NoiseStreams(n, NOISE_BLOCK)  # per env: its noise stream
         self._quick = np.zeros(n, dtype=bool)  # per env: whether its auto-reset runs in one kernel (_redraw)
         # the episode values of quick rows (a config without ranges draws nothing from its generator)
-        quick = not config.draws_randomly and not config.contour_options and config.start == "contact"
+        quick = not config.draws_randomly and not config.contour_options and config.start == "contact" and config.noisy
         self._quick_values = quick_reset.fixed_values(config, config.draw(np.random.default_rng())) if quick else None
         self._set_quick(self._all)
-        self._spec = _spec_values(_DEFAULT_SPEC)
 
     def set_row_configs(self, rows: np.ndarray, configs: Sequence[EnvConfig]) -> None:
         """Give rows ``rows`` new configurations from their next reset on (their episode draws' ranges).
@@ -192,10 +191,9 @@ class BatchedEdgeModel:
         Those are the drawn Random rows of the batch's own config, if it has the default contour options,
         sensor noise and no other draws, and starts in contact.
         """
-        config = self.config
-        plain = self._quick_values is not None and config.noisy
+        plain = self._quick_values is not None
         for i in rows.tolist():
-            self._quick[i] = plain and self._redraws[i] and self.configs[i] is config
+            self._quick[i] = plain and self._redraws[i] and self.configs[i] is self.config
 
     def _row_pool(self, fixed: list[Contour | None]) -> Any:
         """The pool of ``row_contours`` (slot i is row i's; a drawn row holds a placeholder until its reset)."""
@@ -267,15 +265,15 @@ class BatchedEdgeModel:
         """The auto-reset of the quick rows ``index`` (:meth:`_set_quick`): what :meth:`reset` does for them.
 
         Their generators stay in their noise streams (a row's generator object catches up at its next
-        :meth:`reset` that is not quick): one kernel call ends the streams, draws the contours from them and
-        places them (:func:`random_draw.redraw_rows`), and the rows start with the config's fixed draws.
+        :meth:`reset` that is not quick): one kernel call (:func:`quick_reset.restart_rows`) ends the streams,
+        draws the contours from them, places them and starts the episodes with the config's fixed draws.
         """
         streams, done, work = self._streams, 0, Work(self.buffers, self._quiet, self._scratch)
         state, state_bytes = self.state, self.state.view(np.uint8)
         while True:
             arrays = tuple(getattr(self.pool, name) for name in _POOL_ARRAYS)
             done, stop = self._quick_reset.restart_rows(
-                done, index, streams.words, streams.left, streams.block, self._spec, arrays, START_OFFSET_M,
+                done, index, streams.words, streams.left, streams.block, _DEFAULT_VALUES, arrays, START_OFFSET_M,
                 self._contours_of_envs, state, state_bytes, self.params, work, self.obs, self._quick_values,
             )  # fmt: skip
             if stop == self._draw.ALL_PLACED:
@@ -591,7 +589,8 @@ def _draw(rng: np.random.Generator, options: dict[str, Any]) -> Drawn:
 
     if options:  # checked as make_contour checks them (names, reach)
         return make_contour("random", rng, options)
-    return random_draw.draw_table(rng, _DEFAULT_SPEC, _spec_values(_DEFAULT_SPEC))
+    return random_draw.draw_table(rng, _DEFAULT_SPEC, _DEFAULT_VALUES)
 
 
 _DEFAULT_SPEC = RandomContourSpec()
+_DEFAULT_VALUES = _spec_values(_DEFAULT_SPEC)  # the compiled draw's array of it

@@ -105,7 +105,7 @@ def restart_rows(
         p.max_steps = limit if limit else int(_traversal_limit(totals[slot], speed, fixed[PERIOD]))
     noise = np.empty((len(rows), 2))
     normal_pairs(words, left, block, rows, noise)  # the reading at rest: the first draws of the new streams
-    rest = np.zeros((len(rows), 2))
+    reading, rest = Work(work.buffers, noise, work.scratch), np.zeros((len(rows), 2))
     for r in range(len(rows)):
-        row_part(ROWS_READ_START, contours, rows, state, params, Work(work.buffers, noise, work.scratch), rest, obs, r)
+        row_part(ROWS_READ_START, contours, rows, state, params, reading, rest, obs, r)
     return len(rows), ALL_PLACED
